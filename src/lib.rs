@@ -1,0 +1,17 @@
+//! ranc: compile robot behaviour rules into a verified reflex action
+//! network (Nakasuka & Shirasaka, "Subsumption-based Architecture for
+//! Autonomous Movement Planning for Planetary Rovers").
+//!
+//! The pipeline: [`spec`] (text to [`Model`]) -> [`ran`] (networks and
+//! their meaning) -> [`verify`] (the independent checker).
+
+pub mod bitset;
+pub mod diag;
+pub mod gen;
+pub mod model;
+pub mod ran;
+pub mod spec;
+pub mod verify;
+
+pub use diag::{Diagnostic, Severity, Source, Span};
+pub use model::{ActionId, Domain, Formula, Model, SensorId};

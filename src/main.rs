@@ -1,0 +1,384 @@
+//! The `ranc` command line: a thin layer over the library.
+
+use clap::{Parser, Subcommand, ValueEnum};
+use ranc::diag::{self, Diagnostic, Source};
+use ranc::model::Model;
+use ranc::spec::{self, CheckOptions};
+use ranc::verify::{self, cert, render, Verdict, VerifyOptions};
+use std::io::IsTerminal;
+use std::process::ExitCode;
+use std::time::Duration;
+
+#[derive(Parser)]
+#[command(
+    name = "ranc",
+    version,
+    about = "Compile robot behaviour rules into a verified reflex action network"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Clone, Copy, ValueEnum, PartialEq, Eq)]
+enum Format {
+    Human,
+    Json,
+}
+
+#[derive(Clone, Copy, ValueEnum, PartialEq, Eq)]
+enum Require {
+    Strong,
+    Fair,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Parse and check spec files; report every error and warning.
+    Check {
+        #[arg(required = true)]
+        files: Vec<String>,
+        /// How to print diagnostics.
+        #[arg(long, value_enum, default_value = "human")]
+        format: Format,
+        /// Write the checked model as JSON (one spec only).
+        #[arg(long, value_name = "FILE")]
+        emit_model: Option<String>,
+        /// The largest state space (valuations) to build; at most 2^32.
+        #[arg(long, default_value_t = spec::DEFAULT_MAX_STATES)]
+        max_states: u64,
+    },
+    /// Print a spec in canonical form.
+    Fmt {
+        file: String,
+        /// Rewrite the file in place (left untouched when it has errors).
+        #[arg(long)]
+        write: bool,
+        /// Exit with 1 when the file is not in canonical form.
+        #[arg(long, conflicts_with = "write")]
+        check: bool,
+    },
+    /// Verify a network against a spec over every abstract state.
+    Verify {
+        spec: String,
+        ran: String,
+        /// Write the certificate (a rank per state) as JSON.
+        #[arg(long, value_name = "FILE")]
+        certificate: Option<String>,
+        /// The verdict needed to pass: `strong` fails a fair network.
+        #[arg(long, value_enum, default_value = "fair")]
+        require: Require,
+        /// One counterexample per failing region, not just the shortest.
+        #[arg(long)]
+        all: bool,
+        /// Print the report as JSON.
+        #[arg(long)]
+        json: bool,
+        #[arg(long, default_value_t = spec::DEFAULT_MAX_STATES)]
+        max_states: u64,
+        /// Stop after this many seconds, with the stop reason.
+        #[arg(long, value_name = "SECONDS")]
+        timeout: Option<f64>,
+    },
+    /// Re-check a certificate written by `ranc verify --certificate`.
+    CheckCert { spec: String, ran: String, cert: String },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let code = match cli.command {
+        Command::Check {
+            files,
+            format,
+            emit_model,
+            max_states,
+        } => cmd_check(&files, format, emit_model.as_deref(), max_states),
+        Command::Fmt { file, write, check } => cmd_fmt(&file, write, check),
+        Command::Verify {
+            spec,
+            ran,
+            certificate,
+            require,
+            all,
+            json,
+            max_states,
+            timeout,
+        } => cmd_verify(
+            &spec,
+            &ran,
+            certificate.as_deref(),
+            require,
+            all,
+            json,
+            max_states,
+            timeout,
+        ),
+        Command::CheckCert { spec, ran, cert } => cmd_check_cert(&spec, &ran, &cert),
+    };
+    ExitCode::from(code)
+}
+
+fn color() -> bool {
+    std::io::stderr().is_terminal()
+}
+
+fn print_diags(src: &Source, diags: &[Diagnostic], format: Format) {
+    match format {
+        Format::Human => diag::print_stderr(src, diags, color()),
+        Format::Json => print!("{}", diag::render_json(src, diags)),
+    }
+}
+
+/// Loads and checks a spec, printing diagnostics; `Err(exit code)` on failure.
+fn load_model(path: &str, max_states: u64) -> Result<Model, u8> {
+    let (source, diags) = spec::read_source(path).map_err(|e| {
+        eprintln!("error: {e}");
+        2u8
+    })?;
+    let checked = spec::check_source(source, diags, &CheckOptions { max_states });
+    let errors: Vec<Diagnostic> = checked.diags.iter().filter(|d| d.is_error()).cloned().collect();
+    if !errors.is_empty() {
+        diag::print_stderr(&checked.source, &errors, color());
+        eprintln!("error: `{path}` has errors; run `ranc check {path}` for all diagnostics");
+        return Err(2);
+    }
+    checked.model.ok_or(2)
+}
+
+fn cmd_check(files: &[String], format: Format, emit_model: Option<&str>, max_states: u64) -> u8 {
+    if emit_model.is_some() && files.len() != 1 {
+        eprintln!("error: --emit-model takes exactly one spec file");
+        return 2;
+    }
+    let mut worst = 0u8;
+    for path in files {
+        let (source, diags) = match spec::read_source(path) {
+            Ok(x) => x,
+            Err(e) => {
+                eprintln!("error: {e}");
+                worst = 2;
+                continue;
+            }
+        };
+        let checked = spec::check_source(source, diags, &CheckOptions { max_states });
+        print_diags(&checked.source, &checked.diags, format);
+        if checked.has_errors() {
+            worst = worst.max(1);
+            continue;
+        }
+        if let Some(model) = &checked.model {
+            if format == Format::Human {
+                let n_states = model.space_set().count();
+                let n_rules: usize = model.actions.iter().map(|a| a.rules.len()).sum();
+                let warnings = checked.diags.len();
+                println!(
+                    "{path}: ok: spec `{}`, {} sensors, {} states ({} valuations), {} actions, {} rules{}",
+                    model.name,
+                    model.sensors.len(),
+                    n_states,
+                    model.n_valuations,
+                    model.actions.len(),
+                    n_rules,
+                    if warnings > 0 {
+                        format!(", {warnings} warnings")
+                    } else {
+                        String::new()
+                    }
+                );
+            }
+            if let Some(out) = emit_model {
+                let json = serde_json::to_string_pretty(model).expect("model serializes");
+                if let Err(e) = std::fs::write(out, json + "\n") {
+                    eprintln!("error: cannot write `{out}`: {e}");
+                    return 2;
+                }
+            }
+        }
+    }
+    worst
+}
+
+fn cmd_fmt(path: &str, write: bool, check: bool) -> u8 {
+    let (source, diags) = match spec::read_source(path) {
+        Ok(x) => x,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return 2;
+        }
+    };
+    if !diags.is_empty() {
+        diag::print_stderr(&source, &diags, color());
+        return 1;
+    }
+    match spec::format_text(&source.text) {
+        Err(diags) => {
+            diag::print_stderr(&source, &diags, color());
+            eprintln!("error: `{path}` has syntax errors; it was not formatted");
+            1
+        }
+        Ok(text) => {
+            if check {
+                if text == source.text {
+                    0
+                } else {
+                    eprintln!("`{path}` is not in canonical form (run `ranc fmt --write {path}`)");
+                    1
+                }
+            } else if write {
+                if text == source.text {
+                    return 0;
+                }
+                // Write beside the file, then rename, so that a failure
+                // midway never leaves the user's spec half written.
+                let tmp = format!("{path}.ranc-fmt.tmp");
+                match std::fs::write(&tmp, &text).and_then(|_| std::fs::rename(&tmp, path)) {
+                    Ok(()) => 0,
+                    Err(e) => {
+                        let _ = std::fs::remove_file(&tmp);
+                        eprintln!("error: cannot write `{path}`: {e}");
+                        2
+                    }
+                }
+            } else {
+                print!("{text}");
+                0
+            }
+        }
+    }
+}
+
+fn load_ran(model: &Model, path: &str) -> Result<ranc::ran::Ran, u8> {
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        eprintln!("error: cannot read `{path}`: {e}");
+        2u8
+    })?;
+    let src = Source::new(path, text);
+    ranc::ran::load(model, &src).map_err(|diags| {
+        diag::print_stderr(&src, &diags, color());
+        2u8
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+fn cmd_verify(
+    spec_path: &str,
+    ran_path: &str,
+    certificate: Option<&str>,
+    require: Require,
+    all: bool,
+    json: bool,
+    max_states: u64,
+    timeout: Option<f64>,
+) -> u8 {
+    let model = match load_model(spec_path, max_states) {
+        Ok(m) => m,
+        Err(c) => return c,
+    };
+    let ran = match load_ran(&model, ran_path) {
+        Ok(r) => r,
+        Err(c) => return c,
+    };
+    let time_limit = match timeout {
+        Some(t) if !(t.is_finite() && t > 0.0) => {
+            eprintln!("error: --timeout must be a positive number of seconds");
+            return 2;
+        }
+        Some(t) => Some(Duration::from_secs_f64(t)),
+        None => None,
+    };
+    let opts = VerifyOptions {
+        max_states,
+        time_limit,
+        max_counterexamples: if all { 64 } else { 1 },
+    };
+    let report = match verify::verify(&model, &ran, &opts) {
+        Ok(r) => r,
+        Err(stop) => {
+            if json {
+                println!("{}", serde_json::json!({ "verdict": null, "stopped": stop }));
+            }
+            eprintln!("stopped without a verdict: {stop}");
+            return 3;
+        }
+    };
+    let pass = match require {
+        Require::Fair => report.verdict.is_pass(),
+        Require::Strong => report.verdict == Verdict::Strong,
+    };
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&serde_json::json!({ "pass": pass, "report": report }))
+                .expect("report serializes")
+        );
+    } else {
+        print!("{}", render::summary(&model, &report));
+        let show = !pass || all;
+        if show {
+            for (i, c) in report.counterexamples.iter().enumerate() {
+                print!("{}", render::counterexample(&model, &ran, i + 1, c));
+            }
+        }
+        if !pass && report.verdict == Verdict::Fair {
+            println!("fail: --require strong, and the network is only fair");
+        }
+    }
+    if let Some(path) = certificate {
+        match cert::Certificate::from_report(&model, &ran, &report) {
+            Some(c) => {
+                let text = serde_json::to_string(&c).expect("certificate serializes");
+                if let Err(e) = std::fs::write(path, text + "\n") {
+                    eprintln!("error: cannot write `{path}`: {e}");
+                    return 2;
+                }
+                if !json {
+                    println!("certificate written to {path}");
+                }
+            }
+            None => eprintln!("no certificate: the network fails"),
+        }
+    }
+    if pass {
+        0
+    } else {
+        1
+    }
+}
+
+fn cmd_check_cert(spec_path: &str, ran_path: &str, cert_path: &str) -> u8 {
+    let model = match load_model(spec_path, spec::HARD_MAX_STATES) {
+        Ok(m) => m,
+        Err(c) => return c,
+    };
+    let ran = match load_ran(&model, ran_path) {
+        Ok(r) => r,
+        Err(c) => return c,
+    };
+    let text = match std::fs::read_to_string(cert_path) {
+        Ok(t) => t,
+        Err(e) => {
+            eprintln!("error: cannot read `{cert_path}`: {e}");
+            return 2;
+        }
+    };
+    let c: cert::Certificate = match serde_json::from_str(&text) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("error: `{cert_path}` is not a certificate: {e}");
+            return 2;
+        }
+    };
+    match cert::check(&model, &ran, &c) {
+        Ok(v) => {
+            println!(
+                "certificate accepted: the network is {v} ({} valuations checked)",
+                model.n_valuations
+            );
+            0
+        }
+        Err(r) => {
+            println!("certificate rejected: {r}");
+            1
+        }
+    }
+}

@@ -1,0 +1,705 @@
+//! The typed model that every stage after the checker uses: sensors with
+//! finite abstract domains, a mixed-radix encoding of abstract states, the
+//! invariants, the goal, and each action's rules (events merged in).
+
+use crate::bitset::Bitset;
+use crate::diag::Span;
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+pub struct SensorId(pub u32);
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+pub struct ActionId(pub u32);
+
+impl SensorId {
+    pub fn idx(self) -> usize {
+        self.0 as usize
+    }
+}
+impl ActionId {
+    pub fn idx(self) -> usize {
+        self.0 as usize
+    }
+}
+
+/// The abstract domain of a sensor. Values are numbered `0..size()`.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case")]
+pub enum Domain {
+    /// Values: false, true.
+    Bool,
+    /// Values: lo, lo+1, ..., hi.
+    Int { lo: i64, hi: i64 },
+    /// Values: negative, zero, positive.
+    Real,
+    /// Values: zero, positive.
+    RealNonNeg,
+}
+
+impl Domain {
+    pub fn size(&self) -> u64 {
+        match self {
+            Domain::Bool | Domain::RealNonNeg => 2,
+            Domain::Real => 3,
+            Domain::Int { lo, hi } => (*hi as i128 - *lo as i128 + 1).max(0) as u64,
+        }
+    }
+
+    /// The value's text in a state table: `true`, `3`, `-`, `0`, `+`.
+    pub fn label(&self, v: u32) -> String {
+        match self {
+            Domain::Bool => (if v == 1 { "true" } else { "false" }).to_string(),
+            Domain::Int { lo, .. } => (lo + i64::from(v)).to_string(),
+            Domain::Real => ["-", "0", "+"][v as usize].to_string(),
+            Domain::RealNonNeg => ["0", "+"][v as usize].to_string(),
+        }
+    }
+
+    /// The spec-language type.
+    pub fn type_text(&self) -> String {
+        match self {
+            Domain::Bool => "bool".into(),
+            Domain::Int { lo, hi } => format!("{lo}..{hi}"),
+            Domain::Real => "real".into(),
+            Domain::RealNonNeg => "real >= 0".into(),
+        }
+    }
+}
+
+/// A set of values of one sensor's domain.
+#[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+pub struct ValueSet {
+    bits: Vec<u64>,
+    size: u32,
+}
+
+impl ValueSet {
+    pub fn empty(size: u64) -> ValueSet {
+        ValueSet {
+            bits: vec![0; size.div_ceil(64) as usize],
+            size: size as u32,
+        }
+    }
+    pub fn full(size: u64) -> ValueSet {
+        let mut s = ValueSet::empty(size);
+        for v in 0..size as u32 {
+            s.insert(v);
+        }
+        s
+    }
+    pub fn single(size: u64, v: u32) -> ValueSet {
+        let mut s = ValueSet::empty(size);
+        s.insert(v);
+        s
+    }
+    pub fn from_fn(size: u64, f: impl Fn(u32) -> bool) -> ValueSet {
+        let mut s = ValueSet::empty(size);
+        for v in 0..size as u32 {
+            if f(v) {
+                s.insert(v);
+            }
+        }
+        s
+    }
+    pub fn domain_size(&self) -> u64 {
+        u64::from(self.size)
+    }
+    pub fn insert(&mut self, v: u32) {
+        self.bits[(v / 64) as usize] |= 1 << (v % 64);
+    }
+    pub fn contains(&self, v: u32) -> bool {
+        v < self.size && (self.bits[(v / 64) as usize] >> (v % 64)) & 1 == 1
+    }
+    pub fn len(&self) -> u64 {
+        self.bits.iter().map(|w| u64::from(w.count_ones())).sum()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.bits.iter().all(|&w| w == 0)
+    }
+    pub fn is_full(&self) -> bool {
+        self.len() == u64::from(self.size)
+    }
+    pub fn iter(&self) -> impl Iterator<Item = u32> + '_ {
+        (0..self.size).filter(|&v| self.contains(v))
+    }
+    pub fn complement(&self) -> ValueSet {
+        ValueSet::from_fn(u64::from(self.size), |v| !self.contains(v))
+    }
+    pub fn intersect(&self, o: &ValueSet) -> ValueSet {
+        ValueSet::from_fn(u64::from(self.size), |v| self.contains(v) && o.contains(v))
+    }
+}
+
+/// A formula over the abstract sensor values.
+#[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Formula {
+    Const(bool),
+    /// The sensor's value is in the set.
+    In(SensorId, ValueSet),
+    Not(Box<Formula>),
+    And(Vec<Formula>),
+    Or(Vec<Formula>),
+    Implies(Box<Formula>, Box<Formula>),
+}
+
+impl Formula {
+    /// Evaluates in one state, given as its digits (one value per sensor).
+    pub fn eval(&self, digits: &[u32]) -> bool {
+        match self {
+            Formula::Const(b) => *b,
+            Formula::In(s, vs) => vs.contains(digits[s.idx()]),
+            Formula::Not(f) => !f.eval(digits),
+            Formula::And(fs) => fs.iter().all(|f| f.eval(digits)),
+            Formula::Or(fs) => fs.iter().any(|f| f.eval(digits)),
+            Formula::Implies(a, b) => !a.eval(digits) || b.eval(digits),
+        }
+    }
+
+    /// The sensors the formula mentions.
+    pub fn sensors(&self, out: &mut Vec<SensorId>) {
+        match self {
+            Formula::Const(_) => {}
+            Formula::In(s, _) => out.push(*s),
+            Formula::Not(f) => f.sensors(out),
+            Formula::And(fs) | Formula::Or(fs) => fs.iter().for_each(|f| f.sensors(out)),
+            Formula::Implies(a, b) => {
+                a.sensors(out);
+                b.sensors(out);
+            }
+        }
+    }
+
+    /// A conjunction, flattening nested ones and dropping `true`.
+    pub fn and(parts: Vec<Formula>) -> Formula {
+        let mut xs = Vec::new();
+        for p in parts {
+            match p {
+                Formula::Const(true) => {}
+                Formula::And(inner) => xs.extend(inner),
+                other => xs.push(other),
+            }
+        }
+        match xs.len() {
+            0 => Formula::Const(true),
+            1 => xs.pop().unwrap(),
+            _ => Formula::And(xs),
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Sensor {
+    pub name: String,
+    pub domain: Domain,
+    pub is_virtual: bool,
+    pub span: Span,
+}
+
+/// One effect: the values the sensor may take next.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Effect {
+    pub sensor: SensorId,
+    pub values: ValueSet,
+}
+
+/// Where a rule was written: in the action itself or in an event during it.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(tag = "kind", content = "name", rename_all = "snake_case")]
+pub enum Origin {
+    Action,
+    Event(String),
+}
+
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Rule {
+    pub cond: Formula,
+    pub effects: Vec<Effect>,
+    pub origin: Origin,
+    pub span: Span,
+}
+
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Action {
+    pub name: String,
+    pub rules: Vec<Rule>,
+    /// Declared without rules (`action NAME`): to be learned.
+    pub to_learn: bool,
+    pub span: Span,
+}
+
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Model {
+    pub name: String,
+    /// The file the model was checked from, for diagnostics.
+    pub source: String,
+    pub sensors: Vec<Sensor>,
+    pub invariants: Vec<Formula>,
+    pub goal: Formula,
+    pub actions: Vec<Action>,
+    /// Strides of the mixed-radix state encoding: state index =
+    /// sum of value(sensor i) * strides[i]; sensor 0 varies fastest.
+    pub strides: Vec<u64>,
+    /// The number of valuations (the product of the domain sizes); the
+    /// states are those of them that satisfy every invariant.
+    pub n_valuations: u64,
+}
+
+impl Model {
+    pub fn sensor_by_name(&self, name: &str) -> Option<SensorId> {
+        self.sensors
+            .iter()
+            .position(|s| s.name == name)
+            .map(|i| SensorId(i as u32))
+    }
+
+    pub fn action_by_name(&self, name: &str) -> Option<ActionId> {
+        self.actions
+            .iter()
+            .position(|a| a.name == name)
+            .map(|i| ActionId(i as u32))
+    }
+
+    pub fn action(&self, a: ActionId) -> &Action {
+        &self.actions[a.idx()]
+    }
+
+    pub fn sensor(&self, s: SensorId) -> &Sensor {
+        &self.sensors[s.idx()]
+    }
+
+    /// The value of one sensor in a state.
+    #[inline]
+    pub fn digit(&self, state: u64, s: SensorId) -> u32 {
+        ((state / self.strides[s.idx()]) % self.sensors[s.idx()].domain.size()) as u32
+    }
+
+    pub fn decode(&self, state: u64, digits: &mut Vec<u32>) {
+        digits.clear();
+        let mut rest = state;
+        for s in &self.sensors {
+            let d = s.domain.size();
+            digits.push((rest % d) as u32);
+            rest /= d;
+        }
+    }
+
+    pub fn encode(&self, digits: &[u32]) -> u64 {
+        digits
+            .iter()
+            .zip(&self.strides)
+            .map(|(&v, &st)| u64::from(v) * st)
+            .sum()
+    }
+
+    /// Whether a state satisfies every invariant, evaluated directly.
+    pub fn in_space(&self, digits: &[u32]) -> bool {
+        self.invariants.iter().all(|f| f.eval(digits))
+    }
+
+    /// The successor function: the states that `rule` can lead to from
+    /// `state` (whose condition is taken to hold), excluding `state` itself
+    /// and states outside the space. Every stage that needs transitions
+    /// goes through [`RuleKernel::successors`]; this is its convenient form.
+    pub fn rule_successors(&self, rule: &Rule, state: u64, in_space: impl Fn(u64) -> bool, out: &mut Vec<u64>) {
+        let k = RuleKernel::new(self, rule);
+        let mut scratch = Vec::new();
+        k.successors(state, in_space, &mut scratch, &mut |t| out.push(t));
+    }
+
+    /// All successors of an action in a state, deduplicated and sorted,
+    /// with rule conditions evaluated directly on the state's digits.
+    pub fn action_successors(&self, a: ActionId, state: u64, in_space: impl Fn(u64) -> bool + Copy) -> Vec<u64> {
+        let mut digits = Vec::new();
+        self.decode(state, &mut digits);
+        let mut out = Vec::new();
+        let mut scratch = Vec::new();
+        for r in &self.action(a).rules {
+            if r.cond.eval(&digits) {
+                RuleKernel::new(self, r).successors(state, in_space, &mut scratch, &mut |t| out.push(t));
+            }
+        }
+        out.sort_unstable();
+        out.dedup();
+        out
+    }
+
+    /// The set of valuations where `sensor`'s value is in `values`, built a
+    /// word or a run at a time rather than a bit at a time.
+    pub fn atom_set(&self, sensor: SensorId, values: &ValueSet) -> Bitset {
+        let n = self.n_valuations;
+        let stride = self.strides[sensor.idx()];
+        let d = self.sensors[sensor.idx()].domain.size();
+        let period = stride * d;
+        let mut b = Bitset::new(n);
+        if values.is_empty() {
+            return b;
+        }
+        if values.is_full() {
+            return Bitset::full(n);
+        }
+        if stride >= 64 {
+            let mut block = 0;
+            while block < n {
+                for v in values.iter() {
+                    let s = block + u64::from(v) * stride;
+                    b.set_range(s, s + stride);
+                }
+                block += period;
+            }
+            return b;
+        }
+        // A low sensor: the pattern repeats every lcm(period, 64) bits,
+        // which is a whole number of words; build one repetition and copy it.
+        let lcm = period / gcd(period, 64) * 64;
+        let prefix = lcm.min(n);
+        let (mut digit, mut within) = (0u64, 0u64);
+        for i in 0..prefix {
+            if values.contains(digit as u32) {
+                b.set(i);
+            }
+            within += 1;
+            if within == stride {
+                within = 0;
+                digit += 1;
+                if digit == d {
+                    digit = 0;
+                }
+            }
+        }
+        if prefix < n {
+            let rep = (lcm / 64) as usize;
+            let words = b.words_mut();
+            for i in rep..words.len() {
+                words[i] = words[i - rep];
+            }
+            // The copy may have set bits past the end in the last word.
+            let mut trimmed = Bitset::full(n);
+            trimmed.and_with(&b);
+            b = trimmed;
+        }
+        b
+    }
+
+    /// The set of valuations that satisfy a formula (invariants not applied).
+    pub fn eval_set(&self, f: &Formula) -> Bitset {
+        match f {
+            Formula::Const(true) => Bitset::full(self.n_valuations),
+            Formula::Const(false) => Bitset::new(self.n_valuations),
+            Formula::In(s, vs) => self.atom_set(*s, vs),
+            Formula::Not(g) => {
+                let mut b = self.eval_set(g);
+                b.negate();
+                b
+            }
+            Formula::And(fs) => {
+                let mut b = Bitset::full(self.n_valuations);
+                for g in fs {
+                    b.and_with(&self.eval_set(g));
+                }
+                b
+            }
+            Formula::Or(fs) => {
+                let mut b = Bitset::new(self.n_valuations);
+                for g in fs {
+                    b.or_with(&self.eval_set(g));
+                }
+                b
+            }
+            Formula::Implies(a, c) => {
+                let mut b = self.eval_set(a);
+                b.negate();
+                b.or_with(&self.eval_set(c));
+                b
+            }
+        }
+    }
+
+    /// The state space S: the valuations that satisfy every invariant.
+    pub fn space_set(&self) -> Bitset {
+        let mut b = Bitset::full(self.n_valuations);
+        for inv in &self.invariants {
+            b.and_with(&self.eval_set(inv));
+        }
+        b
+    }
+
+    /// A state as `name=value` pairs, for tables and messages.
+    pub fn state_text(&self, state: u64) -> String {
+        let mut digits = Vec::new();
+        self.decode(state, &mut digits);
+        self.sensors
+            .iter()
+            .zip(&digits)
+            .map(|(s, &v)| format!("{}={}", s.name, s.domain.label(v)))
+            .collect::<Vec<_>>()
+            .join(" ")
+    }
+
+    /// The state as a conjunction in the spec language.
+    pub fn state_formula(&self, state: u64) -> Formula {
+        let mut digits = Vec::new();
+        self.decode(state, &mut digits);
+        Formula::And(
+            digits
+                .iter()
+                .enumerate()
+                .map(|(i, &v)| Formula::In(SensorId(i as u32), ValueSet::single(self.sensors[i].domain.size(), v)))
+                .collect(),
+        )
+    }
+
+    /// A hash of the model's meaning (not its spans or comments), written
+    /// into RAN files so that verify can refuse a network for another spec.
+    pub fn spec_hash(&self) -> String {
+        let mut text = format!("spec {}\n", self.name);
+        for s in &self.sensors {
+            text.push_str(&format!("sensor {}: {}\n", s.name, s.domain.type_text()));
+        }
+        for inv in &self.invariants {
+            text.push_str(&format!("invariant {}\n", self.formula_text(inv)));
+        }
+        text.push_str(&format!("goal {}\n", self.formula_text(&self.goal)));
+        for a in &self.actions {
+            text.push_str(&format!("action {}\n", a.name));
+            for r in &a.rules {
+                text.push_str(&format!(
+                    "when {} then {}\n",
+                    self.formula_text(&r.cond),
+                    self.effects_text(&r.effects)
+                ));
+            }
+        }
+        format!("fnv1a64:{:016x}", fnv1a(text.as_bytes()))
+    }
+
+    /// A formula in spec-language syntax, with as few parentheses as the
+    /// precedence allows.
+    pub fn formula_text(&self, f: &Formula) -> String {
+        let mut out = String::new();
+        self.write_formula(f, 0, &mut out);
+        out
+    }
+
+    fn write_formula(&self, f: &Formula, ctx: u8, out: &mut String) {
+        // Precedence: 0 implies, 1 or, 2 and, 3 unary.
+        let (prec, text): (u8, Option<String>) = match f {
+            Formula::Const(b) => (3, Some(b.to_string())),
+            Formula::In(s, vs) => {
+                let t = self.atom_text(*s, vs);
+                let p = if t.contains(" | ") { 1 } else { 3 };
+                (p, Some(t))
+            }
+            Formula::Not(_) => (3, None),
+            Formula::And(_) => (2, None),
+            Formula::Or(_) => (1, None),
+            Formula::Implies(..) => (0, None),
+        };
+        let paren = prec < ctx;
+        if paren {
+            out.push('(');
+        }
+        match (f, text) {
+            (_, Some(t)) => out.push_str(&t),
+            (Formula::Not(g), None) => {
+                out.push('!');
+                self.write_formula(g, 3, out);
+            }
+            (Formula::And(fs), None) | (Formula::Or(fs), None) => {
+                let (sep, inner) = if matches!(f, Formula::And(_)) {
+                    (" & ", 3)
+                } else {
+                    (" | ", 2)
+                };
+                for (i, g) in fs.iter().enumerate() {
+                    if i > 0 {
+                        out.push_str(sep);
+                    }
+                    self.write_formula(g, inner, out);
+                }
+            }
+            (Formula::Implies(a, b), None) => {
+                self.write_formula(a, 1, out);
+                out.push_str(" => ");
+                self.write_formula(b, 0, out);
+            }
+            _ => unreachable!("every formula kind is handled above"),
+        }
+        if paren {
+            out.push(')');
+        }
+    }
+
+    /// `x in set` written the most readable way the language allows.
+    pub fn atom_text(&self, s: SensorId, vs: &ValueSet) -> String {
+        let sensor = &self.sensors[s.idx()];
+        let name = &sensor.name;
+        if vs.is_empty() {
+            return "false".into();
+        }
+        if vs.is_full() {
+            return "true".into();
+        }
+        let has = |v: u32| vs.contains(v);
+        match &sensor.domain {
+            Domain::Bool => {
+                if has(1) {
+                    name.clone()
+                } else {
+                    format!("!{name}")
+                }
+            }
+            Domain::Real => match (has(0), has(1), has(2)) {
+                (true, false, false) => format!("{name} < 0"),
+                (false, true, false) => format!("{name} = 0"),
+                (false, false, true) => format!("{name} > 0"),
+                (true, true, false) => format!("{name} <= 0"),
+                (false, true, true) => format!("{name} >= 0"),
+                _ => format!("{name} != 0"),
+            },
+            Domain::RealNonNeg => {
+                if has(0) {
+                    format!("{name} = 0")
+                } else {
+                    format!("{name} > 0")
+                }
+            }
+            Domain::Int { lo, hi } => {
+                let vals: Vec<i64> = vs.iter().map(|v| lo + i64::from(v)).collect();
+                let n = vals.len();
+                let contiguous = vals.windows(2).all(|w| w[1] == w[0] + 1);
+                if n == 1 {
+                    format!("{name} = {}", vals[0])
+                } else if vs.complement().len() == 1 {
+                    let missing = lo + i64::from(vs.complement().iter().next().unwrap_or(0));
+                    format!("{name} != {missing}")
+                } else if contiguous && vals[0] == *lo {
+                    format!("{name} <= {}", vals[n - 1])
+                } else if contiguous && vals[n - 1] == *hi {
+                    format!("{name} >= {}", vals[0])
+                } else if contiguous {
+                    format!("{name} in {}..{}", vals[0], vals[n - 1])
+                } else {
+                    let items: Vec<String> = vals.iter().map(|v| v.to_string()).collect();
+                    format!("{name} in {{{}}}", items.join(", "))
+                }
+            }
+        }
+    }
+
+    /// Effects written as in a rule's `then` part.
+    pub fn effects_text(&self, effects: &[Effect]) -> String {
+        effects
+            .iter()
+            .map(|e| {
+                if e.values.is_full() {
+                    format!("{} = *", self.sensors[e.sensor.idx()].name)
+                } else {
+                    self.atom_text(e.sensor, &e.values)
+                }
+            })
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+}
+
+/// A rule's effects prepared for enumerating successors without allocating:
+/// for each effect, the sensor's stride, domain size and allowed values.
+#[derive(Clone, Debug)]
+pub struct RuleKernel {
+    effects: Vec<(u64, u64, Vec<u64>)>,
+}
+
+impl RuleKernel {
+    pub fn new(model: &Model, rule: &Rule) -> RuleKernel {
+        RuleKernel {
+            effects: rule
+                .effects
+                .iter()
+                .map(|e| {
+                    let i = e.sensor.idx();
+                    (
+                        model.strides[i],
+                        model.sensors[i].domain.size(),
+                        e.values.iter().map(u64::from).collect(),
+                    )
+                })
+                .collect(),
+        }
+    }
+
+    /// Calls `emit` with every state that differs from `state` only in the
+    /// effects' sensors, takes allowed values there, differs from `state`,
+    /// and is in the space. `scratch` is reused between calls.
+    #[inline]
+    pub fn successors(
+        &self,
+        state: u64,
+        in_space: impl Fn(u64) -> bool,
+        scratch: &mut Vec<usize>,
+        emit: &mut impl FnMut(u64),
+    ) {
+        let effects = &self.effects;
+        if effects.iter().any(|(_, _, vals)| vals.is_empty()) {
+            return;
+        }
+        // The state with every effect sensor set to value 0.
+        let mut base = state;
+        for &(stride, size, _) in effects {
+            base -= (state / stride % size) * stride;
+        }
+        if let [(stride, _, vals)] = effects.as_slice() {
+            for &v in vals {
+                let next = base + v * stride;
+                if next != state && in_space(next) {
+                    emit(next);
+                }
+            }
+            return;
+        }
+        // An odometer over the product of the value lists.
+        scratch.clear();
+        scratch.resize(effects.len(), 0);
+        loop {
+            let next = base
+                + effects
+                    .iter()
+                    .zip(scratch.iter())
+                    .map(|((stride, _, vals), &p)| vals[p] * stride)
+                    .sum::<u64>();
+            if next != state && in_space(next) {
+                emit(next);
+            }
+            let mut k = 0;
+            loop {
+                if k == scratch.len() {
+                    return;
+                }
+                scratch[k] += 1;
+                if scratch[k] < effects[k].2.len() {
+                    break;
+                }
+                scratch[k] = 0;
+                k += 1;
+            }
+        }
+    }
+}
+
+fn gcd(a: u64, b: u64) -> u64 {
+    if b == 0 {
+        a
+    } else {
+        gcd(b, a % b)
+    }
+}
+
+pub fn fnv1a(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    h
+}

@@ -1,0 +1,252 @@
+//! Reflex action networks: the RAN file format (`ran/1`) and the meaning of
+//! a network. A RAN is a list of behaviours in priority order, highest
+//! first; a behaviour "does its action until its `until` formula holds",
+//! and is active where its stimulus holds and its `until` does not. In a
+//! non-goal state the first active behaviour fires. docs/semantics.md is
+//! the reference.
+
+use crate::diag::{Code, Diagnostic, Source, Span};
+use crate::model::{fnv1a, ActionId, Formula, Model};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+pub const RAN_FORMAT: &str = "ran/1";
+
+/// A RAN file as written to disk.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RanFile {
+    pub format: String,
+    pub spec: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub spec_hash: Option<String>,
+    pub behaviours: Vec<BehaviourEntry>,
+    /// Other fields are kept as they are (tools may add their own).
+    #[serde(flatten)]
+    pub extra: BTreeMap<String, serde_json::Value>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BehaviourEntry {
+    pub name: String,
+    pub action: String,
+    pub until: String,
+    pub stimulus: String,
+    #[serde(flatten)]
+    pub extra: BTreeMap<String, serde_json::Value>,
+}
+
+/// A behaviour resolved against a model.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Behaviour {
+    pub name: String,
+    pub action: ActionId,
+    pub until: Formula,
+    pub stimulus: Formula,
+}
+
+/// A network resolved against a model.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Ran {
+    pub behaviours: Vec<Behaviour>,
+}
+
+impl Ran {
+    /// Whether behaviour `b` is active in the state with these digits.
+    pub fn active(&self, b: usize, digits: &[u32]) -> bool {
+        let b = &self.behaviours[b];
+        b.stimulus.eval(digits) && !b.until.eval(digits)
+    }
+
+    /// The behaviour that fires in a state: the first active one. The
+    /// caller decides goal states (they are terminal). This is the one
+    /// per-state implementation of "which behaviour fires"; the executor
+    /// and the certificate checker use it.
+    pub fn firing(&self, digits: &[u32]) -> Option<usize> {
+        (0..self.behaviours.len()).find(|&b| self.active(b, digits))
+    }
+
+    /// Derived suppression edges: (higher, lower) when some state of the
+    /// space makes both active.
+    pub fn suppressions(&self, model: &Model) -> Vec<(usize, usize)> {
+        let space = model.space_set();
+        let active: Vec<_> = self
+            .behaviours
+            .iter()
+            .map(|b| {
+                let mut s = model.eval_set(&b.stimulus);
+                let mut u = model.eval_set(&b.until);
+                u.negate();
+                s.and_with(&u);
+                s.and_with(&space);
+                s
+            })
+            .collect();
+        let mut edges = Vec::new();
+        for i in 0..active.len() {
+            for j in i + 1..active.len() {
+                if active[i].intersects(&active[j]) {
+                    edges.push((i, j));
+                }
+            }
+        }
+        edges
+    }
+
+    /// A hash of the network's meaning, tying certificates to it.
+    pub fn hash(&self, model: &Model) -> String {
+        let mut text = String::new();
+        for b in &self.behaviours {
+            text.push_str(&format!(
+                "{}|{}|{}|{}\n",
+                b.name,
+                model.action(b.action).name,
+                model.formula_text(&b.until),
+                model.formula_text(&b.stimulus)
+            ));
+        }
+        format!("fnv1a64:{:016x}", fnv1a(text.as_bytes()))
+    }
+
+    pub fn to_file(&self, model: &Model) -> RanFile {
+        RanFile {
+            format: RAN_FORMAT.to_string(),
+            spec: model.name.clone(),
+            spec_hash: Some(model.spec_hash()),
+            behaviours: self
+                .behaviours
+                .iter()
+                .map(|b| BehaviourEntry {
+                    name: b.name.clone(),
+                    action: model.action(b.action).name.clone(),
+                    until: model.formula_text(&b.until),
+                    stimulus: model.formula_text(&b.stimulus),
+                    extra: BTreeMap::new(),
+                })
+                .collect(),
+            extra: BTreeMap::new(),
+        }
+    }
+}
+
+/// Reads a RAN file and resolves it against a model. Diagnostics point into
+/// the JSON text, at the formula's own characters where they can be found.
+pub fn load(model: &Model, src: &Source) -> Result<Ran, Vec<Diagnostic>> {
+    let file: RanFile = match serde_json::from_str(&src.text) {
+        Ok(f) => f,
+        Err(e) => {
+            let offset = offset_of(&src.text, e.line(), e.column());
+            let msg = e.to_string();
+            let msg = msg.split(" at line ").next().unwrap_or(&msg).to_string();
+            return Err(vec![Diagnostic::error(Code::Syntax, format!("invalid RAN file: {msg}"))
+                .with_label(Span::new(offset, offset + 1), "here")
+                .with_note(format!(
+                    "a RAN file is JSON: {{\"format\": \"{RAN_FORMAT}\", \"spec\": NAME, \"behaviours\": [{{\"name\", \"action\", \"until\", \"stimulus\"}}, ...]}}"
+                ))]);
+        }
+    };
+    let whole = Span::new(0, src.text.len().min(1));
+    let mut diags = Vec::new();
+    if file.format != RAN_FORMAT {
+        diags.push(
+            Diagnostic::error(Code::Syntax, format!("unsupported RAN format `{}`", file.format)).with_label(
+                find_span(&src.text, &file.format, 0).unwrap_or(whole),
+                format!("expected `{RAN_FORMAT}`"),
+            ),
+        );
+        return Err(diags);
+    }
+    if file.spec != model.name {
+        diags.push(
+            Diagnostic::error(
+                Code::Unknown,
+                format!("this network is for spec `{}`, not `{}`", file.spec, model.name),
+            )
+            .with_label(find_span(&src.text, &file.spec, 0).unwrap_or(whole), "spec name"),
+        );
+        return Err(diags);
+    }
+    if let Some(h) = &file.spec_hash {
+        let now = model.spec_hash();
+        if *h != now {
+            diags.push(
+                Diagnostic::error(Code::Unknown, "the spec has changed since this network was made")
+                    .with_label(find_span(&src.text, h, 0).unwrap_or(whole), format!("the spec's hash is now `{now}`"))
+                    .with_note("help: compile the spec again, or delete `spec_hash` to verify the network against the spec as it is"),
+            );
+            return Err(diags);
+        }
+    }
+    let mut seen: BTreeMap<String, usize> = BTreeMap::new();
+    let mut behaviours = Vec::new();
+    let mut ok = true;
+    for entry in &file.behaviours {
+        let action_span = next_span(&src.text, &entry.action, &mut seen).unwrap_or(whole);
+        let action = crate::spec::check::resolve_action(model, &entry.action, action_span, &mut diags);
+        let mut formula = |text: &str, diags: &mut Vec<Diagnostic>| {
+            let at = next_span(&src.text, text, &mut seen);
+            let mut local = Vec::new();
+            let f = crate::spec::formula_for(model, text, &mut local);
+            for mut d in local {
+                for l in &mut d.labels {
+                    l.span = match at {
+                        // The string is in the file verbatim: shift the span.
+                        Some(s) => Span::new(s.start + l.span.start, s.start + l.span.end),
+                        None => whole,
+                    };
+                }
+                d.message = format!("in behaviour `{}`: {}", entry.name, d.message);
+                diags.push(d);
+            }
+            f
+        };
+        let until = formula(&entry.until, &mut diags);
+        let stimulus = formula(&entry.stimulus, &mut diags);
+        match (action, until, stimulus) {
+            (Some(action), Some(until), Some(stimulus)) => behaviours.push(Behaviour {
+                name: entry.name.clone(),
+                action,
+                until,
+                stimulus,
+            }),
+            _ => ok = false,
+        }
+    }
+    if file.behaviours.len() > usize::from(u16::MAX) - 1 {
+        diags.push(Diagnostic::error(Code::TooLarge, "more than 65534 behaviours").with_label(whole, "too many"));
+        ok = false;
+    }
+    if ok && !diags.iter().any(|d| d.is_error()) {
+        Ok(Ran { behaviours })
+    } else {
+        Err(diags)
+    }
+}
+
+fn offset_of(text: &str, line: usize, column: usize) -> usize {
+    let mut off = 0;
+    for (i, l) in text.split_inclusive('\n').enumerate() {
+        if i + 1 == line {
+            return (off + column.saturating_sub(1)).min(text.len());
+        }
+        off += l.len();
+    }
+    text.len()
+}
+
+/// The span of the `n`-th JSON string literal whose content is `s` written
+/// verbatim (no escapes), pointing at the content.
+fn find_span(text: &str, s: &str, n: usize) -> Option<Span> {
+    let needle = format!("\"{s}\"");
+    if serde_json::to_string(s).ok()? != needle {
+        return None;
+    }
+    let start = text.match_indices(&needle).nth(n)?.0 + 1;
+    Some(Span::new(start, start + s.len()))
+}
+
+fn next_span(text: &str, s: &str, seen: &mut BTreeMap<String, usize>) -> Option<Span> {
+    let n = seen.entry(s.to_string()).or_insert(0);
+    let r = find_span(text, s, *n);
+    *n += 1;
+    r
+}

@@ -1,0 +1,662 @@
+//! The checker: resolves names, types values, and lowers the syntax tree
+//! into the typed [`Model`], reporting every problem it finds.
+
+use super::ast::{self, CmpOp, EffectKind, Expr, Item, Lit, LitS, Test, TypeExpr};
+use crate::diag::{suggest, Code, Diagnostic, Span};
+use crate::model::{Action, ActionId, Domain, Effect, Formula, Model, Origin, Rule, Sensor, SensorId, ValueSet};
+use std::collections::BTreeMap;
+
+/// Checker options; each has a default and a range.
+#[derive(Clone, Debug)]
+pub struct CheckOptions {
+    /// The largest number of valuations (product of the sensors' domain
+    /// sizes) the checker builds a state space for. Default 2^26 =
+    /// 67 108 864; range 1 to 2^32 (state indices are 32-bit in the verifier).
+    pub max_states: u64,
+}
+
+pub const DEFAULT_MAX_STATES: u64 = 1 << 26;
+pub const HARD_MAX_STATES: u64 = 1 << 32;
+
+impl Default for CheckOptions {
+    fn default() -> Self {
+        CheckOptions {
+            max_states: DEFAULT_MAX_STATES,
+        }
+    }
+}
+
+pub fn check(
+    file: &ast::SpecFile,
+    source_name: &str,
+    opts: &CheckOptions,
+    diags: &mut Vec<Diagnostic>,
+) -> Option<Model> {
+    let errors_before = diags.iter().filter(|d| d.is_error()).count();
+    let mut sensors: Vec<Sensor> = Vec::new();
+    let mut sensor_decl_spans: BTreeMap<String, Span> = BTreeMap::new();
+    let mut ty_spans: Vec<Span> = Vec::new();
+
+    for item in &file.items {
+        if let Item::Sensor(sd) = item {
+            if let Some(prev) = sensor_decl_spans.get(&sd.name.name) {
+                diags.push(
+                    Diagnostic::error(Code::Duplicate, format!("sensor `{}` is declared twice", sd.name.name))
+                        .with_label(sd.name.span, "declared again here")
+                        .with_secondary(*prev, "first declared here"),
+                );
+                continue;
+            }
+            let domain = match sd.ty {
+                TypeExpr::Bool => Domain::Bool,
+                TypeExpr::Real => Domain::Real,
+                TypeExpr::RealNonNeg => Domain::RealNonNeg,
+                TypeExpr::Range(lo, hi) => {
+                    if lo > hi {
+                        diags.push(
+                            Diagnostic::error(Code::EmptyRange, format!("the range {lo}..{hi} is empty"))
+                                .with_label(sd.ty_span, "the lower bound exceeds the upper bound")
+                                .with_note(format!("help: write `{hi}..{lo}`")),
+                        );
+                        continue;
+                    }
+                    Domain::Int { lo, hi }
+                }
+            };
+            sensor_decl_spans.insert(sd.name.name.clone(), sd.name.span);
+            sensors.push(Sensor {
+                name: sd.name.name.clone(),
+                domain,
+                is_virtual: sd.is_virtual,
+                span: sd.name.span,
+            });
+            ty_spans.push(sd.ty_span);
+        }
+    }
+
+    // The size of the state space, computed without overflow.
+    let n_valuations: u128 = sensors
+        .iter()
+        .fold(1u128, |acc, s| acc.saturating_mul(u128::from(s.domain.size())));
+    let limit = opts.max_states.min(HARD_MAX_STATES);
+    let too_large = n_valuations > u128::from(limit);
+    if too_large {
+        let widest = (0..sensors.len()).max_by_key(|&i| sensors[i].domain.size());
+        let shown = if n_valuations == u128::MAX {
+            "more than 10^38".to_string()
+        } else {
+            n_valuations.to_string()
+        };
+        let mut d = Diagnostic::error(
+            Code::TooLarge,
+            format!("the state space has {shown} valuations, more than the limit of {limit}"),
+        );
+        if let Some(i) = widest {
+            d = d.with_label(
+                ty_spans[i],
+                format!("this sensor alone has {} values", sensors[i].domain.size()),
+            );
+        }
+        d = d.with_note(format!(
+            "help: raise the limit with `--max-states N` (at most {HARD_MAX_STATES}), or abstract the sensor more coarsely"
+        ));
+        diags.push(d);
+    }
+
+    let mut strides = Vec::with_capacity(sensors.len());
+    let mut acc: u64 = 1;
+    for s in &sensors {
+        strides.push(acc);
+        acc = acc.saturating_mul(s.domain.size());
+    }
+
+    let mut lower = Lowerer {
+        sensors: &sensors,
+        diags: &mut *diags,
+        used: vec![false; sensors.len()],
+    };
+
+    let mut invariants = Vec::new();
+    let mut invariant_spans = Vec::new();
+    let mut goal: Option<(Formula, Span)> = None;
+    for item in &file.items {
+        match item {
+            Item::Invariant(e, span) => {
+                if let Some(f) = lower.formula(e) {
+                    invariants.push(f);
+                    invariant_spans.push(*span);
+                }
+            }
+            Item::Goal(e, span) => {
+                let f = lower.formula(e);
+                if let Some((_, first)) = &goal {
+                    lower.diags.push(
+                        Diagnostic::error(Code::Goal, "a second goal")
+                            .with_label(*span, "the spec has a goal already")
+                            .with_secondary(*first, "first goal here")
+                            .with_note("help: combine the goals with `&` or `|` into one formula"),
+                    );
+                } else if let Some(f) = f {
+                    goal = Some((f, *span));
+                } else {
+                    goal = Some((Formula::Const(false), *span));
+                }
+            }
+            _ => {}
+        }
+    }
+
+    // Actions first, then events join the actions they happen during.
+    let mut actions: Vec<Action> = Vec::new();
+    let mut names: BTreeMap<String, Span> = BTreeMap::new();
+    for item in &file.items {
+        if let Item::Action(ad) = item {
+            if let Some(prev) = names.get(&ad.name.name) {
+                lower.diags.push(
+                    Diagnostic::error(Code::Duplicate, format!("action `{}` is declared twice", ad.name.name))
+                        .with_label(ad.name.span, "declared again here")
+                        .with_secondary(*prev, "first declared here"),
+                );
+                continue;
+            }
+            names.insert(ad.name.name.clone(), ad.name.span);
+            let rules = ad
+                .rules
+                .iter()
+                .flatten()
+                .filter_map(|r| lower.rule(r, Origin::Action))
+                .collect();
+            actions.push(Action {
+                name: ad.name.name.clone(),
+                rules,
+                to_learn: ad.rules.is_none(),
+                span: ad.name.span,
+            });
+        }
+    }
+    for item in &file.items {
+        if let Item::Event(ev) = item {
+            if let Some(prev) = names.get(&ev.name.name) {
+                lower.diags.push(
+                    Diagnostic::error(
+                        Code::Duplicate,
+                        format!("the name `{}` is declared twice", ev.name.name),
+                    )
+                    .with_label(ev.name.span, "event declared here")
+                    .with_secondary(*prev, "the name is taken here"),
+                );
+                continue;
+            }
+            names.insert(ev.name.name.clone(), ev.name.span);
+            let rules: Vec<Rule> = ev
+                .rules
+                .iter()
+                .filter_map(|r| lower.rule(r, Origin::Event(ev.name.name.clone())))
+                .collect();
+            let mut seen: Vec<&str> = Vec::new();
+            for target in &ev.during {
+                let Some(ai) = actions.iter().position(|a| a.name == target.name) else {
+                    let mut d = Diagnostic::error(Code::Unknown, format!("unknown action `{}`", target.name))
+                        .with_label(target.span, "no action has this name");
+                    if let Some(s) = suggest(&target.name, actions.iter().map(|a| a.name.as_str())) {
+                        d = d.with_note(format!("help: did you mean `{s}`?"));
+                    }
+                    lower.diags.push(d);
+                    continue;
+                };
+                if seen.contains(&target.name.as_str()) {
+                    lower.diags.push(
+                        Diagnostic::warning(Code::Duplicate, format!("`{}` is listed twice", target.name))
+                            .with_label(target.span, "listed again here"),
+                    );
+                    continue;
+                }
+                seen.push(&target.name);
+                actions[ai].rules.extend(rules.iter().cloned());
+            }
+        }
+    }
+
+    let used = std::mem::take(&mut lower.used);
+    drop(lower);
+
+    if goal.is_none() {
+        let span = file.name.as_ref().map(|n| n.span).unwrap_or_default();
+        diags.push(
+            Diagnostic::error(Code::Goal, "the spec has no goal")
+                .with_label(span, "this spec needs a `goal FORMULA`")
+                .with_note("help: add a line such as `goal goal_dist = 0 & carrying`"),
+        );
+    }
+
+    for a in &actions {
+        if a.to_learn && a.rules.is_empty() {
+            diags.push(
+                Diagnostic::warning(Code::NoRules, format!("action `{}` has no rules", a.name))
+                    .with_label(a.span, "declared without rules")
+                    .with_note("`ranc learn` fills in the rules of actions declared without braces"),
+            );
+        }
+    }
+    for (i, s) in sensors.iter().enumerate() {
+        if !used[i] {
+            diags.push(
+                Diagnostic::warning(Code::UnusedSensor, format!("sensor `{}` is never used", s.name))
+                    .with_label(s.span, "no formula or effect mentions it")
+                    .with_note("an unused sensor multiplies the state space without changing any behaviour"),
+            );
+        }
+    }
+
+    let errors_now = diags.iter().filter(|d| d.is_error()).count();
+    if errors_now > errors_before || too_large {
+        return None;
+    }
+    let (goal, goal_span) = goal?;
+    let model = Model {
+        name: file.name.as_ref().map(|n| n.name.clone()).unwrap_or_default(),
+        source: source_name.to_string(),
+        sensors,
+        invariants,
+        goal,
+        actions,
+        strides,
+        n_valuations: n_valuations as u64,
+    };
+
+    // Checks that need the state space.
+    let space = model.space_set();
+    if space.is_empty() {
+        let mut d = Diagnostic::error(Code::EmptySpace, "the invariants exclude every state");
+        for (k, s) in invariant_spans.iter().enumerate() {
+            d = if k == 0 {
+                d.with_label(*s, "no valuation satisfies all invariants")
+            } else {
+                d.with_secondary(*s, "")
+            };
+        }
+        diags.push(d);
+        return None;
+    }
+    let mut goal_set = model.eval_set(&model.goal);
+    goal_set.and_with(&space);
+    if goal_set.is_empty() {
+        diags.push(
+            Diagnostic::error(Code::GoalUnsatisfiable, "no state satisfies the goal")
+                .with_label(goal_span, "unsatisfiable within the invariants"),
+        );
+        return None;
+    }
+    for a in &model.actions {
+        for r in &a.rules {
+            let mut cond = model.eval_set(&r.cond);
+            cond.and_with(&space);
+            let what = match &r.origin {
+                Origin::Action => format!("this rule of `{}`", a.name),
+                Origin::Event(e) => format!("this rule of event `{e}` (during `{}`)", a.name),
+            };
+            if cond.is_empty() {
+                diags.push(
+                    Diagnostic::warning(Code::DeadRule, "a rule whose condition no state satisfies")
+                        .with_label(r.span, format!("{what} can never apply")),
+                );
+                continue;
+            }
+            let mut out = Vec::new();
+            let changes = cond.ones().any(|s| {
+                out.clear();
+                model.rule_successors(r, s, |t| space.get(t), &mut out);
+                !out.is_empty()
+            });
+            if !changes {
+                diags.push(
+                    Diagnostic::warning(Code::NoChange, "a rule that can never change the state")
+                        .with_label(r.span, format!("{what} leads nowhere"))
+                        .with_note(
+                            "its effects already hold wherever its condition holds, or lead outside the invariants",
+                        ),
+                );
+            }
+        }
+    }
+    Some(model)
+}
+
+/// Lowers formulas and effects against a sensor table.
+pub struct Lowerer<'a> {
+    pub sensors: &'a [Sensor],
+    pub diags: &'a mut Vec<Diagnostic>,
+    pub used: Vec<bool>,
+}
+
+impl<'a> Lowerer<'a> {
+    pub fn new(sensors: &'a [Sensor], diags: &'a mut Vec<Diagnostic>) -> Lowerer<'a> {
+        Lowerer {
+            sensors,
+            diags,
+            used: vec![false; sensors.len()],
+        }
+    }
+
+    fn resolve(&mut self, id: &ast::Ident) -> Option<SensorId> {
+        match self.sensors.iter().position(|s| s.name == id.name) {
+            Some(i) => {
+                self.used[i] = true;
+                Some(SensorId(i as u32))
+            }
+            None => {
+                let mut d = Diagnostic::error(Code::Unknown, format!("unknown sensor `{}`", id.name))
+                    .with_label(id.span, "not declared");
+                if let Some(s) = suggest(&id.name, self.sensors.iter().map(|s| s.name.as_str())) {
+                    d = d.with_note(format!("help: did you mean `{s}`?"));
+                }
+                self.diags.push(d);
+                None
+            }
+        }
+    }
+
+    /// Lowers a formula; `None` when it had errors (all reported).
+    pub fn formula(&mut self, e: &Expr) -> Option<Formula> {
+        Some(match e {
+            Expr::Const(b, _) => Formula::Const(*b),
+            Expr::Paren(inner, _) => return self.formula(inner),
+            Expr::Not(inner, _) => Formula::Not(Box::new(self.formula(inner)?)),
+            Expr::And(xs) | Expr::Or(xs) => {
+                let parts: Vec<Option<Formula>> = xs.iter().map(|x| self.formula(x)).collect();
+                let parts: Option<Vec<Formula>> = parts.into_iter().collect();
+                if matches!(e, Expr::And(_)) {
+                    Formula::And(parts?)
+                } else {
+                    Formula::Or(parts?)
+                }
+            }
+            Expr::Implies(a, b) => {
+                let (a, b) = (self.formula(a), self.formula(b));
+                Formula::Implies(Box::new(a?), Box::new(b?))
+            }
+            Expr::Atom { sensor, test, span } => {
+                let id = self.resolve(sensor)?;
+                let vs = self.test(id, test, *span)?;
+                self.warn_trivial(id, &vs, *span);
+                Formula::In(id, vs)
+            }
+        })
+    }
+
+    fn warn_trivial(&mut self, id: SensorId, vs: &ValueSet, span: Span) {
+        if vs.is_empty() || (vs.is_full() && self.sensors[id.idx()].domain != Domain::Bool) {
+            let what = if vs.is_empty() { "no value" } else { "every value" };
+            self.diags.push(
+                Diagnostic::warning(
+                    Code::Trivial,
+                    format!("{what} of `{}` satisfies this test", self.sensors[id.idx()].name),
+                )
+                .with_label(span, format!("always {}", vs.is_full()))
+                .with_note(format!(
+                    "`{}` is of type `{}`",
+                    self.sensors[id.idx()].name,
+                    self.sensors[id.idx()].domain.type_text()
+                )),
+            );
+        }
+    }
+
+    fn rule(&mut self, r: &ast::Rule, origin: Origin) -> Option<Rule> {
+        let cond = self.formula(&r.cond);
+        let mut effects: Vec<Effect> = Vec::new();
+        let mut effect_spans: Vec<Span> = Vec::new();
+        let mut ok = true;
+        for eff in &r.effects {
+            let Some(id) = self.resolve(&eff.sensor) else {
+                ok = false;
+                continue;
+            };
+            if let Some(k) = effects.iter().position(|e| e.sensor == id) {
+                self.diags.push(
+                    Diagnostic::error(
+                        Code::EffectTwice,
+                        format!("sensor `{}` is named twice in one rule's effects", eff.sensor.name),
+                    )
+                    .with_label(eff.span, "named again here")
+                    .with_secondary(effect_spans[k], "first named here")
+                    .with_note("help: give the sensor's possible next values in one effect, e.g. `x in {1, 2}`"),
+                );
+                ok = false;
+                continue;
+            }
+            let domain = &self.sensors[id.idx()].domain;
+            let values = match &eff.kind {
+                EffectKind::Any => Some(ValueSet::full(domain.size())),
+                EffectKind::NotHolds => {
+                    if *domain == Domain::Bool {
+                        Some(ValueSet::single(2, 0))
+                    } else {
+                        self.diags.push(self.not_bool(id, eff.span));
+                        None
+                    }
+                }
+                EffectKind::Test(t) => self.test(id, t, eff.span),
+            };
+            match values {
+                Some(values) => {
+                    if values.is_empty() {
+                        self.warn_trivial(id, &values, eff.span);
+                    }
+                    effects.push(Effect { sensor: id, values });
+                    effect_spans.push(eff.span);
+                }
+                None => ok = false,
+            }
+        }
+        if !ok {
+            return None;
+        }
+        Some(Rule {
+            cond: cond?,
+            effects,
+            origin,
+            span: r.span,
+        })
+    }
+
+    fn not_bool(&self, id: SensorId, span: Span) -> Diagnostic {
+        let s = &self.sensors[id.idx()];
+        let hint = match s.domain {
+            Domain::Int { lo, .. } => format!("help: compare it with a value, e.g. `{} != {lo}`", s.name),
+            _ => format!("help: compare it with 0, e.g. `{} > 0`", s.name),
+        };
+        Diagnostic::error(
+            Code::TypeMismatch,
+            format!("`{}` is of type `{}`, not bool", s.name, s.domain.type_text()),
+        )
+        .with_label(span, "a bare name (or `!name`) tests a bool sensor")
+        .with_note(hint)
+    }
+
+    /// The value set a test denotes on one sensor.
+    fn test(&mut self, id: SensorId, t: &Test, span: Span) -> Option<ValueSet> {
+        let sensor = &self.sensors[id.idx()];
+        let domain = sensor.domain.clone();
+        let size = domain.size();
+        match t {
+            Test::Holds => {
+                if domain == Domain::Bool {
+                    Some(ValueSet::single(2, 1))
+                } else {
+                    let d = self.not_bool(id, span);
+                    self.diags.push(d);
+                    None
+                }
+            }
+            Test::Cmp(op, lit) => {
+                let v = self.value(id, lit, matches!(op, CmpOp::Eq | CmpOp::Ne))?;
+                if domain == Domain::Bool && !matches!(op, CmpOp::Eq | CmpOp::Ne) {
+                    self.diags.push(
+                        Diagnostic::error(
+                            Code::TypeMismatch,
+                            format!("bool sensor `{}` has no order", sensor.name),
+                        )
+                        .with_label(span, format!("`{}` needs a number", op.text()))
+                        .with_note("help: use `=`, `!=`, or the name alone"),
+                    );
+                    return None;
+                }
+                // `v` is the literal as a position on the sensor's number line.
+                let pos = |k: u32| position(&domain, k);
+                Some(ValueSet::from_fn(size, |k| {
+                    let p = pos(k);
+                    match op {
+                        CmpOp::Eq => p == v,
+                        CmpOp::Ne => p != v,
+                        CmpOp::Lt => p < v,
+                        CmpOp::Le => p <= v,
+                        CmpOp::Gt => p > v,
+                        CmpOp::Ge => p >= v,
+                    }
+                }))
+            }
+            Test::InRange(lo, hi) => {
+                if !matches!(domain, Domain::Int { .. }) {
+                    self.diags.push(self.range_not_int(id, span));
+                    return None;
+                }
+                let a = self.value(id, lo, true)?;
+                let b = self.value(id, hi, true)?;
+                if a > b {
+                    self.diags.push(
+                        Diagnostic::error(Code::EmptyRange, "the range is empty")
+                            .with_label(lo.span.to(hi.span), "the lower bound exceeds the upper bound"),
+                    );
+                    return None;
+                }
+                Some(ValueSet::from_fn(size, |k| {
+                    let p = position(&domain, k);
+                    a <= p && p <= b
+                }))
+            }
+            Test::InSet(lits) => {
+                if matches!(domain, Domain::Real | Domain::RealNonNeg) {
+                    self.diags.push(self.range_not_int(id, span));
+                    return None;
+                }
+                let mut vs = ValueSet::empty(size);
+                let mut ok = true;
+                for l in lits {
+                    match self.value(id, l, true) {
+                        Some(v) => {
+                            if let Some(k) = (0..size as u32).find(|&k| position(&domain, k) == v) {
+                                vs.insert(k);
+                            }
+                        }
+                        None => ok = false,
+                    }
+                }
+                ok.then_some(vs)
+            }
+        }
+    }
+
+    fn range_not_int(&self, id: SensorId, span: Span) -> Diagnostic {
+        let s = &self.sensors[id.idx()];
+        Diagnostic::error(
+            Code::TypeMismatch,
+            format!(
+                "`in` needs an integer sensor; `{}` is of type `{}`",
+                s.name,
+                s.domain.type_text()
+            ),
+        )
+        .with_label(span, "not an integer sensor")
+        .with_note(match s.domain {
+            Domain::Bool => format!("help: write `{}` or `!{}`", s.name, s.name),
+            _ => format!("help: compare it with 0, e.g. `{} != 0`", s.name),
+        })
+    }
+
+    /// Checks a literal against the sensor's type; returns its position on
+    /// the number line used by [`position`]. `exact` asks that the value be
+    /// in the domain (for `=`, `!=`, `in`).
+    fn value(&mut self, id: SensorId, lit: &LitS, exact: bool) -> Option<i64> {
+        let s = &self.sensors[id.idx()];
+        match (&s.domain, &lit.lit) {
+            (Domain::Bool, Lit::Bool(b)) => Some(i64::from(*b)),
+            (Domain::Bool, Lit::Int(i)) => {
+                self.diags.push(
+                    Diagnostic::error(
+                        Code::TypeMismatch,
+                        format!("`{}` is bool, but is compared with `{i}`", s.name),
+                    )
+                    .with_label(lit.span, "expected `true` or `false`")
+                    .with_note(format!("help: write `{}` or `!{}`", s.name, s.name)),
+                );
+                None
+            }
+            (Domain::Int { lo, hi }, Lit::Int(i)) => {
+                if exact && (*i < *lo || *i > *hi) {
+                    self.diags.push(
+                        Diagnostic::error(Code::OutOfDomain, format!("{i} is outside the domain of `{}`", s.name))
+                            .with_label(lit.span, format!("`{}` takes values {lo}..{hi}", s.name)),
+                    );
+                    return None;
+                }
+                Some(*i)
+            }
+            (Domain::Real | Domain::RealNonNeg, Lit::Int(0)) => Some(0),
+            (Domain::Real | Domain::RealNonNeg, Lit::Int(i)) => {
+                self.diags.push(
+                    Diagnostic::error(
+                        Code::RealNotZero,
+                        format!("real sensor `{}` is compared with {i}", s.name),
+                    )
+                    .with_label(lit.span, "real sensors are compared with 0 only")
+                    .with_note(
+                        "a real sensor is abstracted to its sign (-, 0, +), so only comparisons with 0 have a meaning",
+                    ),
+                );
+                None
+            }
+            (d, Lit::Bool(b)) => {
+                self.diags.push(
+                    Diagnostic::error(
+                        Code::TypeMismatch,
+                        format!(
+                            "`{}` is of type `{}`, but is compared with `{b}`",
+                            s.name,
+                            d.type_text()
+                        ),
+                    )
+                    .with_label(lit.span, "expected a number"),
+                );
+                None
+            }
+        }
+    }
+}
+
+/// A domain value's place on the number line that comparisons use: the
+/// integer itself, 0/1 for bools, and -1/0/+1 for the sign classes of reals.
+fn position(d: &Domain, k: u32) -> i64 {
+    match d {
+        Domain::Bool => i64::from(k),
+        Domain::Int { lo, .. } => lo + i64::from(k),
+        Domain::Real => i64::from(k) - 1,
+        Domain::RealNonNeg => i64::from(k),
+    }
+}
+
+/// Resolves an action name for RAN files and other consumers.
+pub fn resolve_action(model: &Model, id: &str, span: Span, diags: &mut Vec<Diagnostic>) -> Option<ActionId> {
+    match model.action_by_name(id) {
+        Some(a) => Some(a),
+        None => {
+            let mut d = Diagnostic::error(Code::Unknown, format!("unknown action `{id}`"))
+                .with_label(span, "not an action of the spec");
+            if let Some(s) = suggest(id, model.actions.iter().map(|a| a.name.as_str())) {
+                d = d.with_note(format!("help: did you mean `{s}`?"));
+            }
+            diags.push(d);
+            None
+        }
+    }
+}

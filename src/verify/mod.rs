@@ -1,0 +1,787 @@
+//! The independent verifier: decides, by explicit-state search over every
+//! abstract state, whether a RAN leads a spec's system to its goal.
+//!
+//! **Invariant:** nothing here calls the compiler. The verifier re-derives
+//! the closed loop from the network and the spec alone: bitsets for the
+//! formulas, the model's successor function for the transitions.
+
+pub mod cert;
+pub mod render;
+
+use crate::bitset::Bitset;
+use crate::model::{Model, RuleKernel};
+use crate::ran::Ran;
+use rayon::prelude::*;
+use serde::Serialize;
+use std::collections::HashMap;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// Verifier options; each has a default and a range.
+#[derive(Clone, Debug)]
+pub struct VerifyOptions {
+    /// Refuse specs with more valuations than this. Default 2^26; range 1
+    /// to 2^32.
+    pub max_states: u64,
+    /// Stop with [`StopReason::TimeLimit`] after this long. Default: none.
+    pub time_limit: Option<Duration>,
+    /// How many counterexamples to build at most (one per failing region).
+    /// Default 1; range 1 to any.
+    pub max_counterexamples: usize,
+}
+
+impl Default for VerifyOptions {
+    fn default() -> Self {
+        VerifyOptions {
+            max_states: crate::spec::DEFAULT_MAX_STATES,
+            time_limit: None,
+            max_counterexamples: 1,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Verdict {
+    /// From every state every path reaches the goal.
+    Strong,
+    /// From every state the goal stays reachable (strong-cyclic).
+    Fair,
+    /// A non-goal state where no behaviour is active.
+    Uncovered,
+    /// The firing action has no successor.
+    Stuck,
+    /// States the loop cannot leave, none of them a goal.
+    Trap,
+}
+
+impl Verdict {
+    pub fn is_pass(self) -> bool {
+        matches!(self, Verdict::Strong | Verdict::Fair)
+    }
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Verdict::Strong => "strong",
+            Verdict::Fair => "fair",
+            Verdict::Uncovered => "uncovered",
+            Verdict::Stuck => "stuck",
+            Verdict::Trap => "trap",
+        }
+    }
+}
+
+/// Why the verifier stopped without a verdict.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(tag = "reason", rename_all = "snake_case")]
+pub enum StopReason {
+    StateLimit { n_valuations: u64, limit: u64 },
+    TimeLimit { seconds: f64, phase: String },
+    TransitionLimit { limit: u64 },
+}
+
+impl std::fmt::Display for StopReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            StopReason::StateLimit { n_valuations, limit } => write!(
+                f,
+                "the spec has {n_valuations} valuations, more than the state limit of {limit} (raise it with --max-states)"
+            ),
+            StopReason::TimeLimit { seconds, phase } => {
+                write!(f, "the time limit of {seconds} s was reached during {phase} (raise it with --timeout)")
+            }
+            StopReason::TransitionLimit { limit } => {
+                write!(f, "the closed loop has more than {limit} transitions, more than the verifier can index")
+            }
+        }
+    }
+}
+
+/// What a counterexample shows.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CexKind {
+    Uncovered,
+    Stuck,
+    Trap,
+    /// A loop among non-goal states (what makes a network fair, not strong).
+    Cycle,
+}
+
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+pub struct Step {
+    pub state: u64,
+    /// The firing behaviour, if any (none in goal or uncovered states).
+    pub behaviour: Option<usize>,
+}
+
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+pub struct Counterexample {
+    pub kind: CexKind,
+    /// The path: each step's state and the behaviour that fires in it.
+    pub steps: Vec<Step>,
+    /// For a lasso: the index of the step the last step returns to.
+    pub loop_start: Option<usize>,
+    /// How many states the failing region has.
+    pub region_states: u64,
+    /// The region as formulas (a cover by conjunctions), when small enough.
+    pub region: Vec<String>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Report {
+    pub verdict: Verdict,
+    pub n_valuations: u64,
+    pub n_states: u64,
+    pub n_goal: u64,
+    pub n_transitions: u64,
+    pub n_uncovered: u64,
+    pub n_stuck: u64,
+    /// States from which the goal cannot be reached.
+    pub n_unreachable: u64,
+    /// States from which some path avoids the goal forever (not strong).
+    pub n_not_strong: u64,
+    /// The largest rank of the certificate (0 when there is none).
+    pub max_rank: u32,
+    /// Sum of the ranks over all states (strong ranks are worst-case steps).
+    pub sum_rank: u64,
+    pub counterexamples: Vec<Counterexample>,
+    #[serde(skip)]
+    pub ranks: Vec<u32>,
+    pub timings_ms: Vec<(String, f64)>,
+}
+
+pub const NO_RANK: u32 = u32::MAX;
+const UNCOVERED: u16 = u16::MAX - 1;
+const NOT_FIRING: u16 = u16::MAX;
+
+/// The closed loop as a graph in compressed sparse rows.
+struct Graph {
+    off: Vec<u32>,
+    dst: Vec<u32>,
+}
+
+impl Graph {
+    #[inline]
+    fn succ(&self, s: usize) -> &[u32] {
+        &self.dst[self.off[s] as usize..self.off[s + 1] as usize]
+    }
+}
+
+struct Clock {
+    start: Instant,
+    limit: Option<Duration>,
+    phase_start: Instant,
+    timings: Vec<(String, f64)>,
+}
+
+impl Clock {
+    fn check(&self, phase: &str) -> Result<(), StopReason> {
+        match self.limit {
+            Some(l) if self.start.elapsed() > l => Err(StopReason::TimeLimit {
+                seconds: l.as_secs_f64(),
+                phase: phase.to_string(),
+            }),
+            _ => Ok(()),
+        }
+    }
+    fn lap(&mut self, phase: &str) -> Result<(), StopReason> {
+        let now = Instant::now();
+        self.timings
+            .push((phase.to_string(), (now - self.phase_start).as_secs_f64() * 1000.0));
+        self.phase_start = now;
+        self.check(phase)
+    }
+    fn expired(&self) -> bool {
+        self.limit.is_some_and(|l| self.start.elapsed() > l)
+    }
+}
+
+/// Verifies a network against a spec over every abstract state.
+pub fn verify(model: &Model, ran: &Ran, opts: &VerifyOptions) -> Result<Report, StopReason> {
+    let limit = opts.max_states.min(crate::spec::HARD_MAX_STATES);
+    if model.n_valuations > limit {
+        return Err(StopReason::StateLimit {
+            n_valuations: model.n_valuations,
+            limit,
+        });
+    }
+    let mut clock = Clock {
+        start: Instant::now(),
+        limit: opts.time_limit,
+        phase_start: Instant::now(),
+        timings: Vec::new(),
+    };
+    let n = model.n_valuations as usize;
+
+    // Phase 1: the state space, the goal and the firing behaviour of every
+    // state, with bitset operations a word at a time.
+    let space = model.space_set();
+    let mut goal = model.eval_set(&model.goal);
+    goal.and_with(&space);
+    let firing = firing_table(model, ran, &space, &goal);
+    clock.lap("formulas")?;
+
+    // Phase 2: the closed loop's transitions, in parallel.
+    let graph = build_graph(model, ran, &space, &firing, &clock)?;
+    clock.lap("transitions")?;
+
+    let n_states = space.count();
+    let n_goal = goal.count();
+    let n_uncovered = firing.iter().filter(|&&f| f == UNCOVERED).count() as u64;
+    let stuck = |s: usize| firing[s] < UNCOVERED && graph.off[s] == graph.off[s + 1];
+    let n_stuck = (0..n).filter(|&s| stuck(s)).count() as u64;
+
+    // Phase 3: reverse edges, for the backward fixpoints.
+    let rev = reverse(&graph, n);
+    clock.lap("reverse")?;
+
+    // Phase 4: the strong attractor (Kahn's algorithm on the reverse
+    // graph). A state is solved when all its successors are; its rank is
+    // one more than the largest successor rank: the worst-case steps.
+    let strong_rank = strong_ranks(&graph, &rev, &goal, &firing, &clock)?;
+    let n_strong = strong_rank.iter().filter(|&&r| r != NO_RANK).count() as u64;
+    clock.lap("strong fixpoint")?;
+
+    let mut report = Report {
+        verdict: Verdict::Strong,
+        n_valuations: model.n_valuations,
+        n_states,
+        n_goal,
+        n_transitions: graph.dst.len() as u64,
+        n_uncovered,
+        n_stuck,
+        n_unreachable: 0,
+        n_not_strong: n_states - n_strong,
+        max_rank: 0,
+        sum_rank: 0,
+        counterexamples: Vec::new(),
+        ranks: Vec::new(),
+        timings_ms: Vec::new(),
+    };
+
+    if n_strong == n_states {
+        report.ranks = strong_rank;
+    } else {
+        // Phase 5: backward reachability of the goal; its distances are the
+        // certificate of a fair network.
+        let dist = goal_distances(&rev, &goal, n);
+        let reached = dist.iter().filter(|&&r| r != NO_RANK).count() as u64;
+        clock.lap("fair fixpoint")?;
+        report.n_unreachable = n_states - reached;
+        if reached == n_states {
+            report.verdict = Verdict::Fair;
+            report.counterexamples = vec![cycle_counterexample(&graph, &strong_rank, &goal, &space, &firing)];
+            report.ranks = dist;
+        } else {
+            report.verdict = if n_uncovered > 0 {
+                Verdict::Uncovered
+            } else if n_stuck > 0 {
+                Verdict::Stuck
+            } else {
+                Verdict::Trap
+            };
+            let mut bad = space.clone();
+            for (s, &d) in dist.iter().enumerate() {
+                if d != NO_RANK {
+                    bad.clear(s as u64);
+                }
+            }
+            report.counterexamples =
+                failure_counterexamples(model, &graph, &bad, &space, &firing, opts.max_counterexamples, &clock)?;
+            clock.lap("counterexamples")?;
+        }
+    }
+    if report.verdict.is_pass() {
+        report.max_rank = report
+            .ranks
+            .iter()
+            .filter(|&&r| r != NO_RANK)
+            .max()
+            .copied()
+            .unwrap_or(0);
+        report.sum_rank = report
+            .ranks
+            .iter()
+            .filter(|&&r| r != NO_RANK)
+            .map(|&r| u64::from(r))
+            .sum();
+    }
+    report.timings_ms = clock.timings;
+    Ok(report)
+}
+
+/// For every valuation: the firing behaviour, [`UNCOVERED`], or
+/// [`NOT_FIRING`] (goal states and valuations outside the space).
+fn firing_table(model: &Model, ran: &Ran, space: &Bitset, goal: &Bitset) -> Vec<u16> {
+    let n = model.n_valuations;
+    let mut table = vec![NOT_FIRING; n as usize];
+    // `taken`: states decided already, by a goal, the space, or a
+    // higher-priority behaviour.
+    let mut taken = space.clone();
+    taken.negate();
+    taken.or_with(goal);
+    for (bi, b) in ran.behaviours.iter().enumerate() {
+        let mut active = model.eval_set(&b.stimulus);
+        let mut until = model.eval_set(&b.until);
+        until.negate();
+        active.and_with(&until);
+        active.and_not_with(&taken);
+        for s in active.ones() {
+            table[s as usize] = bi as u16;
+        }
+        taken.or_with(&active);
+    }
+    taken.negate();
+    for s in taken.ones() {
+        table[s as usize] = UNCOVERED;
+    }
+    table
+}
+
+const CHUNK: usize = 1 << 14;
+
+fn build_graph(model: &Model, ran: &Ran, space: &Bitset, firing: &[u16], clock: &Clock) -> Result<Graph, StopReason> {
+    let n = model.n_valuations as usize;
+    // Per action: each rule's condition set and kernel.
+    let rules: Vec<Vec<(Bitset, RuleKernel)>> = model
+        .actions
+        .iter()
+        .map(|a| {
+            a.rules
+                .iter()
+                .map(|r| (model.eval_set(&r.cond), RuleKernel::new(model, r)))
+                .collect()
+        })
+        .collect();
+    let actions: Vec<usize> = ran.behaviours.iter().map(|b| b.action.idx()).collect();
+    let stop = AtomicBool::new(false);
+    let chunks: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(CHUNK))
+        .into_par_iter()
+        .map(|c| {
+            let (lo, hi) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
+            let mut counts = Vec::with_capacity(hi - lo);
+            let mut dst = Vec::new();
+            if stop.load(Ordering::Relaxed) || clock.expired() {
+                stop.store(true, Ordering::Relaxed);
+                return (counts, dst);
+            }
+            let mut buf: Vec<u32> = Vec::new();
+            let mut scratch = Vec::new();
+            for s in lo..hi {
+                let f = firing[s];
+                if f >= UNCOVERED {
+                    counts.push(0);
+                    continue;
+                }
+                buf.clear();
+                for (cond, kernel) in &rules[actions[f as usize]] {
+                    if cond.get(s as u64) {
+                        kernel.successors(s as u64, |t| space.get(t), &mut scratch, &mut |t| buf.push(t as u32));
+                    }
+                }
+                if buf.len() > 1 {
+                    buf.sort_unstable();
+                    buf.dedup();
+                }
+                counts.push(buf.len() as u32);
+                dst.extend_from_slice(&buf);
+            }
+            (counts, dst)
+        })
+        .collect();
+    if stop.load(Ordering::Relaxed) {
+        clock.check("transitions")?;
+    }
+    let total: u64 = chunks.iter().map(|(_, d)| d.len() as u64).sum();
+    if total >= u64::from(u32::MAX) {
+        return Err(StopReason::TransitionLimit {
+            limit: u64::from(u32::MAX),
+        });
+    }
+    let mut off = Vec::with_capacity(n + 1);
+    let mut dst = Vec::with_capacity(total as usize);
+    off.push(0u32);
+    for (counts, d) in chunks {
+        for c in counts {
+            let last = *off.last().unwrap_or(&0);
+            off.push(last + c);
+        }
+        dst.extend_from_slice(&d);
+    }
+    Ok(Graph { off, dst })
+}
+
+fn reverse(g: &Graph, n: usize) -> Graph {
+    let mut indeg = vec![0u32; n + 1];
+    for &t in &g.dst {
+        indeg[t as usize + 1] += 1;
+    }
+    for i in 0..n {
+        indeg[i + 1] += indeg[i];
+    }
+    let off = indeg;
+    let mut fill = off.clone();
+    let mut dst = vec![0u32; g.dst.len()];
+    for s in 0..n {
+        for &t in g.succ(s) {
+            let slot = &mut fill[t as usize];
+            dst[*slot as usize] = s as u32;
+            *slot += 1;
+        }
+    }
+    Graph { off, dst }
+}
+
+fn strong_ranks(g: &Graph, rev: &Graph, goal: &Bitset, firing: &[u16], clock: &Clock) -> Result<Vec<u32>, StopReason> {
+    let n = firing.len();
+    let mut rank = vec![NO_RANK; n];
+    let mut pending: Vec<u32> = (0..n).map(|s| g.off[s + 1] - g.off[s]).collect();
+    let mut acc = vec![0u32; n];
+    let mut queue: Vec<u32> = Vec::new();
+    for s in goal.ones() {
+        rank[s as usize] = 0;
+        queue.push(s as u32);
+    }
+    let mut head = 0;
+    while head < queue.len() {
+        if head % (1 << 20) == 0 {
+            clock.check("the strong fixpoint")?;
+        }
+        let t = queue[head] as usize;
+        head += 1;
+        let rt = rank[t];
+        for &p in rev.succ(t) {
+            let p = p as usize;
+            if acc[p] < rt {
+                acc[p] = rt;
+            }
+            pending[p] -= 1;
+            if pending[p] == 0 {
+                rank[p] = acc[p] + 1;
+                queue.push(p as u32);
+            }
+        }
+    }
+    Ok(rank)
+}
+
+/// Breadth-first distances to the goal along reverse edges.
+fn goal_distances(rev: &Graph, goal: &Bitset, n: usize) -> Vec<u32> {
+    let mut dist = vec![NO_RANK; n];
+    let mut queue: Vec<u32> = Vec::new();
+    for s in goal.ones() {
+        dist[s as usize] = 0;
+        queue.push(s as u32);
+    }
+    let mut head = 0;
+    while head < queue.len() {
+        let t = queue[head] as usize;
+        head += 1;
+        for &p in rev.succ(t) {
+            if dist[p as usize] == NO_RANK {
+                dist[p as usize] = dist[t] + 1;
+                queue.push(p);
+            }
+        }
+    }
+    dist
+}
+
+fn step(firing: &[u16], s: usize) -> Step {
+    Step {
+        state: s as u64,
+        behaviour: (firing[s] < UNCOVERED).then_some(usize::from(firing[s])),
+    }
+}
+
+/// A lasso among states outside the strong attractor: each has a successor
+/// outside it too (otherwise it would be solved), so following the first
+/// such successor must repeat a state.
+fn cycle_counterexample(
+    g: &Graph,
+    strong_rank: &[u32],
+    goal: &Bitset,
+    space: &Bitset,
+    firing: &[u16],
+) -> Counterexample {
+    let unsolved = |s: usize| strong_rank[s] == NO_RANK && space.get(s as u64) && !goal.get(s as u64);
+    let region_states = (0..firing.len()).filter(|&s| unsolved(s)).count() as u64;
+    let start = (0..firing.len()).find(|&s| unsolved(s)).unwrap_or(0);
+    let mut seen: HashMap<usize, usize> = HashMap::new();
+    let mut steps = Vec::new();
+    let mut s = start;
+    loop {
+        if let Some(&at) = seen.get(&s) {
+            steps.push(step(firing, s));
+            return Counterexample {
+                kind: CexKind::Cycle,
+                steps,
+                loop_start: Some(at),
+                region_states,
+                region: Vec::new(),
+            };
+        }
+        seen.insert(s, steps.len());
+        steps.push(step(firing, s));
+        match g.succ(s).iter().map(|&t| t as usize).find(|&t| unsolved(t)) {
+            Some(t) => s = t,
+            None => {
+                // Cannot happen for a state outside the attractor; return the
+                // path so far rather than panic.
+                return Counterexample {
+                    kind: CexKind::Cycle,
+                    steps,
+                    loop_start: None,
+                    region_states,
+                    region: Vec::new(),
+                };
+            }
+        }
+    }
+}
+
+/// One counterexample per failing region of the states that cannot reach
+/// the goal: each group of dead ends (uncovered, or stuck under one
+/// behaviour) and each bottom strongly connected component (a trap).
+fn failure_counterexamples(
+    model: &Model,
+    g: &Graph,
+    bad: &Bitset,
+    space: &Bitset,
+    firing: &[u16],
+    max: usize,
+    clock: &Clock,
+) -> Result<Vec<Counterexample>, StopReason> {
+    let mut out = Vec::new();
+    // Dead ends, grouped by kind and behaviour, smallest state first.
+    let mut groups: Vec<(CexKind, u16, Bitset)> = Vec::new();
+    for s in bad.ones() {
+        let su = s as usize;
+        let kind = if firing[su] == UNCOVERED {
+            CexKind::Uncovered
+        } else if g.succ(su).is_empty() {
+            CexKind::Stuck
+        } else {
+            continue;
+        };
+        match groups.iter_mut().find(|(k, f, _)| *k == kind && *f == firing[su]) {
+            Some((_, _, set)) => set.set(s),
+            None => {
+                let mut set = Bitset::new(model.n_valuations);
+                set.set(s);
+                groups.push((kind, firing[su], set));
+            }
+        }
+    }
+    for (kind, _, set) in &groups {
+        let first = set.first_one().unwrap_or(0) as usize;
+        out.push(Counterexample {
+            kind: *kind,
+            steps: vec![step(firing, first)],
+            loop_start: None,
+            region_states: set.count(),
+            region: describe(model, set, space, 4),
+        });
+    }
+    clock.check("counterexamples")?;
+    // Traps: bottom SCCs of the bad subgraph with more than one state.
+    for comp in bottom_sccs(g, bad) {
+        if comp.len() < 2 {
+            continue;
+        }
+        let mut set = Bitset::new(model.n_valuations);
+        for &s in &comp {
+            set.set(s as u64);
+        }
+        let start = comp[0] as usize;
+        let cycle = shortest_cycle(g, &set, start);
+        let steps: Vec<Step> = cycle.iter().map(|&s| step(firing, s)).collect();
+        out.push(Counterexample {
+            kind: CexKind::Trap,
+            steps,
+            loop_start: Some(0),
+            region_states: set.count(),
+            region: describe(model, &set, space, 4),
+        });
+        if out.len() >= max.max(1) * 4 {
+            break;
+        }
+    }
+    out.sort_by_key(|c| (c.steps.len(), c.kind, c.steps[0].state));
+    out.truncate(max.max(1));
+    Ok(out)
+}
+
+/// The shortest cycle through `start` inside `set`, as a path that ends
+/// back at `start`.
+fn shortest_cycle(g: &Graph, set: &Bitset, start: usize) -> Vec<usize> {
+    let mut parent: HashMap<usize, usize> = HashMap::new();
+    let mut queue = std::collections::VecDeque::new();
+    for &t in g.succ(start) {
+        let t = t as usize;
+        if set.get(t as u64) && !parent.contains_key(&t) {
+            parent.insert(t, start);
+            queue.push_back(t);
+        }
+    }
+    while let Some(s) = queue.pop_front() {
+        if s == start {
+            break;
+        }
+        for &t in g.succ(s) {
+            let t = t as usize;
+            if set.get(t as u64) && !parent.contains_key(&t) {
+                parent.insert(t, s);
+                queue.push_back(t);
+            }
+        }
+    }
+    let mut path = vec![start];
+    let mut s = start;
+    while let Some(&p) = parent.get(&s) {
+        path.push(p);
+        if p == start {
+            break;
+        }
+        s = p;
+        if path.len() > parent.len() + 2 {
+            break;
+        }
+    }
+    path.reverse();
+    path
+}
+
+/// The bottom strongly connected components of the subgraph on `set`
+/// (which is closed under successors), by an iterative Tarjan.
+fn bottom_sccs(g: &Graph, set: &Bitset) -> Vec<Vec<u32>> {
+    const NONE: u32 = u32::MAX;
+    let n = g.off.len() - 1;
+    let mut index = vec![NONE; n];
+    let mut low = vec![0u32; n];
+    let mut on_stack = Bitset::new(n as u64);
+    let mut stack: Vec<u32> = Vec::new();
+    let mut comp_of = vec![NONE; n];
+    let mut comps: Vec<Vec<u32>> = Vec::new();
+    let mut next = 0u32;
+    for root in set.ones() {
+        let root = root as usize;
+        if index[root] != NONE {
+            continue;
+        }
+        let mut call: Vec<(usize, usize)> = vec![(root, 0)];
+        index[root] = next;
+        low[root] = next;
+        next += 1;
+        stack.push(root as u32);
+        on_stack.set(root as u64);
+        while let Some(&mut (v, ref mut ei)) = call.last_mut() {
+            let succ = g.succ(v);
+            if *ei < succ.len() {
+                let w = succ[*ei] as usize;
+                *ei += 1;
+                if index[w] == NONE {
+                    index[w] = next;
+                    low[w] = next;
+                    next += 1;
+                    stack.push(w as u32);
+                    on_stack.set(w as u64);
+                    call.push((w, 0));
+                } else if on_stack.get(w as u64) {
+                    low[v] = low[v].min(index[w]);
+                }
+            } else {
+                call.pop();
+                if let Some(&(u, _)) = call.last() {
+                    low[u] = low[u].min(low[v]);
+                }
+                if low[v] == index[v] {
+                    let id = comps.len() as u32;
+                    let mut comp = Vec::new();
+                    while let Some(w) = stack.pop() {
+                        on_stack.clear(u64::from(w));
+                        comp_of[w as usize] = id;
+                        comp.push(w);
+                        if w as usize == v {
+                            break;
+                        }
+                    }
+                    comp.sort_unstable();
+                    comps.push(comp);
+                }
+            }
+        }
+    }
+    comps
+        .into_iter()
+        .enumerate()
+        .filter(|(id, comp)| {
+            comp.iter()
+                .all(|&s| g.succ(s as usize).iter().all(|&t| comp_of[t as usize] == *id as u32))
+        })
+        .map(|(_, c)| c)
+        .collect()
+}
+
+/// A cover of `set` by at most `max` conjunctions (cubes), each grown
+/// greedily sensor by sensor while it stays inside `set` (valuations outside
+/// the space are don't-cares). Returns the formulas as text, with a last
+/// line saying how many states are left when the cover is cut short.
+pub fn describe(model: &Model, set: &Bitset, space: &Bitset, max: usize) -> Vec<String> {
+    use crate::model::{Formula, SensorId, ValueSet};
+    // Large spaces would make every containment test slow; say so instead.
+    if model.n_valuations > 1 << 22 {
+        return vec![format!("({} states; too many to describe)", set.count())];
+    }
+    let mut allowed = space.clone();
+    allowed.negate();
+    allowed.or_with(set);
+    let mut rest = set.clone();
+    let mut out = Vec::new();
+    let mut digits = Vec::new();
+    while let Some(s) = rest.first_one() {
+        if out.len() == max {
+            out.push(format!("... and {} more states", rest.count()));
+            break;
+        }
+        model.decode(s, &mut digits);
+        let mut cube: Vec<ValueSet> = model
+            .sensors
+            .iter()
+            .zip(&digits)
+            .map(|(sn, &v)| ValueSet::single(sn.domain.size(), v))
+            .collect();
+        let cube_set = |cube: &[ValueSet]| {
+            let mut b = Bitset::full(model.n_valuations);
+            for (i, vs) in cube.iter().enumerate() {
+                if !vs.is_full() {
+                    b.and_with(&model.atom_set(SensorId(i as u32), vs));
+                }
+            }
+            b
+        };
+        for i in 0..cube.len() {
+            for v in 0..model.sensors[i].domain.size() as u32 {
+                if cube[i].contains(v) {
+                    continue;
+                }
+                let mut trial = cube.clone();
+                trial[i].insert(v);
+                if cube_set(&trial).is_subset_of(&allowed) {
+                    cube = trial;
+                }
+            }
+        }
+        let covered = cube_set(&cube);
+        rest.and_not_with(&covered);
+        let f = Formula::and(
+            cube.into_iter()
+                .enumerate()
+                .filter(|(_, vs)| !vs.is_full())
+                .map(|(i, vs)| Formula::In(SensorId(i as u32), vs))
+                .collect(),
+        );
+        out.push(model.formula_text(&f));
+    }
+    out
+}

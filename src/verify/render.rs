@@ -1,0 +1,112 @@
+//! Rendering of verifier reports: a summary and counterexamples as tables.
+
+use super::{CexKind, Counterexample, Report, Verdict};
+use crate::model::Model;
+use crate::ran::Ran;
+
+pub fn summary(model: &Model, report: &Report) -> String {
+    let mut out = String::new();
+    let v = report.verdict;
+    out.push_str(&format!("verdict: {}\n", v.as_str()));
+    out.push_str(&format!(
+        "states: {} ({} goal) of {} valuations; {} transitions\n",
+        report.n_states, report.n_goal, report.n_valuations, report.n_transitions
+    ));
+    match v {
+        Verdict::Strong => out.push_str(&format!(
+            "every path reaches the goal from every state, in at most {} steps (sum of worst-case steps over all states: {})\n",
+            report.max_rank, report.sum_rank
+        )),
+        Verdict::Fair => out.push_str(&format!(
+            "the goal stays reachable from every state (shortest path at most {} steps), but {} states can loop without reaching it\n",
+            report.max_rank, report.n_not_strong
+        )),
+        _ => out.push_str(&format!(
+            "failure: {} states cannot reach the goal ({} uncovered, {} stuck)\n",
+            report.n_unreachable, report.n_uncovered, report.n_stuck
+        )),
+    }
+    let _ = model;
+    out
+}
+
+fn kind_text(k: CexKind) -> &'static str {
+    match k {
+        CexKind::Uncovered => "uncovered",
+        CexKind::Stuck => "stuck",
+        CexKind::Trap => "trap",
+        CexKind::Cycle => "cycle",
+    }
+}
+
+/// A counterexample as a table: one row per step, one column per sensor;
+/// a value that changed from the row above is marked with `*`.
+pub fn counterexample(model: &Model, ran: &Ran, number: usize, c: &Counterexample) -> String {
+    let mut out = String::new();
+    let what = match c.kind {
+        CexKind::Uncovered => "a non-goal state where no behaviour is active".to_string(),
+        CexKind::Stuck => "the firing action has no successor".to_string(),
+        CexKind::Trap => "a loop the network cannot leave, with no goal state in reach".to_string(),
+        CexKind::Cycle => {
+            "a loop among non-goal states (the goal stays reachable, so the network is fair, not strong)".to_string()
+        }
+    };
+    out.push_str(&format!(
+        "counterexample {number} ({}): {what}; region of {} state{}\n",
+        kind_text(c.kind),
+        c.region_states,
+        if c.region_states == 1 { "" } else { "s" }
+    ));
+    for r in &c.region {
+        out.push_str(&format!("  region: {r}\n"));
+    }
+    let mut header = vec!["step".to_string(), "behaviour".to_string(), "action".to_string()];
+    header.extend(model.sensors.iter().map(|s| s.name.clone()));
+    let mut rows: Vec<Vec<String>> = vec![header];
+    let mut digits = Vec::new();
+    let mut prev: Option<Vec<u32>> = None;
+    for (i, st) in c.steps.iter().enumerate() {
+        model.decode(st.state, &mut digits);
+        let (b, a) = match st.behaviour {
+            Some(b) => (
+                ran.behaviours[b].name.clone(),
+                model.action(ran.behaviours[b].action).name.clone(),
+            ),
+            None => ("-".to_string(), "-".to_string()),
+        };
+        let step = match c.loop_start {
+            Some(ls) if i == c.steps.len() - 1 && c.steps.len() > 1 => format!("{i} = {ls}"),
+            _ => i.to_string(),
+        };
+        let mut row = vec![step, b, a];
+        for (k, s) in model.sensors.iter().enumerate() {
+            let changed = prev.as_ref().is_some_and(|p| p[k] != digits[k]);
+            row.push(format!(
+                "{}{}",
+                s.domain.label(digits[k]),
+                if changed { "*" } else { "" }
+            ));
+        }
+        rows.push(row);
+        prev = Some(digits.clone());
+    }
+    let widths: Vec<usize> = (0..rows[0].len())
+        .map(|j| rows.iter().map(|r| r[j].chars().count()).max().unwrap_or(0))
+        .collect();
+    for r in &rows {
+        let line: Vec<String> = r.iter().zip(&widths).map(|(c, w)| format!("{c:<w$}")).collect();
+        out.push_str(&format!("  {}\n", line.join("  ").trim_end()));
+    }
+    let end = match c.kind {
+        CexKind::Uncovered => "no behaviour is active in the last state, and it is not a goal".to_string(),
+        CexKind::Stuck => "the last state's action has no successor: the rover would wait forever".to_string(),
+        CexKind::Trap | CexKind::Cycle => match c.loop_start {
+            Some(ls) => format!("the last step returns to step {ls}"),
+            None => String::new(),
+        },
+    };
+    if !end.is_empty() {
+        out.push_str(&format!("  {end}\n"));
+    }
+    out
+}
