@@ -82,6 +82,32 @@ enum Command {
     },
     /// Re-check a certificate written by `ranc verify --certificate`.
     CheckCert { spec: String, ran: String, cert: String },
+    /// Write a generated spec (and, for the chain family, its network).
+    Gen {
+        #[command(subcommand)]
+        family: GenFamily,
+    },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum ChainVariant {
+    Strong,
+    Fair,
+    Stuck,
+}
+
+#[derive(Subcommand)]
+enum GenFamily {
+    /// N bool sensors, N actions: 2^N states; writes chainN.bnet and chainN.ran.json.
+    Chain {
+        n: usize,
+        #[arg(long, value_enum, default_value = "strong")]
+        variant: ChainVariant,
+        #[arg(long, default_value = ".")]
+        out_dir: String,
+    },
+    /// A random small spec from a seed, printed to standard output.
+    Random { seed: u64 },
 }
 
 fn main() -> ExitCode {
@@ -114,6 +140,7 @@ fn main() -> ExitCode {
             timeout,
         ),
         Command::CheckCert { spec, ran, cert } => cmd_check_cert(&spec, &ran, &cert),
+        Command::Gen { family } => cmd_gen(family),
     };
     ExitCode::from(code)
 }
@@ -379,6 +406,41 @@ fn cmd_check_cert(spec_path: &str, ran_path: &str, cert_path: &str) -> u8 {
         Err(r) => {
             println!("certificate rejected: {r}");
             1
+        }
+    }
+}
+
+fn cmd_gen(family: GenFamily) -> u8 {
+    match family {
+        GenFamily::Chain { n, variant, out_dir } => {
+            if !(2..=32).contains(&n) {
+                eprintln!("error: the chain family takes 2 to 32 sensors");
+                return 2;
+            }
+            let v = match variant {
+                ChainVariant::Strong => ranc::gen::Chain::Strong,
+                ChainVariant::Fair => ranc::gen::Chain::Fair,
+                ChainVariant::Stuck => ranc::gen::Chain::Stuck,
+            };
+            let (spec, ran) = ranc::gen::chain(n, v);
+            let dir = std::path::Path::new(&out_dir);
+            for (name, text) in [(format!("chain{n}.bnet"), spec), (format!("chain{n}.ran.json"), ran)] {
+                let path = dir.join(&name);
+                if path.exists() {
+                    eprintln!("error: `{}` exists; not overwriting it", path.display());
+                    return 2;
+                }
+                if let Err(e) = std::fs::write(&path, text) {
+                    eprintln!("error: cannot write `{}`: {e}", path.display());
+                    return 2;
+                }
+                println!("wrote {}", path.display());
+            }
+            0
+        }
+        GenFamily::Random { seed } => {
+            print!("{}", ranc::gen::random_spec(seed, ranc::gen::RandomSize::default()));
+            0
         }
     }
 }

@@ -609,12 +609,14 @@ impl Model {
 #[derive(Clone, Debug)]
 pub struct RuleKernel {
     effects: Vec<(u64, u64, Vec<u64>)>,
+    /// For each effect, (shift, mask) when stride and size are powers of
+    /// two, so that reading the digit needs no division.
+    pow2: Vec<Option<(u32, u64)>>,
 }
 
 impl RuleKernel {
     pub fn new(model: &Model, rule: &Rule) -> RuleKernel {
-        RuleKernel {
-            effects: rule
+        let effects: Vec<(u64, u64, Vec<u64>)> = rule
                 .effects
                 .iter()
                 .map(|e| {
@@ -625,7 +627,21 @@ impl RuleKernel {
                         e.values.iter().map(u64::from).collect(),
                     )
                 })
-                .collect(),
+                .collect();
+        let pow2 = effects
+            .iter()
+            .map(|&(stride, size, _)| {
+                (stride.is_power_of_two() && size.is_power_of_two()).then(|| (stride.trailing_zeros(), size - 1))
+            })
+            .collect();
+        RuleKernel { effects, pow2 }
+    }
+
+    #[inline]
+    fn digit(&self, k: usize, state: u64) -> u64 {
+        match self.pow2[k] {
+            Some((shift, mask)) => (state >> shift) & mask,
+            None => state / self.effects[k].0 % self.effects[k].1,
         }
     }
 
@@ -646,8 +662,8 @@ impl RuleKernel {
         }
         // The state with every effect sensor set to value 0.
         let mut base = state;
-        for &(stride, size, _) in effects {
-            base -= (state / stride % size) * stride;
+        for (k, &(stride, _, _)) in effects.iter().enumerate() {
+            base -= self.digit(k, state) * stride;
         }
         if let [(stride, _, vals)] = effects.as_slice() {
             for &v in vals {

@@ -432,59 +432,81 @@ fn reverse(g: &Graph, n: usize) -> Graph {
     Graph { off, dst }
 }
 
+/// The strong attractor, level by level in parallel: a state is solved in
+/// round k when its last unsolved successor was solved in round k-1, so its
+/// rank (the round) is one more than its largest successor rank: the
+/// worst-case number of steps. Ranks do not depend on the order in which a
+/// round's states are visited, so the result is the same on any number of
+/// threads.
 fn strong_ranks(g: &Graph, rev: &Graph, goal: &Bitset, firing: &[u16], clock: &Clock) -> Result<Vec<u32>, StopReason> {
+    use std::sync::atomic::AtomicU32;
     let n = firing.len();
-    let mut rank = vec![NO_RANK; n];
-    let mut pending: Vec<u32> = (0..n).map(|s| g.off[s + 1] - g.off[s]).collect();
-    let mut acc = vec![0u32; n];
-    let mut queue: Vec<u32> = Vec::new();
-    for s in goal.ones() {
-        rank[s as usize] = 0;
-        queue.push(s as u32);
+    let pending: Vec<AtomicU32> = (0..n).map(|s| AtomicU32::new(g.off[s + 1] - g.off[s])).collect();
+    let rank: Vec<AtomicU32> = (0..n).map(|_| AtomicU32::new(NO_RANK)).collect();
+    let mut frontier: Vec<u32> = goal.ones().map(|s| s as u32).collect();
+    for &s in &frontier {
+        rank[s as usize].store(0, Ordering::Relaxed);
     }
-    let mut head = 0;
-    while head < queue.len() {
-        if head % (1 << 20) == 0 {
-            clock.check("the strong fixpoint")?;
-        }
-        let t = queue[head] as usize;
-        head += 1;
-        let rt = rank[t];
-        for &p in rev.succ(t) {
-            let p = p as usize;
-            if acc[p] < rt {
-                acc[p] = rt;
-            }
-            pending[p] -= 1;
-            if pending[p] == 0 {
-                rank[p] = acc[p] + 1;
-                queue.push(p as u32);
-            }
-        }
+    let mut round = 0u32;
+    while !frontier.is_empty() {
+        clock.check("the strong fixpoint")?;
+        round += 1;
+        let next: Vec<Vec<u32>> = frontier
+            .par_chunks(4096)
+            .map(|chunk| {
+                let mut local = Vec::new();
+                for &t in chunk {
+                    for &p in rev.succ(t as usize) {
+                        if pending[p as usize].fetch_sub(1, Ordering::Relaxed) == 1 {
+                            rank[p as usize].store(round, Ordering::Relaxed);
+                            local.push(p);
+                        }
+                    }
+                }
+                local
+            })
+            .collect();
+        frontier = next.concat();
+        // Visiting a round in index order keeps the reverse lists' reads
+        // close together.
+        frontier.par_sort_unstable();
     }
-    Ok(rank)
+    Ok(rank.into_iter().map(AtomicU32::into_inner).collect())
 }
 
-/// Breadth-first distances to the goal along reverse edges.
+/// Breadth-first distances to the goal along reverse edges, level by level
+/// in parallel (a distance is the round, whatever the visiting order).
 fn goal_distances(rev: &Graph, goal: &Bitset, n: usize) -> Vec<u32> {
-    let mut dist = vec![NO_RANK; n];
-    let mut queue: Vec<u32> = Vec::new();
-    for s in goal.ones() {
-        dist[s as usize] = 0;
-        queue.push(s as u32);
+    use std::sync::atomic::AtomicU32;
+    let dist: Vec<AtomicU32> = (0..n).map(|_| AtomicU32::new(NO_RANK)).collect();
+    let mut frontier: Vec<u32> = goal.ones().map(|s| s as u32).collect();
+    for &s in &frontier {
+        dist[s as usize].store(0, Ordering::Relaxed);
     }
-    let mut head = 0;
-    while head < queue.len() {
-        let t = queue[head] as usize;
-        head += 1;
-        for &p in rev.succ(t) {
-            if dist[p as usize] == NO_RANK {
-                dist[p as usize] = dist[t] + 1;
-                queue.push(p);
-            }
-        }
+    let mut round = 0u32;
+    while !frontier.is_empty() {
+        round += 1;
+        let next: Vec<Vec<u32>> = frontier
+            .par_chunks(4096)
+            .map(|chunk| {
+                let mut local = Vec::new();
+                for &t in chunk {
+                    for &p in rev.succ(t as usize) {
+                        if dist[p as usize]
+                            .compare_exchange(NO_RANK, round, Ordering::Relaxed, Ordering::Relaxed)
+                            .is_ok()
+                        {
+                            local.push(p);
+                        }
+                    }
+                }
+                local
+            })
+            .collect();
+        frontier = next.concat();
+        frontier.par_sort_unstable();
     }
-    dist
+    dist.into_iter().map(AtomicU32::into_inner).collect()
 }
 
 fn step(firing: &[u16], s: usize) -> Step {

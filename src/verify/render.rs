@@ -99,7 +99,7 @@ pub fn counterexample(model: &Model, ran: &Ran, number: usize, c: &Counterexampl
     }
     let end = match c.kind {
         CexKind::Uncovered => "no behaviour is active in the last state, and it is not a goal".to_string(),
-        CexKind::Stuck => "the last state's action has no successor: the rover would wait forever".to_string(),
+        CexKind::Stuck => "the last state's action has no successor: nothing can happen any more".to_string(),
         CexKind::Trap | CexKind::Cycle => match c.loop_start {
             Some(ls) => format!("the last step returns to step {ls}"),
             None => String::new(),
