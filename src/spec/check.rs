@@ -81,7 +81,7 @@ pub fn check(
     let limit = opts.max_states.min(HARD_MAX_STATES);
     let too_large = n_valuations > u128::from(limit);
     if too_large {
-        let widest = (0..sensors.len()).max_by_key(|&i| sensors[i].domain.size());
+        let widest = (0..sensors.len()).rev().max_by_key(|&i| sensors[i].domain.size());
         let shown = if n_valuations == u128::MAX {
             "more than 10^38".to_string()
         } else {
@@ -114,6 +114,7 @@ pub fn check(
         sensors: &sensors,
         diags: &mut *diags,
         used: vec![false; sensors.len()],
+        max_domain: limit,
     };
 
     let mut invariants = Vec::new();
@@ -327,6 +328,9 @@ pub struct Lowerer<'a> {
     pub sensors: &'a [Sensor],
     pub diags: &'a mut Vec<Diagnostic>,
     pub used: Vec<bool>,
+    /// Sensors with larger domains were reported as too large already;
+    /// their value sets are not built.
+    pub max_domain: u64,
 }
 
 impl<'a> Lowerer<'a> {
@@ -335,6 +339,7 @@ impl<'a> Lowerer<'a> {
             sensors,
             diags,
             used: vec![false; sensors.len()],
+            max_domain: u64::MAX,
         }
     }
 
@@ -426,6 +431,10 @@ impl<'a> Lowerer<'a> {
                 continue;
             }
             let domain = &self.sensors[id.idx()].domain;
+            if domain.size() > self.max_domain {
+                ok = false;
+                continue;
+            }
             let values = match &eff.kind {
                 EffectKind::Any => Some(ValueSet::full(domain.size())),
                 EffectKind::NotHolds => {
@@ -479,6 +488,9 @@ impl<'a> Lowerer<'a> {
         let sensor = &self.sensors[id.idx()];
         let domain = sensor.domain.clone();
         let size = domain.size();
+        if size > self.max_domain {
+            return None;
+        }
         match t {
             Test::Holds => {
                 if domain == Domain::Bool {
