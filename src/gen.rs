@@ -68,7 +68,10 @@ pub fn chain(n: usize, variant: Chain) -> (String, String) {
         if variant == Chain::Fair && i > 0 {
             effects.push(format!("x{} = *", i - 1));
         }
-        spec.push_str(&format!("\naction set{i} {{\n  when {cond} then {}\n}}\n", effects.join(", ")));
+        spec.push_str(&format!(
+            "\naction set{i} {{\n  when {cond} then {}\n}}\n",
+            effects.join(", ")
+        ));
     }
     let ran = RanFile {
         format: RAN_FORMAT.to_string(),
@@ -132,7 +135,10 @@ fn literal(rng: &mut Rng, name: &str, ty: Ty, negate_ok: bool) -> String {
                 _ => format!("{name} = {v}"),
             }
         }
-        Ty::Real => format!("{name} {}", ["< 0", "= 0", "> 0", "!= 0", ">= 0"][rng.below(5) as usize]),
+        Ty::Real => format!(
+            "{name} {}",
+            ["< 0", "= 0", "> 0", "!= 0", ">= 0"][rng.below(5) as usize]
+        ),
         Ty::RealNonNeg => format!("{name} {}", ["= 0", "> 0"][rng.below(2) as usize]),
     }
 }
@@ -226,7 +232,9 @@ pub fn random_spec(seed: u64, size: RandomSize) -> String {
         let (name, ty) = &sensors[rng.below(sensors.len() as u64) as usize];
         let cond = conj(&mut rng, &sensors, 1);
         let eff = literal(&mut rng, name, *ty, true);
-        out.push_str(&format!("\nevent e0 during a{during} {{\n  when {cond} then {eff}\n}}\n"));
+        out.push_str(&format!(
+            "\nevent e0 during a{during} {{\n  when {cond} then {eff}\n}}\n"
+        ));
     }
     out
 }

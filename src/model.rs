@@ -617,17 +617,17 @@ pub struct RuleKernel {
 impl RuleKernel {
     pub fn new(model: &Model, rule: &Rule) -> RuleKernel {
         let effects: Vec<(u64, u64, Vec<u64>)> = rule
-                .effects
-                .iter()
-                .map(|e| {
-                    let i = e.sensor.idx();
-                    (
-                        model.strides[i],
-                        model.sensors[i].domain.size(),
-                        e.values.iter().map(u64::from).collect(),
-                    )
-                })
-                .collect();
+            .effects
+            .iter()
+            .map(|e| {
+                let i = e.sensor.idx();
+                (
+                    model.strides[i],
+                    model.sensors[i].domain.size(),
+                    e.values.iter().map(u64::from).collect(),
+                )
+            })
+            .collect();
         let pow2 = effects
             .iter()
             .map(|&(stride, size, _)| {

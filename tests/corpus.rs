@@ -31,14 +31,27 @@ fn check_file(path: &Path) -> spec::Checked {
 #[test]
 fn valid_specs_check_without_errors() {
     let specs = files("specs", ".bnet");
-    assert!(specs.len() >= 3, "the corpus has the rover and at least two more domains");
+    assert!(
+        specs.len() >= 3,
+        "the corpus has the rover and at least two more domains"
+    );
     for p in specs {
         let c = check_file(&p);
         let errors: Vec<_> = c.diags.iter().filter(|d| d.is_error()).collect();
-        assert!(errors.is_empty(), "{}: {}", p.display(), render_plain(&c.source, &c.diags));
+        assert!(
+            errors.is_empty(),
+            "{}: {}",
+            p.display(),
+            render_plain(&c.source, &c.diags)
+        );
         assert!(c.model.is_some());
         // Valid specs are kept free of warnings too.
-        assert!(c.diags.is_empty(), "{}: {}", p.display(), render_plain(&c.source, &c.diags));
+        assert!(
+            c.diags.is_empty(),
+            "{}: {}",
+            p.display(),
+            render_plain(&c.source, &c.diags)
+        );
     }
 }
 
@@ -51,7 +64,9 @@ fn networks_in_specs_verify_as_their_header_says() {
         let model = check_file(&spec_path).model.expect("spec checks");
         let text = fs::read_to_string(&p).unwrap();
         let json: serde_json::Value = serde_json::from_str(&text).unwrap();
-        let expect = json["expect"].as_str().unwrap_or_else(|| panic!("{fname} has an `expect` field"));
+        let expect = json["expect"]
+            .as_str()
+            .unwrap_or_else(|| panic!("{fname} has an `expect` field"));
         let ran = ranc::ran::load(&model, &ranc::Source::new(fname.clone(), text)).expect("network loads");
         let report = ranc::verify::verify(&model, &ran, &Default::default()).expect("verifies");
         assert_eq!(report.verdict.as_str(), expect, "{fname}");
@@ -106,7 +121,8 @@ fn failing_specs_report_the_expected_diagnostics() {
             .collect();
         for e in &expected {
             assert!(
-                got.iter().any(|g| g.0 == e.severity && g.1 == e.code && g.2 == e.line && g.3 == e.col),
+                got.iter()
+                    .any(|g| g.0 == e.severity && g.1 == e.code && g.2 == e.line && g.3 == e.col),
                 "{}: expected {:?} {} at {}:{}, got {:?}\n{}",
                 p.display(),
                 e.severity,

@@ -150,8 +150,14 @@ impl Formatter<'_> {
 
     /// Appends a comment that stands on the same source line as `end`.
     fn trailing(&mut self, end: usize) {
+        self.trailing_before(end, usize::MAX);
+    }
+
+    /// Like `trailing`, for a comment that starts before `limit` (so that a
+    /// block header does not take the comment of a rule on its line).
+    fn trailing_before(&mut self, end: usize, limit: usize) {
         if let Some(c) = self.comments.get(self.next) {
-            if c.span.start >= end && self.newlines_between(end, c.span.start) == 0 {
+            if c.span.start >= end && c.span.start < limit && self.newlines_between(end, c.span.start) == 0 {
                 self.out.push_str(&format!("{MARK}//{}", c.text.trim_end()));
                 self.last_end = c.span.end;
                 self.next += 1;
@@ -188,14 +194,23 @@ impl Formatter<'_> {
                 }
                 Some(rules) => {
                     self.line("", &format!("action {} {{", a.name.name));
-                    self.trailing(a.name.span.end);
+                    let limit = rules
+                        .first()
+                        .map(|r| r.span.start)
+                        .unwrap_or(a.span.end.saturating_sub(1));
+                    self.trailing_before(a.name.span.end, limit);
                     self.rules(rules, a.span.end);
                 }
             },
             Item::Event(e) => {
                 let during: Vec<&str> = e.during.iter().map(|d| d.name.as_str()).collect();
                 self.line("", &format!("event {} during {} {{", e.name.name, during.join(", ")));
-                self.trailing(e.during.last().map(|d| d.span.end).unwrap_or(e.name.span.end));
+                let limit = e
+                    .rules
+                    .first()
+                    .map(|r| r.span.start)
+                    .unwrap_or(e.span.end.saturating_sub(1));
+                self.trailing_before(e.during.last().map(|d| d.span.end).unwrap_or(e.name.span.end), limit);
                 self.rules(&e.rules, e.span.end);
             }
         }

@@ -367,8 +367,7 @@ fn build_graph(model: &Model, ran: &Ran, space: &Bitset, firing: &[u16], clock: 
             }
             let mut buf: Vec<u32> = Vec::new();
             let mut scratch = Vec::new();
-            for s in lo..hi {
-                let f = firing[s];
+            for (s, &f) in (lo..hi).zip(&firing[lo..hi]) {
                 if f >= UNCOVERED {
                     counts.push(0);
                     continue;

@@ -1,0 +1,137 @@
+//! The command line end to end: exit codes, outputs, and files it writes.
+
+use std::process::Command;
+
+fn ranc(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_ranc"))
+        .args(args)
+        .output()
+        .expect("runs");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn tmp(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("ranc-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+#[test]
+fn check_exit_codes() {
+    assert_eq!(ranc(&["check", "specs/rover.bnet"]).0, 0);
+    let (code, _, err) = ranc(&["check", "tests/specs/fail/out_of_domain.bnet"]);
+    assert_eq!(code, 1);
+    assert!(
+        err.contains("E0012") && err.contains("out_of_domain.bnet:6:35"),
+        "{err}"
+    );
+    assert_eq!(ranc(&["check", "no/such/file.bnet"]).0, 2);
+    assert_eq!(ranc(&["check"]).0, 2);
+    // Warnings alone exit 0.
+    assert_eq!(ranc(&["check", "tests/specs/fail/warnings.bnet"]).0, 0);
+}
+
+#[test]
+fn check_json_is_one_object_per_line() {
+    let (code, out, _) = ranc(&["check", "--format", "json", "tests/specs/fail/type_mismatch.bnet"]);
+    assert_eq!(code, 1);
+    let lines: Vec<serde_json::Value> = out.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(lines.len(), 2);
+    assert_eq!(lines[0]["code"], "E0014");
+    assert_eq!(lines[0]["line"], 5);
+}
+
+#[test]
+fn emit_model_writes_json() {
+    let p = tmp("model.json");
+    assert_eq!(
+        ranc(&["check", "specs/rover.bnet", "--emit-model", p.to_str().unwrap()]).0,
+        0
+    );
+    let m: ranc::Model = serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
+    assert_eq!(m.n_valuations, 2592);
+    assert_eq!(m.sensors.len(), 8);
+}
+
+#[test]
+fn fmt_write_keeps_a_broken_file_intact() {
+    let p = tmp("broken.bnet");
+    let text = "spec s\nsensor x: bool\ngoal x &\n";
+    std::fs::write(&p, text).unwrap();
+    let (code, _, err) = ranc(&["fmt", "--write", p.to_str().unwrap()]);
+    assert_eq!(code, 1, "{err}");
+    assert_eq!(std::fs::read_to_string(&p).unwrap(), text);
+    let ok = tmp("ok.bnet");
+    std::fs::write(&ok, "spec s sensor x: bool goal x action a { when !x then x }").unwrap();
+    assert_eq!(ranc(&["fmt", "--check", ok.to_str().unwrap()]).0, 1);
+    assert_eq!(ranc(&["fmt", "--write", ok.to_str().unwrap()]).0, 0);
+    assert_eq!(ranc(&["fmt", "--check", ok.to_str().unwrap()]).0, 0);
+}
+
+#[test]
+fn verify_and_check_cert() {
+    let cert = tmp("cert.json");
+    let (code, out, _) = ranc(&[
+        "verify",
+        "specs/rover.bnet",
+        "specs/rover.ran.json",
+        "--certificate",
+        cert.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0);
+    assert!(out.contains("verdict: fair"), "{out}");
+    let (code, out, _) = ranc(&[
+        "check-cert",
+        "specs/rover.bnet",
+        "specs/rover.ran.json",
+        cert.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{out}");
+    assert!(out.contains("accepted"));
+    // A strong requirement fails a fair network, with a lasso.
+    let (code, out, _) = ranc(&[
+        "verify",
+        "specs/rover.bnet",
+        "specs/rover.ran.json",
+        "--require",
+        "strong",
+    ]);
+    assert_eq!(code, 1);
+    assert!(out.contains("counterexample 1 (cycle)"), "{out}");
+    // A failing network exits 1 and shows its counterexample.
+    let (code, out, _) = ranc(&["verify", "specs/arm.bnet", "specs/arm.ran.json", "--json"]);
+    assert_eq!(code, 1);
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["report"]["verdict"], "uncovered");
+    assert_eq!(v["report"]["counterexamples"][0]["region"][0], "fallen");
+    // Bad input exits 2.
+    assert_eq!(ranc(&["verify", "specs/rover.bnet", "specs/arm.ran.json"]).0, 2);
+}
+
+#[test]
+fn the_same_input_gives_the_same_bytes() {
+    let a = ranc(&["verify", "specs/vacuum.bnet", "specs/vacuum.ran.json", "--all"]);
+    let b = ranc(&["verify", "specs/vacuum.bnet", "specs/vacuum.ran.json", "--all"]);
+    assert_eq!(a, b);
+    let c1 = tmp("c1.json");
+    let c2 = tmp("c2.json");
+    ranc(&[
+        "verify",
+        "specs/rover.bnet",
+        "specs/rover.ran.json",
+        "--certificate",
+        c1.to_str().unwrap(),
+    ]);
+    ranc(&[
+        "verify",
+        "specs/rover.bnet",
+        "specs/rover.ran.json",
+        "--certificate",
+        c2.to_str().unwrap(),
+    ]);
+    assert_eq!(std::fs::read(c1).unwrap(), std::fs::read(c2).unwrap());
+}

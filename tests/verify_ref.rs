@@ -1,0 +1,296 @@
+//! The verifier against a deliberately simple reference: a naive BFS over an
+//! explicitly built graph, with its own formula evaluation and successor
+//! function (no bitsets, no shared code beyond the model's data).
+
+use proptest::prelude::*;
+use ranc::gen::{random_ran, random_spec, RandomSize};
+use ranc::model::{Formula, Model};
+use ranc::ran::Ran;
+use ranc::spec::{check_text, CheckOptions};
+use ranc::verify::{cert, verify, Verdict, VerifyOptions};
+use ranc::Source;
+use std::collections::{BTreeSet, VecDeque};
+
+// ---- The reference (oracle) ----
+
+fn eval(f: &Formula, v: &[u32]) -> bool {
+    match f {
+        Formula::Const(b) => *b,
+        Formula::In(s, set) => set.contains(v[s.0 as usize]),
+        Formula::Not(g) => !eval(g, v),
+        Formula::And(gs) => gs.iter().all(|g| eval(g, v)),
+        Formula::Or(gs) => gs.iter().any(|g| eval(g, v)),
+        Formula::Implies(a, b) => !eval(a, v) || eval(b, v),
+    }
+}
+
+/// Every valuation as a vector of values, in no particular encoding.
+fn all_valuations(m: &Model) -> Vec<Vec<u32>> {
+    let mut out = vec![vec![]];
+    for s in &m.sensors {
+        let mut next = Vec::new();
+        for v in &out {
+            for x in 0..s.domain.size() as u32 {
+                let mut w = v.clone();
+                w.push(x);
+                next.push(w);
+            }
+        }
+        out = next;
+    }
+    out
+}
+
+/// The reference verdict: build the closed loop's graph explicitly, then
+/// decide by backward BFS (reachability) and by searching for a cycle.
+fn reference(m: &Model, ran: &Ran) -> Verdict {
+    let states: Vec<Vec<u32>> = all_valuations(m)
+        .into_iter()
+        .filter(|v| m.invariants.iter().all(|f| eval(f, v)))
+        .collect();
+    let index = |v: &Vec<u32>| states.iter().position(|w| w == v);
+    let goal: Vec<bool> = states.iter().map(|v| eval(&m.goal, v)).collect();
+    let mut succ: Vec<BTreeSet<usize>> = vec![BTreeSet::new(); states.len()];
+    let mut uncovered = vec![false; states.len()];
+    for (i, v) in states.iter().enumerate() {
+        if goal[i] {
+            continue;
+        }
+        let fired = ran
+            .behaviours
+            .iter()
+            .find(|b| eval(&b.stimulus, v) && !eval(&b.until, v));
+        let Some(b) = fired else {
+            uncovered[i] = true;
+            continue;
+        };
+        for r in &m.action(b.action).rules {
+            if !eval(&r.cond, v) {
+                continue;
+            }
+            // All combinations of the effects' values.
+            let mut outs = vec![v.clone()];
+            for e in &r.effects {
+                let mut next = Vec::new();
+                for o in &outs {
+                    for x in e.values.iter() {
+                        let mut w = o.clone();
+                        w[e.sensor.0 as usize] = x;
+                        next.push(w);
+                    }
+                }
+                outs = next;
+            }
+            for o in outs {
+                if o != *v {
+                    if let Some(j) = index(&o) {
+                        succ[i].insert(j);
+                    }
+                }
+            }
+        }
+    }
+    // Backward BFS from the goal.
+    let n = states.len();
+    let mut can_reach = goal.clone();
+    let mut queue: VecDeque<usize> = (0..n).filter(|&i| goal[i]).collect();
+    while let Some(t) = queue.pop_front() {
+        for p in 0..n {
+            if !can_reach[p] && succ[p].contains(&t) {
+                can_reach[p] = true;
+                queue.push_back(p);
+            }
+        }
+    }
+    if can_reach.iter().all(|&c| c) {
+        // Strong iff no cycle among non-goal states: repeatedly remove
+        // non-goal states all of whose successors are removed or goals.
+        let mut alive: Vec<bool> = (0..n).map(|i| !goal[i]).collect();
+        loop {
+            let mut changed = false;
+            for i in 0..n {
+                if alive[i] && succ[i].iter().all(|&j| !alive[j]) {
+                    alive[i] = false;
+                    changed = true;
+                }
+            }
+            if !changed {
+                break;
+            }
+        }
+        return if alive.iter().any(|&a| a) {
+            Verdict::Fair
+        } else {
+            Verdict::Strong
+        };
+    }
+    if uncovered.iter().any(|&u| u) {
+        Verdict::Uncovered
+    } else if (0..n).any(|i| !goal[i] && !uncovered[i] && succ[i].is_empty()) {
+        Verdict::Stuck
+    } else {
+        Verdict::Trap
+    }
+}
+
+// ---- Generators ----
+
+fn model_and_ran(seed: u64, ran_seed: u64) -> Option<(Model, Ran)> {
+    let text = random_spec(seed, RandomSize::default());
+    let checked = check_text("random.bnet", &text, &CheckOptions::default());
+    let model = checked.model?;
+    let file = random_ran(&model, ran_seed, 5);
+    let json = serde_json::to_string(&file).unwrap();
+    let ran = ranc::ran::load(&model, &Source::new("random.ran.json", json)).ok()?;
+    Some((model, ran))
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(400))]
+
+    #[test]
+    fn verifier_agrees_with_the_reference(seed in any::<u64>(), ran_seed in any::<u64>()) {
+        let Some((model, ran)) = model_and_ran(seed, ran_seed) else { return Ok(()); };
+        let report = verify(&model, &ran, &VerifyOptions::default()).unwrap();
+        prop_assert_eq!(report.verdict, reference(&model, &ran));
+    }
+
+    #[test]
+    fn certificates_are_accepted_exactly_when_the_verdict_passes(seed in any::<u64>(), ran_seed in any::<u64>()) {
+        let Some((model, ran)) = model_and_ran(seed, ran_seed) else { return Ok(()); };
+        let report = verify(&model, &ran, &VerifyOptions::default()).unwrap();
+        match cert::Certificate::from_report(&model, &ran, &report) {
+            Some(c) => {
+                prop_assert!(report.verdict.is_pass());
+                prop_assert_eq!(cert::check(&model, &ran, &c), Ok(report.verdict.as_str()));
+            }
+            None => prop_assert!(!report.verdict.is_pass()),
+        }
+    }
+
+    #[test]
+    fn a_mutated_certificate_is_rejected(seed in any::<u64>(), ran_seed in any::<u64>(), pick in any::<u64>(), delta in 1u32..4) {
+        let Some((model, ran)) = model_and_ran(seed, ran_seed) else { return Ok(()); };
+        let report = verify(&model, &ran, &VerifyOptions::default()).unwrap();
+        let Some(mut c) = cert::Certificate::from_report(&model, &ran, &report) else { return Ok(()); };
+        // Change one state's rank so that it breaks the proof: raise a goal
+        // state's rank, or set a non-goal state's rank to 0 or to more than
+        // the ranks of the states that lead into it allow.
+        let ranked: Vec<usize> = (0..c.ranks.len()).filter(|&i| c.ranks[i].is_some()).collect();
+        let i = ranked[(pick % ranked.len() as u64) as usize];
+        let r = c.ranks[i].unwrap();
+        c.ranks[i] = Some(if r == 0 { delta } else { 0 });
+        prop_assert!(cert::check(&model, &ran, &c).is_err());
+    }
+}
+
+// ---- The rover ----
+
+fn rover() -> (Model, String) {
+    let text = std::fs::read_to_string("specs/rover.bnet").unwrap();
+    let model = check_text("specs/rover.bnet", &text, &CheckOptions::default())
+        .model
+        .unwrap();
+    (model, std::fs::read_to_string("specs/rover.ran.json").unwrap())
+}
+
+#[test]
+fn the_hand_written_rover_network_is_fair_and_agrees_with_the_reference() {
+    let (model, json) = rover();
+    let ran = ranc::ran::load(&model, &Source::new("rover.ran.json", json)).unwrap();
+    let report = verify(&model, &ran, &VerifyOptions::default()).unwrap();
+    assert_eq!(report.verdict, Verdict::Fair);
+    assert_eq!(reference(&model, &ran), Verdict::Fair);
+    assert_eq!(report.n_states, 1512);
+    let c = cert::Certificate::from_report(&model, &ran, &report).unwrap();
+    assert_eq!(cert::check(&model, &ran, &c), Ok("fair"));
+}
+
+#[test]
+fn without_collision_recovery_the_rover_fails_at_a_touch() {
+    let (model, json) = rover();
+    let mut file: ranc::ran::RanFile = serde_json::from_str(&json).unwrap();
+    file.behaviours
+        .retain(|b| !matches!(b.action.as_str(), "move_backward" | "write_obstacle" | "plan_path"));
+    file.behaviours.retain(|b| b.stimulus != "touch in 5..8");
+    let ran = ranc::ran::load(&model, &Source::new("x.json", serde_json::to_string(&file).unwrap())).unwrap();
+    let report = verify(&model, &ran, &VerifyOptions::default()).unwrap();
+    assert!(!report.verdict.is_pass());
+    assert_eq!(report.verdict, reference(&model, &ran));
+    let cex = &report.counterexamples[0];
+    let touch = model.sensor_by_name("touch").unwrap();
+    let last = cex.steps.last().unwrap().state;
+    assert_ne!(model.digit(last, touch), 0, "the counterexample ends at a contact");
+}
+
+#[test]
+fn a_spec_hash_mismatch_is_refused() {
+    let (model, json) = rover();
+    let mut file: ranc::ran::RanFile = serde_json::from_str(&json).unwrap();
+    file.spec_hash = Some("fnv1a64:0000000000000000".into());
+    let err = ranc::ran::load(&model, &Source::new("x.json", serde_json::to_string(&file).unwrap())).unwrap_err();
+    assert!(err[0].message.contains("spec has changed"), "{:?}", err[0]);
+    file.spec_hash = Some(model.spec_hash());
+    assert!(ranc::ran::load(&model, &Source::new("x.json", serde_json::to_string(&file).unwrap())).is_ok());
+}
+
+#[test]
+fn formulas_in_a_ran_get_spec_diagnostics_at_their_place_in_the_file() {
+    let (model, _) = rover();
+    let json = r#"{"format": "ran/1", "spec": "rover", "behaviours": [
+  {"name": "b", "action": "move_forward", "until": "goal_dst = 0", "stimulus": "true"}]}"#;
+    let src = Source::new("x.json", json);
+    let err = ranc::ran::load(&model, &src).unwrap_err();
+    assert_eq!(err[0].code.as_str(), "E0010");
+    let at = err[0].primary_span().unwrap();
+    assert_eq!(&json[at.start..at.end], "goal_dst");
+    assert!(err[0].notes.iter().any(|n| n.contains("goal_dist")));
+}
+
+#[test]
+fn chain_family_verdicts_by_construction() {
+    use ranc::gen::{chain, Chain};
+    for (variant, want) in [
+        (Chain::Strong, Verdict::Strong),
+        (Chain::Fair, Verdict::Fair),
+        (Chain::Stuck, Verdict::Stuck),
+    ] {
+        for n in [2, 3, 6] {
+            let (spec, ran_text) = chain(n, variant);
+            let model = check_text("chain.bnet", &spec, &CheckOptions::default()).model.unwrap();
+            let ran = ranc::ran::load(&model, &Source::new("chain.json", ran_text)).unwrap();
+            let report = verify(&model, &ran, &VerifyOptions::default()).unwrap();
+            assert_eq!(report.verdict, want, "{variant:?} n={n}");
+            assert_eq!(reference(&model, &ran), want);
+            if want == Verdict::Strong {
+                assert_eq!(report.max_rank, n as u32);
+            }
+        }
+    }
+}
+
+#[test]
+fn limits_end_with_a_stop_reason() {
+    use ranc::gen::{chain, Chain};
+    let (spec, ran_text) = chain(12, Chain::Strong);
+    let model = check_text("chain.bnet", &spec, &CheckOptions::default()).model.unwrap();
+    let ran = ranc::ran::load(&model, &Source::new("chain.json", ran_text)).unwrap();
+    let opts = VerifyOptions {
+        max_states: 1000,
+        ..Default::default()
+    };
+    let stop = verify(&model, &ran, &opts).unwrap_err();
+    assert!(matches!(
+        stop,
+        ranc::verify::StopReason::StateLimit {
+            n_valuations: 4096,
+            limit: 1000
+        }
+    ));
+    let opts = VerifyOptions {
+        time_limit: Some(std::time::Duration::from_nanos(1)),
+        ..Default::default()
+    };
+    let stop = verify(&model, &ran, &opts).unwrap_err();
+    assert!(matches!(stop, ranc::verify::StopReason::TimeLimit { .. }), "{stop:?}");
+}
