@@ -135,3 +135,34 @@ fn the_same_input_gives_the_same_bytes() {
     ]);
     assert_eq!(std::fs::read(c1).unwrap(), std::fs::read(c2).unwrap());
 }
+
+#[test]
+fn output_does_not_depend_on_the_number_of_threads() {
+    let dir = tmp("threads");
+    std::fs::create_dir_all(&dir).unwrap();
+    let _ = std::fs::remove_file(dir.join("chain10.bnet"));
+    let _ = std::fs::remove_file(dir.join("chain10.ran.json"));
+    let d = dir.to_str().unwrap();
+    assert_eq!(ranc(&["gen", "chain", "10", "--variant", "fair", "--out-dir", d]).0, 0);
+    // Writing over existing files is refused.
+    assert_eq!(ranc(&["gen", "chain", "10", "--out-dir", d]).0, 2);
+    let spec = dir.join("chain10.bnet");
+    let ran = dir.join("chain10.ran.json");
+    let run = |threads: &str, cert: &str| {
+        let out = Command::new(env!("CARGO_BIN_EXE_ranc"))
+            .env("RAYON_NUM_THREADS", threads)
+            .args(["verify", spec.to_str().unwrap(), ran.to_str().unwrap(), "--all", "--certificate", cert])
+            .output()
+            .unwrap();
+        (out.stdout.clone(), std::fs::read(cert).unwrap())
+    };
+    let one = run("1", dir.join("c1.json").to_str().unwrap());
+    let two = run("2", dir.join("c2.json").to_str().unwrap());
+    let four = run("4", dir.join("c4.json").to_str().unwrap());
+    // The text says where the certificate went; compare the rest.
+    let strip = |b: &[u8]| String::from_utf8_lossy(b).lines().filter(|l| !l.starts_with("certificate written")).collect::<Vec<_>>().join("\n");
+    assert_eq!(strip(&one.0), strip(&two.0));
+    assert_eq!(strip(&one.0), strip(&four.0));
+    assert_eq!(one.1, two.1);
+    assert_eq!(one.1, four.1);
+}
