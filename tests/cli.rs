@@ -151,7 +151,14 @@ fn output_does_not_depend_on_the_number_of_threads() {
     let run = |threads: &str, cert: &str| {
         let out = Command::new(env!("CARGO_BIN_EXE_ranc"))
             .env("RAYON_NUM_THREADS", threads)
-            .args(["verify", spec.to_str().unwrap(), ran.to_str().unwrap(), "--all", "--certificate", cert])
+            .args([
+                "verify",
+                spec.to_str().unwrap(),
+                ran.to_str().unwrap(),
+                "--all",
+                "--certificate",
+                cert,
+            ])
             .output()
             .unwrap();
         (out.stdout.clone(), std::fs::read(cert).unwrap())
@@ -160,7 +167,13 @@ fn output_does_not_depend_on_the_number_of_threads() {
     let two = run("2", dir.join("c2.json").to_str().unwrap());
     let four = run("4", dir.join("c4.json").to_str().unwrap());
     // The text says where the certificate went; compare the rest.
-    let strip = |b: &[u8]| String::from_utf8_lossy(b).lines().filter(|l| !l.starts_with("certificate written")).collect::<Vec<_>>().join("\n");
+    let strip = |b: &[u8]| {
+        String::from_utf8_lossy(b)
+            .lines()
+            .filter(|l| !l.starts_with("certificate written"))
+            .collect::<Vec<_>>()
+            .join("\n")
+    };
     assert_eq!(strip(&one.0), strip(&two.0));
     assert_eq!(strip(&one.0), strip(&four.0));
     assert_eq!(one.1, two.1);
