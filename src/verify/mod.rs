@@ -238,7 +238,7 @@ pub fn verify(model: &Model, ran: &Ran, opts: &VerifyOptions) -> Result<Report, 
     // Phase 4: the strong attractor (Kahn's algorithm on the reverse
     // graph). A state is solved when all its successors are; its rank is
     // one more than the largest successor rank: the worst-case steps.
-    let strong_rank = strong_ranks(&graph, &rev, &goal, &firing, &clock)?;
+    let strong_rank = strong_ranks(&graph, &rev, &goal, &clock)?;
     let n_strong = strong_rank.iter().filter(|&&r| r != NO_RANK).count() as u64;
     clock.lap("strong fixpoint")?;
 
@@ -264,7 +264,7 @@ pub fn verify(model: &Model, ran: &Ran, opts: &VerifyOptions) -> Result<Report, 
     } else {
         // Phase 5: backward reachability of the goal; its distances are the
         // certificate of a fair network.
-        let dist = goal_distances(&rev, &goal, n);
+        let dist = goal_distances(&rev, &goal, &clock)?;
         let reached = dist.iter().filter(|&&r| r != NO_RANK).count() as u64;
         clock.lap("fair fixpoint")?;
         report.n_unreachable = n_states - reached;
@@ -431,24 +431,22 @@ fn reverse(g: &Graph, n: usize) -> Graph {
     Graph { off, dst }
 }
 
-/// The strong attractor, level by level in parallel: a state is solved in
-/// round k when its last unsolved successor was solved in round k-1, so its
-/// rank (the round) is one more than its largest successor rank: the
-/// worst-case number of steps. Ranks do not depend on the order in which a
-/// round's states are visited, so the result is the same on any number of
-/// threads.
-fn strong_ranks(g: &Graph, rev: &Graph, goal: &Bitset, firing: &[u16], clock: &Clock) -> Result<Vec<u32>, StopReason> {
-    use std::sync::atomic::AtomicU32;
-    let n = firing.len();
-    let pending: Vec<AtomicU32> = (0..n).map(|s| AtomicU32::new(g.off[s + 1] - g.off[s])).collect();
-    let rank: Vec<AtomicU32> = (0..n).map(|_| AtomicU32::new(NO_RANK)).collect();
+/// Walks backward from the goal one round at a time, in parallel: each
+/// predecessor `p` of a state reached in round k-1 is offered to `claim(p,
+/// k)`, which says whether `p` is reached in round k. Rounds are the
+/// result, so the visiting order within a round (and the number of
+/// threads) does not matter.
+fn backward_rounds(
+    rev: &Graph,
+    goal: &Bitset,
+    clock: &Clock,
+    phase: &str,
+    claim: impl Fn(usize, u32) -> bool + Sync,
+) -> Result<(), StopReason> {
     let mut frontier: Vec<u32> = goal.ones().map(|s| s as u32).collect();
-    for &s in &frontier {
-        rank[s as usize].store(0, Ordering::Relaxed);
-    }
     let mut round = 0u32;
     while !frontier.is_empty() {
-        clock.check("the strong fixpoint")?;
+        clock.check(phase)?;
         round += 1;
         let next: Vec<Vec<u32>> = frontier
             .par_chunks(4096)
@@ -456,8 +454,7 @@ fn strong_ranks(g: &Graph, rev: &Graph, goal: &Bitset, firing: &[u16], clock: &C
                 let mut local = Vec::new();
                 for &t in chunk {
                     for &p in rev.succ(t as usize) {
-                        if pending[p as usize].fetch_sub(1, Ordering::Relaxed) == 1 {
-                            rank[p as usize].store(round, Ordering::Relaxed);
+                        if claim(p as usize, round) {
                             local.push(p);
                         }
                     }
@@ -470,42 +467,44 @@ fn strong_ranks(g: &Graph, rev: &Graph, goal: &Bitset, firing: &[u16], clock: &C
         // close together.
         frontier.par_sort_unstable();
     }
+    Ok(())
+}
+
+/// The strong attractor: a state is reached in round k when its last
+/// unsolved successor was reached in round k-1, so its rank (the round) is
+/// one more than its largest successor rank: the worst-case number of steps.
+fn strong_ranks(g: &Graph, rev: &Graph, goal: &Bitset, clock: &Clock) -> Result<Vec<u32>, StopReason> {
+    use std::sync::atomic::AtomicU32;
+    let n = g.off.len() - 1;
+    let pending: Vec<AtomicU32> = (0..n).map(|s| AtomicU32::new(g.off[s + 1] - g.off[s])).collect();
+    let rank: Vec<AtomicU32> = (0..n).map(|_| AtomicU32::new(NO_RANK)).collect();
+    for s in goal.ones() {
+        rank[s as usize].store(0, Ordering::Relaxed);
+    }
+    backward_rounds(rev, goal, clock, "the strong fixpoint", |p, round| {
+        let last = pending[p].fetch_sub(1, Ordering::Relaxed) == 1;
+        if last {
+            rank[p].store(round, Ordering::Relaxed);
+        }
+        last
+    })?;
     Ok(rank.into_iter().map(AtomicU32::into_inner).collect())
 }
 
-/// Breadth-first distances to the goal along reverse edges, level by level
-/// in parallel (a distance is the round, whatever the visiting order).
-fn goal_distances(rev: &Graph, goal: &Bitset, n: usize) -> Vec<u32> {
+/// Breadth-first distances to the goal along reverse edges.
+fn goal_distances(rev: &Graph, goal: &Bitset, clock: &Clock) -> Result<Vec<u32>, StopReason> {
     use std::sync::atomic::AtomicU32;
+    let n = rev.off.len() - 1;
     let dist: Vec<AtomicU32> = (0..n).map(|_| AtomicU32::new(NO_RANK)).collect();
-    let mut frontier: Vec<u32> = goal.ones().map(|s| s as u32).collect();
-    for &s in &frontier {
+    for s in goal.ones() {
         dist[s as usize].store(0, Ordering::Relaxed);
     }
-    let mut round = 0u32;
-    while !frontier.is_empty() {
-        round += 1;
-        let next: Vec<Vec<u32>> = frontier
-            .par_chunks(4096)
-            .map(|chunk| {
-                let mut local = Vec::new();
-                for &t in chunk {
-                    for &p in rev.succ(t as usize) {
-                        if dist[p as usize]
-                            .compare_exchange(NO_RANK, round, Ordering::Relaxed, Ordering::Relaxed)
-                            .is_ok()
-                        {
-                            local.push(p);
-                        }
-                    }
-                }
-                local
-            })
-            .collect();
-        frontier = next.concat();
-        frontier.par_sort_unstable();
-    }
-    dist.into_iter().map(AtomicU32::into_inner).collect()
+    backward_rounds(rev, goal, clock, "the fair fixpoint", |p, round| {
+        dist[p]
+            .compare_exchange(NO_RANK, round, Ordering::Relaxed, Ordering::Relaxed)
+            .is_ok()
+    })?;
+    Ok(dist.into_iter().map(AtomicU32::into_inner).collect())
 }
 
 fn step(firing: &[u16], s: usize) -> Step {
