@@ -6,6 +6,7 @@
 //! their meaning) -> [`verify`] (the independent checker).
 
 pub mod bitset;
+pub mod compile;
 pub mod diag;
 pub mod gen;
 pub mod model;

@@ -80,6 +80,39 @@ enum Command {
         #[arg(long, value_name = "SECONDS")]
         timeout: Option<f64>,
     },
+    /// Compile a spec into the best network, and verify it.
+    Compile {
+        spec: String,
+        /// Write the network as a RAN file.
+        #[arg(short = 'o', long = "output", value_name = "FILE")]
+        output: Option<String>,
+        /// Write the network as Graphviz.
+        #[arg(long, value_name = "FILE")]
+        dot: Option<String>,
+        /// Write the verifier's certificate.
+        #[arg(long, value_name = "FILE")]
+        certificate: Option<String>,
+        /// Print search statistics: nodes, pruning, LP solves, time per phase.
+        #[arg(long)]
+        stats: bool,
+        /// Turn the covering bounds off (same optimum, more nodes).
+        #[arg(long)]
+        no_bound: bool,
+        /// Literals in a stimulus at most (0 to 6).
+        #[arg(long, default_value_t = 2)]
+        max_literals: usize,
+        /// Stop the search after this many nodes.
+        #[arg(long, default_value_t = 2_000_000)]
+        max_nodes: u64,
+        /// Stop the search after this many seconds.
+        #[arg(long, value_name = "SECONDS")]
+        timeout: Option<f64>,
+        /// Print the result as JSON.
+        #[arg(long)]
+        json: bool,
+        #[arg(long, default_value_t = spec::DEFAULT_MAX_STATES)]
+        max_states: u64,
+    },
     /// Re-check a certificate written by `ranc verify --certificate`.
     CheckCert { spec: String, ran: String, cert: String },
     /// Write a generated spec (and, for the chain family, its network).
@@ -141,6 +174,33 @@ fn main() -> ExitCode {
         ),
         Command::CheckCert { spec, ran, cert } => cmd_check_cert(&spec, &ran, &cert),
         Command::Gen { family } => cmd_gen(family),
+        Command::Compile {
+            spec,
+            output,
+            dot,
+            certificate,
+            stats,
+            no_bound,
+            max_literals,
+            max_nodes,
+            timeout,
+            json,
+            max_states,
+        } => {
+            let opts = CompileArgs {
+                output,
+                dot,
+                certificate,
+                stats,
+                no_bound,
+                max_literals,
+                max_nodes,
+                timeout,
+                json,
+                max_states,
+            };
+            cmd_compile(&spec, &opts)
+        }
     };
     ExitCode::from(code)
 }
@@ -442,5 +502,170 @@ fn cmd_gen(family: GenFamily) -> u8 {
             print!("{}", ranc::gen::random_spec(seed, ranc::gen::RandomSize::default()));
             0
         }
+    }
+}
+
+struct CompileArgs {
+    output: Option<String>,
+    dot: Option<String>,
+    certificate: Option<String>,
+    stats: bool,
+    no_bound: bool,
+    max_literals: usize,
+    max_nodes: u64,
+    timeout: Option<f64>,
+    json: bool,
+    max_states: u64,
+}
+
+fn write_file(path: &str, text: &str) -> Result<(), u8> {
+    std::fs::write(path, text).map_err(|e| {
+        eprintln!("error: cannot write `{path}`: {e}");
+        2u8
+    })
+}
+
+fn cmd_compile(spec_path: &str, args: &CompileArgs) -> u8 {
+    use ranc::compile::{self, CompileOptions, Failure, Optimality};
+    let model = match load_model(spec_path, args.max_states) {
+        Ok(m) => m,
+        Err(c) => return c,
+    };
+    if args.max_literals > 6 {
+        eprintln!("error: --max-literals takes 0 to 6");
+        return 2;
+    }
+    let time_limit = match args.timeout {
+        Some(t) if !(t.is_finite() && t > 0.0) => {
+            eprintln!("error: --timeout must be a positive number of seconds");
+            return 2;
+        }
+        Some(t) => Some(Duration::from_secs_f64(t)),
+        None => None,
+    };
+    let opts = CompileOptions {
+        max_literals: args.max_literals,
+        search: ranc::compile::search::SearchOptions {
+            use_bound: !args.no_bound,
+            max_nodes: args.max_nodes.max(1),
+            time_limit,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let result = compile::compile(&model, &opts);
+    let c = match result {
+        Ok(c) => c,
+        Err(f) => {
+            let (msg, lines): (String, Vec<String>) = match f {
+                Failure::NoPolicy { n_states, region } => (
+                    format!("no network exists: from {n_states} states no policy over these actions keeps the goal reachable"),
+                    region.into_iter().map(|r| format!("  from: {r}")).collect(),
+                ),
+                Failure::NoNetworkInSpace { uncovered, detail } => (
+                    format!("no network found in the search space: {detail}"),
+                    uncovered
+                        .into_iter()
+                        .map(|r| format!("  no candidate handles: {r}"))
+                        .chain(std::iter::once(
+                            "  help: allow longer stimuli with --max-literals".to_string(),
+                        ))
+                        .collect(),
+                ),
+                Failure::Stopped { reason, lower_bound } => (
+                    format!("stopped by the {reason:?} before any network was found (at least {lower_bound} behaviours are needed)"),
+                    vec!["  help: raise --max-nodes or --timeout".to_string()],
+                ),
+                Failure::Verify(stop) => (format!("the verifier stopped: {stop}"), vec![]),
+                Failure::Unsupported(m) => (m, vec![]),
+            };
+            if args.json {
+                println!(
+                    "{}",
+                    serde_json::json!({ "compiled": false, "error": msg, "detail": lines })
+                );
+            } else {
+                println!("{msg}");
+                for l in lines {
+                    println!("{l}");
+                }
+            }
+            return 1;
+        }
+    };
+    let verdict = c.report.verdict;
+    let file = c.ran.to_file(&model);
+    let ran_text = serde_json::to_string_pretty(&file).expect("RAN serializes") + "\n";
+    if args.json {
+        let j = serde_json::json!({
+            "compiled": true,
+            "class": compile::class_name(c.class),
+            "optimality": c.optimality,
+            "optimal_steps": c.optimal_steps,
+            "behaviours": c.n_behaviours,
+            "literals": c.n_literals,
+            "verdict": verdict,
+            "network": file,
+            "stats": c.stats,
+        });
+        println!("{}", serde_json::to_string_pretty(&j).expect("serializes"));
+    } else {
+        println!(
+            "network for spec `{}`: {} behaviours, {} stimulus literals (highest priority first)",
+            model.name, c.n_behaviours, c.n_literals
+        );
+        print!("{}", compile::emit::table(&model, &c.ran));
+        match &c.optimality {
+            Optimality::Proven => println!(
+                "optimal: {} network; {} steps to the goal summed over all states = {:.3} (the least any policy achieves); no network of the search space has fewer behaviours, or as many with fewer literals",
+                compile::class_name(c.class),
+                if c.class == compile::policy::Class::Strong { "worst-case" } else { "expected (outcomes equally likely)" },
+                c.optimal_steps
+            ),
+            Optimality::Unproven { lower_bound, reason } => println!(
+                "NOT PROVEN OPTIMAL: stopped by {reason:?}; best found has {} behaviours, at least {lower_bound} are needed (gap {})",
+                c.n_behaviours,
+                c.n_behaviours.saturating_sub(*lower_bound)
+            ),
+        }
+        if let Some(n) = &c.strong_note {
+            println!("{n}");
+        }
+        println!("verified independently:");
+        print!("{}", render::summary(&model, &c.report));
+        if args.stats {
+            let s = &c.stats;
+            println!("stats: {} variants, {} candidates; {} nodes, {} pruned by bound, {} pruned by dominance, {} LP solves, {} incumbents; root lower bound {}",
+                s.n_variants, s.n_candidates, s.search.nodes, s.search.pruned_by_bound, s.search.pruned_by_dominance, s.search.lp_solves, s.search.incumbents, s.root_lower_bound);
+            for (phase, ms) in &s.timings_ms {
+                println!("  {phase}: {ms:.1} ms");
+            }
+        }
+    }
+    if let Some(p) = &args.output {
+        if let Err(code) = write_file(p, &ran_text) {
+            return code;
+        }
+    }
+    if let Some(p) = &args.dot {
+        if let Err(code) = write_file(p, &compile::emit::dot(&model, &c.ran)) {
+            return code;
+        }
+    }
+    if let Some(p) = &args.certificate {
+        if let Some(cert) = cert::Certificate::from_report(&model, &c.ran, &c.report) {
+            if let Err(code) = write_file(p, &(serde_json::to_string(&cert).expect("serializes") + "\n")) {
+                return code;
+            }
+        }
+    }
+    if verdict.is_pass() {
+        0
+    } else {
+        eprintln!(
+            "internal error: the verifier rejects the compiled network ({}); please report this",
+            verdict.as_str()
+        );
+        1
     }
 }

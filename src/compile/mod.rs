@@ -1,0 +1,290 @@
+//! The compiler: behaviour networks (per-action rules) to the best reflex
+//! action network, after the paper's compilation rules (1) to (4).
+//!
+//! The pipeline, in [`compile`]:
+//! 1. policy: the best worst-case (strong) or shortest (fair) number of
+//!    steps any policy can achieve from each state, and the actions that
+//!    achieve it (Bellman fixpoints); or the proof that no policy reaches
+//!    the goal from some states;
+//! 2. candidates: behaviour variants "action until X = c" (rule 1),
+//!    regression from the goal (rules 2 and 3) for the literal pools,
+//!    stimuli as conjunctions of pool literals;
+//! 3. search: the fewest behaviours, then literals, in priority order,
+//!    whose network realises an optimal policy (rule 4), by branch and
+//!    bound with LP bounds;
+//! 4. emit and verify: the network goes through the independent verifier.
+
+pub mod bound;
+pub mod candidates;
+pub mod emit;
+pub mod policy;
+pub mod search;
+
+use crate::bitset::Bitset;
+use crate::model::Model;
+use crate::ran::{Behaviour, Ran};
+use crate::verify::{self, Report, VerifyOptions};
+use candidates::Candidate;
+use policy::{ActionGraph, Class, Optimum};
+use search::{Found, SearchOptions, SearchStats};
+use std::time::Instant;
+
+/// Compiler options; each has a default and a range.
+#[derive(Clone, Debug)]
+pub struct CompileOptions {
+    /// Literals in a stimulus at most. Default 2; range 0 to 6.
+    pub max_literals: usize,
+    /// Literals in a variant's pool at most. Default 16; range 1 to 64.
+    pub max_pool: usize,
+    pub search: SearchOptions,
+}
+
+impl Default for CompileOptions {
+    fn default() -> Self {
+        CompileOptions {
+            max_literals: 2,
+            max_pool: 16,
+            search: SearchOptions::default(),
+        }
+    }
+}
+
+/// Whether the optimum was proven.
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(tag = "status", rename_all = "snake_case")]
+pub enum Optimality {
+    /// No network of the search space is better.
+    Proven,
+    /// A limit stopped the search: the network is the best found; no
+    /// network has fewer than `lower_bound` behaviours.
+    Unproven {
+        lower_bound: usize,
+        reason: search::SearchStop,
+    },
+}
+
+/// A compiled network with its proof obligations and numbers.
+pub struct Compiled {
+    pub ran: Ran,
+    pub class: Class,
+    pub optimality: Optimality,
+    /// The steps objective summed over all states, as achieved by the
+    /// network and proven the least any policy achieves: worst-case steps
+    /// for strong networks, expected steps with equally likely outcomes for
+    /// fair ones.
+    pub optimal_steps: f64,
+    pub n_behaviours: usize,
+    pub n_literals: usize,
+    pub report: Report,
+    pub stats: Stats,
+    /// Why the strong class was not used, when the network is fair.
+    pub strong_note: Option<String>,
+}
+
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct Stats {
+    pub n_variants: usize,
+    pub n_candidates: usize,
+    pub search: SearchStats,
+    pub root_lower_bound: usize,
+    pub timings_ms: Vec<(String, f64)>,
+}
+
+/// Why no network came out.
+pub enum Failure {
+    /// From these states no policy over the spec's actions keeps the goal
+    /// reachable: no network of any shape can work there.
+    NoPolicy { n_states: u64, region: Vec<String> },
+    /// A policy exists, but no network of the search space realises an
+    /// optimal one; `uncovered` lists states no candidate handles.
+    NoNetworkInSpace { uncovered: Vec<String>, detail: String },
+    /// A limit stopped the search before any network was found.
+    Stopped {
+        reason: search::SearchStop,
+        lower_bound: usize,
+    },
+    /// The verifier could not run (a limit of its own).
+    Verify(verify::StopReason),
+    /// The spec is outside what the compiler handles.
+    Unsupported(String),
+}
+
+pub fn compile(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failure> {
+    let t0 = Instant::now();
+    let mut lap = {
+        let mut last = Instant::now();
+        move |stats: &mut Stats, name: &str| {
+            let now = Instant::now();
+            stats
+                .timings_ms
+                .push((name.to_string(), (now - last).as_secs_f64() * 1000.0));
+            last = now;
+        }
+    };
+    let mut stats = Stats::default();
+    if model.actions.len() > 64 {
+        return Err(Failure::Unsupported(format!(
+            "the spec has {} actions; the compiler handles at most 64",
+            model.actions.len()
+        )));
+    }
+    let space = model.space_set();
+    let mut goal = model.eval_set(&model.goal);
+    goal.and_with(&space);
+    let graph = ActionGraph::build(model, &space, &goal);
+    let strong = policy::strong(model, &graph, &space, &goal);
+    let fair = policy::fair(model, &graph, &space, &goal);
+    lap(&mut stats, "policy");
+
+    // No policy at all: say from where.
+    let mut hopeless = space.clone();
+    for s in space.ones() {
+        if fair.solvable(s as usize) {
+            hopeless.clear(s);
+        }
+    }
+    if !hopeless.is_empty() {
+        return Err(Failure::NoPolicy {
+            n_states: hopeless.count(),
+            region: verify::describe(model, &hopeless, &space, 6),
+        });
+    }
+
+    let cands = candidates::candidates(model, &space, &goal, opts.max_literals, opts.max_pool);
+    stats.n_variants = candidates::variants(model).len();
+    stats.n_candidates = cands.len();
+    lap(&mut stats, "candidates");
+    let mut live = space.clone();
+    live.and_not_with(&goal);
+
+    let strong_everywhere = space.ones().all(|s| strong.solvable(s as usize));
+    let mut strong_note = if strong_everywhere {
+        None
+    } else {
+        let mut unsolved = space.clone();
+        for s in space.ones() {
+            if strong.solvable(s as usize) {
+                unsolved.clear(s);
+            }
+        }
+        Some(format!(
+            "no strong network exists: from {} states every policy can loop without reaching the goal ({})",
+            unsolved.count(),
+            verify::describe(model, &unsolved, &space, 3).join("; ")
+        ))
+    };
+    let classes: Vec<&Optimum> = if strong_everywhere {
+        vec![&strong, &fair]
+    } else {
+        vec![&fair]
+    };
+    let mut last_failure = None;
+    for opt in classes {
+        let corr: Vec<Bitset> = cands.iter().map(|c| correct_set(c, opt, model)).collect();
+        let (found, sstats, root_lb) = search::search(&cands, &corr, &live, &opts.search);
+        stats.search = sstats;
+        stats.root_lower_bound = root_lb;
+        lap(&mut stats, &format!("search ({})", class_name(opt.class)));
+        let (list, optimality) = match found {
+            Found::Optimal(list) => (list, Optimality::Proven),
+            Found::Stopped {
+                best: Some(list),
+                lower_bound,
+                reason,
+            } => (list, Optimality::Unproven { lower_bound, reason }),
+            Found::Stopped {
+                best: None,
+                lower_bound,
+                reason,
+            } => {
+                last_failure = Some(Failure::Stopped { reason, lower_bound });
+                continue;
+            }
+            Found::None => {
+                let mut uncovered = live.clone();
+                for c in &corr {
+                    uncovered.and_not_with(c);
+                }
+                let detail = format!(
+                    "no list of the {} candidates realises an optimal {} policy",
+                    cands.len(),
+                    class_name(opt.class)
+                );
+                if opt.class == Class::Strong {
+                    strong_note = Some(format!("no strong network in the search space: {detail}"));
+                }
+                last_failure = Some(Failure::NoNetworkInSpace {
+                    uncovered: if uncovered.is_empty() {
+                        Vec::new()
+                    } else {
+                        verify::describe(model, &uncovered, &space, 6)
+                    },
+                    detail,
+                });
+                continue;
+            }
+        };
+        let ran = to_ran(model, &cands, &list);
+        let report = verify::verify(model, &ran, &VerifyOptions::default()).map_err(Failure::Verify)?;
+        lap(&mut stats, "verify");
+        let (n_behaviours, n_literals) = search::cost(&cands, &list);
+        let optimal_steps = match opt.class {
+            Class::Strong => space.ones().map(|s| f64::from(opt.value[s as usize])).sum(),
+            Class::Fair => space.ones().map(|s| opt.expected[s as usize]).sum(),
+        };
+        let _ = t0;
+        return Ok(Compiled {
+            ran,
+            class: opt.class,
+            optimality,
+            optimal_steps,
+            n_behaviours,
+            n_literals,
+            report,
+            stats,
+            strong_note,
+        });
+    }
+    Err(last_failure.unwrap_or(Failure::Unsupported("no class to compile".into())))
+}
+
+pub fn class_name(c: Class) -> &'static str {
+    match c {
+        Class::Strong => "strong",
+        Class::Fair => "fair",
+    }
+}
+
+/// Where a candidate may decide a state: it is active, its action can make
+/// progress to its `until`, and the action is optimal there.
+pub fn correct_set(c: &Candidate, opt: &Optimum, _model: &Model) -> Bitset {
+    let mut s = c.active.clone();
+    s.and_with(&c.progress);
+    let a = c.variant.action.idx();
+    for st in c.active.ones() {
+        if opt.best[st as usize] >> a & 1 == 0 {
+            s.clear(st);
+        }
+    }
+    s
+}
+
+fn to_ran(model: &Model, cands: &[Candidate], list: &[usize]) -> Ran {
+    let mut names: Vec<String> = Vec::new();
+    let behaviours = list
+        .iter()
+        .map(|&b| {
+            let c = &cands[b];
+            let base = c.name(model);
+            let k = names.iter().filter(|n| **n == base).count();
+            names.push(base.clone());
+            Behaviour {
+                name: if k == 0 { base } else { format!("{base} #{}", k + 1) },
+                action: c.variant.action,
+                until: c.until_formula(model),
+                stimulus: c.stimulus_formula(),
+            }
+        })
+        .collect();
+    Ran { behaviours }
+}

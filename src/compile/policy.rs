@@ -1,0 +1,309 @@
+//! Phase A of the compiler: the best any policy over the spec's actions can
+//! do, state by state, by Bellman fixpoints. It gives the exact optimum of
+//! the steps objective and, per state, the set of actions that attain it.
+
+use crate::bitset::Bitset;
+use crate::model::{Model, RuleKernel};
+
+pub const INF: u32 = u32::MAX;
+
+/// Every state's successors under every action, in compressed rows indexed
+/// by `state * n_actions + action`.
+pub struct ActionGraph {
+    pub n_actions: usize,
+    pub off: Vec<u32>,
+    pub dst: Vec<u32>,
+}
+
+impl ActionGraph {
+    pub fn build(model: &Model, space: &Bitset, goal: &Bitset) -> ActionGraph {
+        let n = model.n_valuations as usize;
+        let n_actions = model.actions.len();
+        let rules: Vec<Vec<(Bitset, RuleKernel)>> = model
+            .actions
+            .iter()
+            .map(|a| {
+                a.rules
+                    .iter()
+                    .map(|r| (model.eval_set(&r.cond), RuleKernel::new(model, r)))
+                    .collect()
+            })
+            .collect();
+        let mut off = Vec::with_capacity(n * n_actions + 1);
+        let mut dst: Vec<u32> = Vec::new();
+        off.push(0u32);
+        let mut buf: Vec<u32> = Vec::new();
+        let mut scratch = Vec::new();
+        for s in 0..n {
+            let live = space.get(s as u64) && !goal.get(s as u64);
+            for rs in &rules {
+                buf.clear();
+                if live {
+                    for (cond, k) in rs {
+                        if cond.get(s as u64) {
+                            k.successors(s as u64, |t| space.get(t), &mut scratch, &mut |t| buf.push(t as u32));
+                        }
+                    }
+                    buf.sort_unstable();
+                    buf.dedup();
+                }
+                dst.extend_from_slice(&buf);
+                off.push(dst.len() as u32);
+            }
+        }
+        ActionGraph { n_actions, off, dst }
+    }
+
+    #[inline]
+    pub fn succ(&self, s: usize, a: usize) -> &[u32] {
+        let i = s * self.n_actions + a;
+        &self.dst[self.off[i] as usize..self.off[i + 1] as usize]
+    }
+
+    /// For every state, the (predecessor, action) pairs that can lead to it.
+    fn reverse(&self) -> Vec<Vec<(u32, u16)>> {
+        let n = (self.off.len() - 1) / self.n_actions.max(1);
+        let mut rev = vec![Vec::new(); n];
+        for s in 0..n {
+            for a in 0..self.n_actions {
+                for &t in self.succ(s, a) {
+                    rev[t as usize].push((s as u32, a as u16));
+                }
+            }
+        }
+        rev
+    }
+}
+
+/// Whether the network must make every path reach the goal (strong) or only
+/// keep the goal reachable (fair).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Class {
+    Strong,
+    Fair,
+}
+
+/// The optimal values and actions for one class.
+pub struct Optimum {
+    pub class: Class,
+    /// Per valuation: the optimal rank (worst-case steps for strong, the
+    /// shortest distance for fair), or INF where no policy of this class
+    /// reaches the goal (and for valuations outside the space).
+    pub value: Vec<u32>,
+    /// Per valuation, a bit per action: the actions that attain the value.
+    pub best: Vec<u64>,
+    /// For fair: per valuation, a bit per action that keeps every outcome
+    /// inside the solvable region. For strong: the actions with a finite
+    /// worst case.
+    pub safe: Vec<u64>,
+    /// For fair: the expected steps to the goal with every outcome equally
+    /// likely, under the best policy (the fair objective). Empty for strong.
+    pub expected: Vec<f64>,
+}
+
+impl Optimum {
+    pub fn solvable(&self, s: usize) -> bool {
+        self.value[s] != INF
+    }
+
+    /// One-step lookahead: the rank a state has at least when it takes
+    /// action `a` and every other state acts optimally.
+    pub fn q(&self, g: &ActionGraph, s: usize, a: usize) -> u32 {
+        let succ = g.succ(s, a);
+        if succ.is_empty() {
+            return INF;
+        }
+        let vals = succ.iter().map(|&t| self.value[t as usize]);
+        let v = match self.class {
+            Class::Strong => vals.max().unwrap_or(INF),
+            Class::Fair => {
+                if self.safe[s] >> a & 1 == 0 {
+                    return INF;
+                }
+                vals.min().unwrap_or(INF)
+            }
+        };
+        v.saturating_add(1)
+    }
+}
+
+/// Minimax worst-case steps, by rounds: a state is solved in round k when
+/// one of its actions has all successors solved and the last was solved in
+/// round k-1.
+pub fn strong(model: &Model, g: &ActionGraph, space: &Bitset, goal: &Bitset) -> Optimum {
+    let n = model.n_valuations as usize;
+    let na = g.n_actions;
+    let rev = g.reverse();
+    let mut pending: Vec<u32> = (0..n * na).map(|i| g.off[i + 1] - g.off[i]).collect();
+    let mut value = vec![INF; n];
+    let mut frontier: Vec<u32> = goal.ones().map(|s| s as u32).collect();
+    for &s in &frontier {
+        value[s as usize] = 0;
+    }
+    let mut round = 0;
+    while !frontier.is_empty() {
+        round += 1;
+        let mut next = Vec::new();
+        for &t in &frontier {
+            for &(p, a) in &rev[t as usize] {
+                let i = p as usize * na + a as usize;
+                pending[i] -= 1;
+                if pending[i] == 0 && value[p as usize] == INF {
+                    value[p as usize] = round;
+                    next.push(p);
+                }
+            }
+        }
+        next.sort_unstable();
+        frontier = next;
+    }
+    let mut opt = Optimum {
+        class: Class::Strong,
+        value,
+        best: vec![0; n],
+        safe: vec![0; n],
+        expected: Vec::new(),
+    };
+    for s in space.ones() {
+        let s = s as usize;
+        for a in 0..na {
+            let q = opt.q(g, s, a);
+            if q != INF {
+                opt.safe[s] |= 1 << a;
+                if q == opt.value[s] {
+                    opt.best[s] |= 1 << a;
+                }
+            }
+        }
+    }
+    opt
+}
+
+/// Strong-cyclic solutions: the largest region from which some policy keeps
+/// the goal reachable, the actions that never leave it, and the shortest
+/// distance to the goal with them.
+pub fn fair(model: &Model, g: &ActionGraph, space: &Bitset, goal: &Bitset) -> Optimum {
+    let n = model.n_valuations as usize;
+    let na = g.n_actions;
+    let mut region = space.clone();
+    let mut safe: Vec<u64> = vec![0; n];
+    for s in space.ones() {
+        let s = s as usize;
+        for a in 0..na {
+            if !g.succ(s, a).is_empty() {
+                safe[s] |= 1 << a;
+            }
+        }
+    }
+    let rev = g.reverse();
+    let mut dist;
+    loop {
+        // Backward reachability of the goal through safe actions.
+        dist = vec![INF; n];
+        let mut frontier: Vec<u32> = goal.ones().filter(|&s| region.get(s)).map(|s| s as u32).collect();
+        for &s in &frontier {
+            dist[s as usize] = 0;
+        }
+        let mut round = 0;
+        while !frontier.is_empty() {
+            round += 1;
+            let mut next = Vec::new();
+            for &t in &frontier {
+                for &(p, a) in &rev[t as usize] {
+                    let p = p as usize;
+                    if dist[p] == INF && region.get(p as u64) && safe[p] >> a & 1 == 1 {
+                        dist[p] = round;
+                        next.push(p as u32);
+                    }
+                }
+            }
+            next.sort_unstable();
+            frontier = next;
+        }
+        let mut changed = false;
+        for s in region.clone().ones() {
+            if dist[s as usize] == INF {
+                region.clear(s);
+                changed = true;
+            }
+        }
+        // Actions with an outcome outside the region are no longer safe.
+        for s in region.ones() {
+            let s = s as usize;
+            for a in 0..na {
+                if safe[s] >> a & 1 == 1 && g.succ(s, a).iter().any(|&t| !region.get(u64::from(t))) {
+                    safe[s] &= !(1 << a);
+                    changed = true;
+                }
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+    // The steps objective for fair networks: the expected number of steps
+    // when every outcome of an action is equally likely (a stochastic
+    // shortest path), by Gauss-Seidel value iteration over the region.
+    let expected = expected_steps(g, &region, goal, &safe);
+    let mut best = vec![0u64; n];
+    for s in region.ones() {
+        let s = s as usize;
+        if goal.get(s as u64) {
+            continue;
+        }
+        for a in 0..na {
+            if safe[s] >> a & 1 == 1 {
+                let q = q_expected(g, &expected, s, a);
+                if (q - expected[s]).abs() <= 1e-7 * expected[s].max(1.0) {
+                    best[s] |= 1 << a;
+                }
+            }
+        }
+    }
+    Optimum {
+        class: Class::Fair,
+        value: dist,
+        best,
+        safe,
+        expected,
+    }
+}
+
+fn q_expected(g: &ActionGraph, v: &[f64], s: usize, a: usize) -> f64 {
+    let succ = g.succ(s, a);
+    let sum: f64 = succ.iter().map(|&t| v[t as usize]).sum();
+    1.0 + sum / succ.len() as f64
+}
+
+fn expected_steps(g: &ActionGraph, region: &Bitset, goal: &Bitset, safe: &[u64]) -> Vec<f64> {
+    let n = safe.len();
+    let mut v = vec![f64::INFINITY; n];
+    let states: Vec<usize> = region
+        .ones()
+        .map(|s| s as usize)
+        .filter(|&s| !goal.get(s as u64))
+        .collect();
+    // Start from 0 everywhere in the region (goals stay 0): value
+    // iteration for shortest paths converges upward from below.
+    for s in region.ones() {
+        v[s as usize] = 0.0;
+    }
+    for _ in 0..100_000 {
+        let mut delta: f64 = 0.0;
+        for &s in &states {
+            let mut best = f64::INFINITY;
+            for a in 0..g.n_actions {
+                if safe[s] >> a & 1 == 1 {
+                    best = best.min(q_expected(g, &v, s, a));
+                }
+            }
+            delta = delta.max((best - v[s]).abs());
+            v[s] = best;
+        }
+        if delta < 1e-12 {
+            break;
+        }
+    }
+    v
+}
