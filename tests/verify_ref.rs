@@ -4,134 +4,13 @@
 
 use proptest::prelude::*;
 use ranc::gen::{random_ran, random_spec, RandomSize};
-use ranc::model::{Formula, Model};
+mod common;
+use common::reference;
+use ranc::model::Model;
 use ranc::ran::Ran;
 use ranc::spec::{check_text, CheckOptions};
 use ranc::verify::{cert, verify, Verdict, VerifyOptions};
 use ranc::Source;
-use std::collections::{BTreeSet, VecDeque};
-
-// ---- The reference (oracle) ----
-
-fn eval(f: &Formula, v: &[u32]) -> bool {
-    match f {
-        Formula::Const(b) => *b,
-        Formula::In(s, set) => set.contains(v[s.0 as usize]),
-        Formula::Not(g) => !eval(g, v),
-        Formula::And(gs) => gs.iter().all(|g| eval(g, v)),
-        Formula::Or(gs) => gs.iter().any(|g| eval(g, v)),
-        Formula::Implies(a, b) => !eval(a, v) || eval(b, v),
-    }
-}
-
-/// Every valuation as a vector of values, in no particular encoding.
-fn all_valuations(m: &Model) -> Vec<Vec<u32>> {
-    let mut out = vec![vec![]];
-    for s in &m.sensors {
-        let mut next = Vec::new();
-        for v in &out {
-            for x in 0..s.domain.size() as u32 {
-                let mut w = v.clone();
-                w.push(x);
-                next.push(w);
-            }
-        }
-        out = next;
-    }
-    out
-}
-
-/// The reference verdict: build the closed loop's graph explicitly, then
-/// decide by backward BFS (reachability) and by searching for a cycle.
-fn reference(m: &Model, ran: &Ran) -> Verdict {
-    let states: Vec<Vec<u32>> = all_valuations(m)
-        .into_iter()
-        .filter(|v| m.invariants.iter().all(|f| eval(f, v)))
-        .collect();
-    let index = |v: &Vec<u32>| states.iter().position(|w| w == v);
-    let goal: Vec<bool> = states.iter().map(|v| eval(&m.goal, v)).collect();
-    let mut succ: Vec<BTreeSet<usize>> = vec![BTreeSet::new(); states.len()];
-    let mut uncovered = vec![false; states.len()];
-    for (i, v) in states.iter().enumerate() {
-        if goal[i] {
-            continue;
-        }
-        let fired = ran
-            .behaviours
-            .iter()
-            .find(|b| eval(&b.stimulus, v) && !eval(&b.until, v));
-        let Some(b) = fired else {
-            uncovered[i] = true;
-            continue;
-        };
-        for r in &m.action(b.action).rules {
-            if !eval(&r.cond, v) {
-                continue;
-            }
-            // All combinations of the effects' values.
-            let mut outs = vec![v.clone()];
-            for e in &r.effects {
-                let mut next = Vec::new();
-                for o in &outs {
-                    for x in e.values.iter() {
-                        let mut w = o.clone();
-                        w[e.sensor.0 as usize] = x;
-                        next.push(w);
-                    }
-                }
-                outs = next;
-            }
-            for o in outs {
-                if o != *v {
-                    if let Some(j) = index(&o) {
-                        succ[i].insert(j);
-                    }
-                }
-            }
-        }
-    }
-    // Backward BFS from the goal.
-    let n = states.len();
-    let mut can_reach = goal.clone();
-    let mut queue: VecDeque<usize> = (0..n).filter(|&i| goal[i]).collect();
-    while let Some(t) = queue.pop_front() {
-        for p in 0..n {
-            if !can_reach[p] && succ[p].contains(&t) {
-                can_reach[p] = true;
-                queue.push_back(p);
-            }
-        }
-    }
-    if can_reach.iter().all(|&c| c) {
-        // Strong iff no cycle among non-goal states: repeatedly remove
-        // non-goal states all of whose successors are removed or goals.
-        let mut alive: Vec<bool> = (0..n).map(|i| !goal[i]).collect();
-        loop {
-            let mut changed = false;
-            for i in 0..n {
-                if alive[i] && succ[i].iter().all(|&j| !alive[j]) {
-                    alive[i] = false;
-                    changed = true;
-                }
-            }
-            if !changed {
-                break;
-            }
-        }
-        return if alive.iter().any(|&a| a) {
-            Verdict::Fair
-        } else {
-            Verdict::Strong
-        };
-    }
-    if uncovered.iter().any(|&u| u) {
-        Verdict::Uncovered
-    } else if (0..n).any(|i| !goal[i] && !uncovered[i] && succ[i].is_empty()) {
-        Verdict::Stuck
-    } else {
-        Verdict::Trap
-    }
-}
 
 // ---- Generators ----
 

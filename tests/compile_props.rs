@@ -1,0 +1,253 @@
+//! The compiler against brute force: on random small specs, every network
+//! of the compiler's search space (lists of at most three candidates) is
+//! evaluated by the reference, and the best is compared with what the
+//! compiler returns. Also the compiler's search against an exact integer
+//! program, and the compiled rover against the paper's Fig. 5.
+
+mod common;
+use common::evaluate;
+use proptest::prelude::*;
+use ranc::bitset::Bitset;
+use ranc::compile::candidates::{self, Candidate};
+use ranc::compile::policy::{self, ActionGraph, Class};
+use ranc::compile::search::{self, Found, SearchOptions};
+use ranc::compile::{compile, correct_set, CompileOptions, Failure};
+use ranc::gen::{random_spec, RandomSize};
+use ranc::model::Model;
+use ranc::ran::{Behaviour, Ran};
+use ranc::spec::{check_text, CheckOptions};
+use ranc::verify::Verdict;
+
+const MAX_LEN: usize = 3;
+
+fn small_model(seed: u64) -> Option<Model> {
+    let text = random_spec(
+        seed,
+        RandomSize {
+            max_sensors: 3,
+            max_actions: 3,
+            max_rules: 2,
+        },
+    );
+    check_text("r.bnet", &text, &CheckOptions::default()).model
+}
+
+fn opts() -> CompileOptions {
+    CompileOptions {
+        max_literals: 1,
+        search: SearchOptions {
+            max_behaviours: MAX_LEN,
+            ..Default::default()
+        },
+        ..Default::default()
+    }
+}
+
+fn ran_of(model: &Model, cands: &[Candidate], list: &[usize]) -> Ran {
+    Ran {
+        behaviours: list
+            .iter()
+            .map(|&b| Behaviour {
+                name: cands[b].name(model),
+                action: cands[b].variant.action,
+                until: cands[b].until_formula(model),
+                stimulus: cands[b].stimulus_formula(),
+            })
+            .collect(),
+    }
+}
+
+/// The lexicographic objective: class, steps, behaviours, literals.
+type Obj = (u8, f64, usize, usize);
+
+fn better(a: &Obj, b: &Obj) -> bool {
+    if a.0 != b.0 {
+        return a.0 < b.0;
+    }
+    if (a.1 - b.1).abs() > 1e-6 {
+        return a.1 < b.1;
+    }
+    (a.2, a.3) < (b.2, b.3)
+}
+
+/// Every list of distinct candidates up to MAX_LEN whose decisions respect
+/// the space (each behaviour decides only where it can progress).
+fn brute_force(model: &Model, cands: &[Candidate]) -> Option<(Obj, Vec<usize>)> {
+    let mut best: Option<(Obj, Vec<usize>)> = None;
+    let mut lists: Vec<Vec<usize>> = vec![vec![]];
+    for _ in 0..MAX_LEN {
+        let mut next = Vec::new();
+        for l in &lists {
+            for b in 0..cands.len() {
+                if !l.contains(&b) {
+                    let mut m = l.clone();
+                    m.push(b);
+                    next.push(m);
+                }
+            }
+        }
+        lists.extend(next.iter().cloned());
+        if lists.len() > 200_000 {
+            return None;
+        }
+        lists = lists
+            .into_iter()
+            .collect::<std::collections::BTreeSet<_>>()
+            .into_iter()
+            .collect();
+    }
+    for l in lists {
+        let ran = ran_of(model, cands, &l);
+        let e = evaluate(model, &ran);
+        let class = match e.verdict {
+            Verdict::Strong => 0,
+            Verdict::Fair => 1,
+            _ => continue,
+        };
+        if !e.decided_by.iter().all(|&(s, b)| cands[l[b]].progress.get(s)) {
+            continue;
+        }
+        let lits = l.iter().map(|&b| cands[b].n_literals()).sum();
+        let obj = (class, e.steps, l.len(), lits);
+        if best.as_ref().is_none_or(|(o, _)| better(&obj, o)) {
+            best = Some((obj, l));
+        }
+    }
+    best
+}
+
+fn setup(model: &Model) -> (Bitset, Bitset, Vec<Candidate>) {
+    let space = model.space_set();
+    let mut goal = model.eval_set(&model.goal);
+    goal.and_with(&space);
+    let cands = candidates::candidates(model, &space, &goal, 1, 16);
+    (space, goal, cands)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(120))]
+
+    #[test]
+    fn compile_agrees_with_brute_force(seed in any::<u64>()) {
+        let Some(model) = small_model(seed) else { return Ok(()); };
+        let (_, _, cands) = setup(&model);
+        if cands.len() > 14 { return Ok(()); }
+        let Some(brute) = brute_force(&model, &cands) else {
+            // No network of the space passes: the compiler must not claim one.
+            prop_assert!(compile(&model, &opts()).is_err());
+            return Ok(());
+        };
+        match compile(&model, &opts()) {
+            Ok(c) => {
+                // The compiled network verifies, and is as good as the best.
+                prop_assert!(c.report.verdict.is_pass());
+                let e = evaluate(&model, &c.ran);
+                prop_assert_eq!(e.verdict, c.report.verdict);
+                let got: Obj = (if c.class == Class::Strong { 0 } else { 1 }, e.steps, c.n_behaviours, c.n_literals);
+                prop_assert_eq!(got.0, brute.0.0, "class");
+                prop_assert!((got.1 - brute.0.1).abs() < 1e-6, "steps {} vs {}", got.1, brute.0.1);
+                prop_assert!((got.1 - c.optimal_steps).abs() < 1e-6);
+                prop_assert_eq!((got.2, got.3), (brute.0.2, brute.0.3), "size");
+            }
+            Err(Failure::NoNetworkInSpace { .. }) => {
+                // Allowed only when no network of the space realises the
+                // optimal steps: the brute-force best must be worse than the
+                // Bellman optimum.
+                let space = model.space_set();
+                let mut goal = model.eval_set(&model.goal);
+                goal.and_with(&space);
+                let g = ActionGraph::build(&model, &space, &goal);
+                let st = policy::strong(&model, &g, &space, &goal);
+                let strong_everywhere = space.ones().all(|s| st.solvable(s as usize));
+                let bellman = if brute.0.0 == 0 {
+                    space.ones().map(|s| f64::from(st.value[s as usize])).sum::<f64>()
+                } else {
+                    let f = policy::fair(&model, &g, &space, &goal);
+                    space.ones().map(|s| f.expected[s as usize]).sum::<f64>()
+                };
+                prop_assert!(brute.0.0 == 1 && strong_everywhere || brute.0.1 > bellman + 1e-6,
+                    "the compiler found nothing, but brute force found {:?} at the optimum {}", brute, bellman);
+            }
+            Err(Failure::NoPolicy { .. }) => prop_assert!(false, "brute force found a network, so a policy exists"),
+            Err(_) => prop_assert!(false, "unexpected failure"),
+        }
+    }
+
+    #[test]
+    fn search_agrees_with_the_integer_program(seed in any::<u64>()) {
+        let Some(model) = small_model(seed) else { return Ok(()); };
+        let (space, goal, cands) = setup(&model);
+        if cands.len() > 12 || space.count() > 24 { return Ok(()); }
+        let g = ActionGraph::build(&model, &space, &goal);
+        let f = policy::fair(&model, &g, &space, &goal);
+        if space.ones().any(|s| !f.solvable(s as usize)) { return Ok(()); }
+        let corr: Vec<Bitset> = cands.iter().map(|c| correct_set(c, &f, &model)).collect();
+        let mut live = space.clone();
+        live.and_not_with(&goal);
+        let o = SearchOptions { max_behaviours: MAX_LEN, ..Default::default() };
+        let (found, _, _) = search::search(&cands, &corr, &live, &o);
+        let ilp = search::ilp_optimum(&cands, &corr, &live, MAX_LEN);
+        match found {
+            Found::Optimal(list) => prop_assert_eq!(ilp, Some(search::cost(&cands, &list))),
+            Found::None => prop_assert_eq!(ilp, None),
+            Found::Stopped { .. } => prop_assert!(false, "no limit should stop a small search"),
+        }
+        // And the same optimum without the bounds.
+        let nb = SearchOptions { use_bound: false, ..o };
+        let (found_nb, _, _) = search::search(&cands, &corr, &live, &nb);
+        let cost_of = |f: &Found| match f { Found::Optimal(l) => Some(search::cost(&cands, l)), _ => None };
+        prop_assert_eq!(cost_of(&found_nb), ilp);
+    }
+}
+
+#[test]
+fn the_rover_compiles_to_the_papers_network() {
+    let text = std::fs::read_to_string("specs/rover.bnet").unwrap();
+    let model = check_text("specs/rover.bnet", &text, &CheckOptions::default())
+        .model
+        .unwrap();
+    let c = compile(&model, &CompileOptions::default())
+        .ok()
+        .expect("the rover compiles");
+    assert_eq!(c.report.verdict, Verdict::Fair);
+    assert_eq!(c.class, Class::Fair);
+    let names: Vec<String> = c.ran.behaviours.iter().map(|b| b.name.clone()).collect();
+    let pos = |n: &str| {
+        names
+            .iter()
+            .position(|x| x == n)
+            .unwrap_or_else(|| panic!("{n} missing from {names:?}"))
+    };
+    // The goal achiever is the lowest move_forward; the object is fetched
+    // before; collisions are handled above everything that drives.
+    let mf_goal = pos("move_forward(goal_dist = 0)");
+    let mf_obj = pos("move_forward(obj_dist = 0)");
+    let pick = pos("pick_up(carrying)");
+    let mb = pos("move_backward(touch = 0)");
+    let wo = pos("write_obstacle(map_updated)");
+    let pp = pos("plan_path(path_clear)");
+    for turn in [
+        "turn_right(goal_heading = 0)",
+        "turn_left(goal_heading = 0)",
+        "turn_right(obj_heading = 0)",
+        "turn_left(obj_heading = 0)",
+    ] {
+        let t = pos(turn);
+        assert!(mb < t && wo < t && pp < t, "{turn} under the collision handling");
+    }
+    assert!(
+        mb < wo && wo < pp,
+        "after a collision: back off, write the obstacle, then plan"
+    );
+    assert!(pp < mf_goal && pp < mf_obj && pick < mf_obj);
+    // Turns take the short way: right when the bearing is positive.
+    let tr = &c.ran.behaviours[pos("turn_right(goal_heading = 0)")];
+    let tl = &c.ran.behaviours[pos("turn_left(goal_heading = 0)")];
+    let gh = model.sensor_by_name("goal_heading").unwrap();
+    let mut d = vec![0u32; model.sensors.len()];
+    d[gh.idx()] = 2; // goal_heading > 0
+    let carrying = model.sensor_by_name("carrying").unwrap();
+    d[carrying.idx()] = 1;
+    assert!(c.ran.firing(&d).is_some());
+    assert!(tr.stimulus.eval(&d) || !tl.stimulus.eval(&d));
+}
