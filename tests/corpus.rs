@@ -168,3 +168,36 @@ fn rendered_diagnostics_match_snapshots() {
     }
     assert!(mismatches.is_empty(), "{}", mismatches.join("\n"));
 }
+
+/// The expected compile outcome of a spec: a `// expect: strong|fair|
+/// infeasible` header line, or a sidecar file `NAME.expect` (the rover's
+/// spec is kept exactly as the paper's example is written).
+fn compile_expectation(path: &Path, text: &str) -> Option<String> {
+    let header = text
+        .lines()
+        .filter_map(|l| l.strip_prefix("// expect: "))
+        .map(|s| s.trim().to_string())
+        .find(|s| matches!(s.as_str(), "strong" | "fair" | "infeasible"));
+    header.or_else(|| fs::read_to_string(path.with_extension("expect")).ok().map(|s| s.trim().to_string()))
+}
+
+#[test]
+fn specs_compile_as_their_header_says() {
+    let mut checked = 0;
+    for p in files("specs", ".bnet").into_iter().chain(files("tests/specs/compile", ".bnet")) {
+        let text = fs::read_to_string(&p).unwrap();
+        let expect = compile_expectation(&p, &text).unwrap_or_else(|| panic!("{} has no expected outcome", p.display()));
+        let model = check_file(&p).model.expect("checks");
+        let got = match ranc::compile::compile(&model, &Default::default()) {
+            Ok(c) => {
+                assert!(c.report.verdict.is_pass(), "{}: the compiled network must verify", p.display());
+                c.report.verdict.as_str().to_string()
+            }
+            Err(ranc::compile::Failure::NoPolicy { .. }) => "infeasible".to_string(),
+            Err(_) => "no network in the search space".to_string(),
+        };
+        assert_eq!(got, expect, "{}", p.display());
+        checked += 1;
+    }
+    assert!(checked >= 7);
+}

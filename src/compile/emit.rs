@@ -63,8 +63,15 @@ pub fn dot(model: &Model, ran: &Ran) -> String {
     for i in 1..ran.behaviours.len() {
         out.push_str(&format!("  b{} -> b{i} [style=invis];\n", i - 1));
     }
-    for (h, l) in ran.suppressions(model) {
-        out.push_str(&format!("  b{h} -> b{l};\n"));
+    // Suppression edges in transitive reduction: an edge is left out when a
+    // behaviour in between suppresses the lower one and is suppressed by the
+    // higher one, which keeps the picture readable (the table lists all).
+    let sup = ran.suppressions(model);
+    let has = |a: usize, b: usize| sup.contains(&(a, b));
+    for &(h, l) in &sup {
+        if !(h + 1..l).any(|k| has(h, k) && has(k, l)) {
+            out.push_str(&format!("  b{h} -> b{l};\n"));
+        }
     }
     out.push_str("}\n");
     out
