@@ -179,3 +179,91 @@ fn output_does_not_depend_on_the_number_of_threads() {
     assert_eq!(one.1, two.1);
     assert_eq!(one.1, four.1);
 }
+
+#[test]
+fn compile_writes_a_network_that_verifies() {
+    let out = tmp("rover.compiled.json");
+    let dot = tmp("rover.dot");
+    let cert = tmp("rover.cert.json");
+    let (code, text, err) = ranc(&[
+        "compile",
+        "specs/rover.bnet",
+        "-o",
+        out.to_str().unwrap(),
+        "--dot",
+        dot.to_str().unwrap(),
+        "--certificate",
+        cert.to_str().unwrap(),
+        "--stats",
+    ]);
+    assert_eq!(code, 0, "{text}{err}");
+    assert!(
+        text.contains("verdict: fair") && text.contains("optimal:") && text.contains("LP solves"),
+        "{text}"
+    );
+    let (code, v, _) = ranc(&["verify", "specs/rover.bnet", out.to_str().unwrap()]);
+    assert_eq!(code, 0, "{v}");
+    let (code, c, _) = ranc(&[
+        "check-cert",
+        "specs/rover.bnet",
+        out.to_str().unwrap(),
+        cert.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{c}");
+    let d = std::fs::read_to_string(&dot).unwrap();
+    assert!(d.starts_with("digraph") && d.contains("move_forward(goal_dist = 0)"));
+    // Same input, same bytes.
+    let again = tmp("rover.compiled2.json");
+    ranc(&["compile", "specs/rover.bnet", "-o", again.to_str().unwrap()]);
+    assert_eq!(std::fs::read(&out).unwrap(), std::fs::read(&again).unwrap());
+}
+
+#[test]
+fn compile_exit_codes() {
+    let (code, text, _) = ranc(&["compile", "specs/arm.bnet"]);
+    assert_eq!(code, 1);
+    assert!(
+        text.contains("no network exists") && text.contains("from: fallen"),
+        "{text}"
+    );
+    assert_eq!(ranc(&["compile", "tests/specs/fail/out_of_domain.bnet"]).0, 2);
+    let (code, text, _) = ranc(&["compile", "tests/specs/compile/door.bnet", "--json"]);
+    assert_eq!(code, 0);
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(v["class"], "strong");
+    assert_eq!(v["verdict"], "strong");
+    assert_eq!(v["optimality"]["status"], "proven");
+}
+
+#[test]
+fn no_bound_gives_the_same_network_with_more_nodes() {
+    let nodes = |t: &str| -> u64 {
+        let v: serde_json::Value = serde_json::from_str(t).unwrap();
+        v["stats"]["search"]["nodes"].as_u64().unwrap()
+    };
+    let (_, with, _) = ranc(&["compile", "specs/rover.bnet", "--json"]);
+    let (_, without, _) = ranc(&["compile", "specs/rover.bnet", "--json", "--no-bound"]);
+    let a: serde_json::Value = serde_json::from_str(&with).unwrap();
+    let b: serde_json::Value = serde_json::from_str(&without).unwrap();
+    assert_eq!(a["behaviours"], b["behaviours"]);
+    assert_eq!(a["literals"], b["literals"]);
+    assert!(
+        nodes(&with) < nodes(&without),
+        "{} vs {}",
+        nodes(&with),
+        nodes(&without)
+    );
+}
+
+#[test]
+fn a_node_limit_labels_the_result() {
+    let (code, text, _) = ranc(&["compile", "specs/rover.bnet", "--max-nodes", "40"]);
+    // Either a network labelled as not proven, or no network yet: never a
+    // silent claim of optimality.
+    if code == 0 {
+        assert!(text.contains("NOT PROVEN OPTIMAL"), "{text}");
+    } else {
+        assert_eq!(code, 1);
+        assert!(text.contains("stopped"), "{text}");
+    }
+}

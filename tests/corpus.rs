@@ -178,19 +178,31 @@ fn compile_expectation(path: &Path, text: &str) -> Option<String> {
         .filter_map(|l| l.strip_prefix("// expect: "))
         .map(|s| s.trim().to_string())
         .find(|s| matches!(s.as_str(), "strong" | "fair" | "infeasible"));
-    header.or_else(|| fs::read_to_string(path.with_extension("expect")).ok().map(|s| s.trim().to_string()))
+    header.or_else(|| {
+        fs::read_to_string(path.with_extension("expect"))
+            .ok()
+            .map(|s| s.trim().to_string())
+    })
 }
 
 #[test]
 fn specs_compile_as_their_header_says() {
     let mut checked = 0;
-    for p in files("specs", ".bnet").into_iter().chain(files("tests/specs/compile", ".bnet")) {
+    for p in files("specs", ".bnet")
+        .into_iter()
+        .chain(files("tests/specs/compile", ".bnet"))
+    {
         let text = fs::read_to_string(&p).unwrap();
-        let expect = compile_expectation(&p, &text).unwrap_or_else(|| panic!("{} has no expected outcome", p.display()));
+        let expect =
+            compile_expectation(&p, &text).unwrap_or_else(|| panic!("{} has no expected outcome", p.display()));
         let model = check_file(&p).model.expect("checks");
         let got = match ranc::compile::compile(&model, &Default::default()) {
             Ok(c) => {
-                assert!(c.report.verdict.is_pass(), "{}: the compiled network must verify", p.display());
+                assert!(
+                    c.report.verdict.is_pass(),
+                    "{}: the compiled network must verify",
+                    p.display()
+                );
                 c.report.verdict.as_str().to_string()
             }
             Err(ranc::compile::Failure::NoPolicy { .. }) => "infeasible".to_string(),
