@@ -77,6 +77,7 @@ pub fn chain(n: usize, variant: Chain) -> (String, String) {
         format: RAN_FORMAT.to_string(),
         spec: format!("chain{n}"),
         spec_hash: None,
+        domain: None,
         behaviours: (0..n)
             .map(|i| BehaviourEntry {
                 name: format!("set{i}(x{i})"),
@@ -280,6 +281,7 @@ pub fn random_ran(model: &Model, seed: u64, max_behaviours: usize) -> RanFile {
         format: RAN_FORMAT.to_string(),
         spec: model.name.clone(),
         spec_hash: None,
+        domain: None,
         behaviours,
         extra: BTreeMap::new(),
     }

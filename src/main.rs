@@ -110,6 +110,10 @@ enum Command {
         /// Print the result as JSON.
         #[arg(long)]
         json: bool,
+        /// When no network can work from some states, compile one for the
+        /// others; the RAN file records its domain.
+        #[arg(long)]
+        partial: bool,
         #[arg(long, default_value_t = spec::DEFAULT_MAX_STATES)]
         max_states: u64,
     },
@@ -185,9 +189,11 @@ fn main() -> ExitCode {
             max_nodes,
             timeout,
             json,
+            partial,
             max_states,
         } => {
             let opts = CompileArgs {
+                partial,
                 output,
                 dot,
                 certificate,
@@ -506,6 +512,7 @@ fn cmd_gen(family: GenFamily) -> u8 {
 }
 
 struct CompileArgs {
+    partial: bool,
     output: Option<String>,
     dot: Option<String>,
     certificate: Option<String>,
@@ -551,6 +558,7 @@ fn cmd_compile(spec_path: &str, args: &CompileArgs) -> u8 {
             time_limit,
             ..Default::default()
         },
+        partial: args.partial,
         ..Default::default()
     };
     let result = compile::compile(&model, &opts);
@@ -560,7 +568,11 @@ fn cmd_compile(spec_path: &str, args: &CompileArgs) -> u8 {
             let (msg, lines): (String, Vec<String>) = match f {
                 Failure::NoPolicy { n_states, region } => (
                     format!("no network exists: from {n_states} states no policy over these actions keeps the goal reachable"),
-                    region.into_iter().map(|r| format!("  from: {r}")).collect(),
+                    region
+                        .into_iter()
+                        .map(|r| format!("  from: {r}"))
+                        .chain(std::iter::once("  help: --partial compiles a network for the other states".to_string()))
+                        .collect(),
                 ),
                 Failure::NoNetworkInSpace { uncovered, detail } => (
                     format!("no network found in the search space: {detail}"),
@@ -602,6 +614,7 @@ fn cmd_compile(spec_path: &str, args: &CompileArgs) -> u8 {
             "class": compile::class_name(c.class),
             "optimality": c.optimality,
             "optimal_steps": c.optimal_steps,
+            "steps": c.steps,
             "behaviours": c.n_behaviours,
             "literals": c.n_literals,
             "verdict": verdict,
@@ -614,8 +627,24 @@ fn cmd_compile(spec_path: &str, args: &CompileArgs) -> u8 {
             "network for spec `{}`: {} behaviours, {} stimulus literals (highest priority first)",
             model.name, c.n_behaviours, c.n_literals
         );
+        if let Some(d) = &c.ran.domain {
+            println!(
+                "partial: for the states where some policy works: {}",
+                model.formula_text(d)
+            );
+        }
         print!("{}", compile::emit::table(&model, &c.ran));
+        if (c.steps - c.optimal_steps).abs() > 1e-6 {
+            println!(
+                "no network of the search space realises an optimal policy: this network takes {:.3} steps summed over all states, the least any policy takes is {:.3}",
+                c.steps, c.optimal_steps
+            );
+        }
         match &c.optimality {
+            Optimality::Proven if (c.steps - c.optimal_steps).abs() > 1e-6 => println!(
+                "optimal within the search space: {} network; no network of the space has fewer steps, or as many with fewer behaviours or literals",
+                compile::class_name(c.class)
+            ),
             Optimality::Proven => println!(
                 "optimal: {} network; {} steps to the goal summed over all states = {:.3} (the least any policy achieves); no network of the search space has fewer behaviours, or as many with fewer literals",
                 compile::class_name(c.class),
@@ -635,8 +664,8 @@ fn cmd_compile(spec_path: &str, args: &CompileArgs) -> u8 {
         print!("{}", render::summary(&model, &c.report));
         if args.stats {
             let s = &c.stats;
-            println!("stats: {} variants, {} candidates; {} nodes, {} pruned by bound, {} pruned by dominance, {} LP solves, {} incumbents; root lower bound {}",
-                s.n_variants, s.n_candidates, s.search.nodes, s.search.pruned_by_bound, s.search.pruned_by_dominance, s.search.lp_solves, s.search.incumbents, s.root_lower_bound);
+            println!("stats: {} variants, {} candidates; {} nodes, {} pruned by bound, {} pruned by dominance, {} LP solves, {} incumbents; root lower bound {}; second phase: {} nodes",
+                s.n_variants, s.n_candidates, s.search.nodes, s.search.pruned_by_bound, s.search.pruned_by_dominance, s.search.lp_solves, s.search.incumbents, s.root_lower_bound, s.search.second_phase_nodes);
             for (phase, ms) in &s.timings_ms {
                 println!("  {phase}: {ms:.1} ms");
             }

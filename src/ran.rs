@@ -19,6 +19,11 @@ pub struct RanFile {
     pub spec: String,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub spec_hash: Option<String>,
+    /// Optional start states (a formula): when present, the network is
+    /// only required to work from these states and the states it reaches
+    /// from them. `ranc compile --partial` writes it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub domain: Option<String>,
     pub behaviours: Vec<BehaviourEntry>,
     /// Other fields are kept as they are (tools may add their own).
     #[serde(flatten)]
@@ -48,6 +53,8 @@ pub struct Behaviour {
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Ran {
     pub behaviours: Vec<Behaviour>,
+    /// The start states, when the network is partial (see [`RanFile::domain`]).
+    pub domain: Option<Formula>,
 }
 
 impl Ran {
@@ -95,6 +102,9 @@ impl Ran {
     /// A hash of the network's meaning, tying certificates to it.
     pub fn hash(&self, model: &Model) -> String {
         let mut text = String::new();
+        if let Some(d) = &self.domain {
+            text.push_str(&format!("domain|{}\n", model.formula_text(d)));
+        }
         for b in &self.behaviours {
             text.push_str(&format!(
                 "{}|{}|{}|{}\n",
@@ -112,6 +122,7 @@ impl Ran {
             format: RAN_FORMAT.to_string(),
             spec: model.name.clone(),
             spec_hash: Some(model.spec_hash()),
+            domain: self.domain.as_ref().map(|d| model.formula_text(d)),
             behaviours: self
                 .behaviours
                 .iter()
@@ -215,8 +226,30 @@ pub fn load(model: &Model, src: &Source) -> Result<Ran, Vec<Diagnostic>> {
         diags.push(Diagnostic::error(Code::TooLarge, "more than 65534 behaviours").with_label(whole, "too many"));
         ok = false;
     }
+    let domain = match &file.domain {
+        Some(text) => {
+            let at = next_span(&src.text, text, &mut seen);
+            let mut local = Vec::new();
+            let f = crate::spec::formula_for(model, text, &mut local);
+            for mut d in local {
+                for l in &mut d.labels {
+                    l.span = match at {
+                        Some(s) => Span::new(s.start + l.span.start, s.start + l.span.end),
+                        None => whole,
+                    };
+                }
+                d.message = format!("in the domain: {}", d.message);
+                diags.push(d);
+            }
+            if f.is_none() {
+                ok = false;
+            }
+            f
+        }
+        None => None,
+    };
     if ok && !diags.iter().any(|d| d.is_error()) {
-        Ok(Ran { behaviours })
+        Ok(Ran { behaviours, domain })
     } else {
         Err(diags)
     }

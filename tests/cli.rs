@@ -267,3 +267,44 @@ fn a_node_limit_labels_the_result() {
         assert!(text.contains("stopped"), "{text}");
     }
 }
+
+#[test]
+fn partial_compiles_for_the_solvable_states() {
+    let out = tmp("arm.partial.json");
+    let cert = tmp("arm.partial.cert.json");
+    let (code, text, _) = ranc(&[
+        "compile",
+        "specs/arm.bnet",
+        "--partial",
+        "-o",
+        out.to_str().unwrap(),
+        "--certificate",
+        cert.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{text}");
+    assert!(
+        text.contains("partial: for the states where some policy works: !fallen"),
+        "{text}"
+    );
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    assert_eq!(v["domain"], "!fallen");
+    let (code, text, _) = ranc(&["verify", "specs/arm.bnet", out.to_str().unwrap()]);
+    assert_eq!(code, 0, "{text}");
+    assert!(text.contains("partial network"));
+    assert_eq!(
+        ranc(&[
+            "check-cert",
+            "specs/arm.bnet",
+            out.to_str().unwrap(),
+            cert.to_str().unwrap()
+        ])
+        .0,
+        0
+    );
+    // Without its domain the same network fails: the fallen states.
+    let mut f: serde_json::Value = v.clone();
+    f.as_object_mut().unwrap().remove("domain");
+    let whole = tmp("arm.whole.json");
+    std::fs::write(&whole, serde_json::to_string(&f).unwrap()).unwrap();
+    assert_eq!(ranc(&["verify", "specs/arm.bnet", whole.to_str().unwrap()]).0, 1);
+}

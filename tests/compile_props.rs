@@ -54,6 +54,7 @@ fn ran_of(model: &Model, cands: &[Candidate], list: &[usize]) -> Ran {
                 stimulus: cands[b].stimulus_formula(),
             })
             .collect(),
+        domain: None,
     }
 }
 
@@ -125,7 +126,7 @@ fn setup(model: &Model) -> (Bitset, Bitset, Vec<Candidate>) {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(120))]
+    #![proptest_config(ProptestConfig::with_cases(200))]
 
     #[test]
     fn compile_agrees_with_brute_force(seed in any::<u64>()) {
@@ -146,27 +147,12 @@ proptest! {
                 let got: Obj = (if c.class == Class::Strong { 0 } else { 1 }, e.steps, c.n_behaviours, c.n_literals);
                 prop_assert_eq!(got.0, brute.0.0, "class");
                 prop_assert!((got.1 - brute.0.1).abs() < 1e-6, "steps {} vs {}", got.1, brute.0.1);
-                prop_assert!((got.1 - c.optimal_steps).abs() < 1e-6);
+                prop_assert!((got.1 - c.steps).abs() < 1e-6);
+                prop_assert!(c.steps >= c.optimal_steps - 1e-6, "the Bellman optimum bounds every network");
                 prop_assert_eq!((got.2, got.3), (brute.0.2, brute.0.3), "size");
             }
-            Err(Failure::NoNetworkInSpace { .. }) => {
-                // Allowed only when no network of the space realises the
-                // optimal steps: the brute-force best must be worse than the
-                // Bellman optimum.
-                let space = model.space_set();
-                let mut goal = model.eval_set(&model.goal);
-                goal.and_with(&space);
-                let g = ActionGraph::build(&model, &space, &goal);
-                let st = policy::strong(&model, &g, &space, &goal);
-                let strong_everywhere = space.ones().all(|s| st.solvable(s as usize));
-                let bellman = if brute.0.0 == 0 {
-                    space.ones().map(|s| f64::from(st.value[s as usize])).sum::<f64>()
-                } else {
-                    let f = policy::fair(&model, &g, &space, &goal);
-                    space.ones().map(|s| f.expected[s as usize]).sum::<f64>()
-                };
-                prop_assert!(brute.0.0 == 1 && strong_everywhere || brute.0.1 > bellman + 1e-6,
-                    "the compiler found nothing, but brute force found {:?} at the optimum {}", brute, bellman);
+            Err(Failure::NoNetworkInSpace { detail, .. }) => {
+                prop_assert!(false, "the compiler found nothing ({}), but brute force found {:?}", detail, brute);
             }
             Err(Failure::NoPolicy { .. }) => prop_assert!(false, "brute force found a network, so a policy exists"),
             Err(_) => prop_assert!(false, "unexpected failure"),

@@ -37,6 +37,9 @@ pub struct CompileOptions {
     /// Literals in a variant's pool at most. Default 16; range 1 to 64.
     pub max_pool: usize,
     pub search: SearchOptions,
+    /// When some states have no policy: compile for the others, and mark
+    /// the network's domain (`--partial`). Default off.
+    pub partial: bool,
 }
 
 impl Default for CompileOptions {
@@ -45,6 +48,7 @@ impl Default for CompileOptions {
             max_literals: 2,
             max_pool: 16,
             search: SearchOptions::default(),
+            partial: false,
         }
     }
 }
@@ -73,6 +77,9 @@ pub struct Compiled {
     /// for strong networks, expected steps with equally likely outcomes for
     /// fair ones.
     pub optimal_steps: f64,
+    /// The steps the network achieves: equal to `optimal_steps` unless no
+    /// network of the space realises an optimal policy (the second phase).
+    pub steps: f64,
     pub n_behaviours: usize,
     pub n_literals: usize,
     pub report: Report,
@@ -143,10 +150,25 @@ pub fn compile(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failure
             hopeless.clear(s);
         }
     }
+    let mut domain = None;
+    let mut solvable = space.clone();
     if !hopeless.is_empty() {
-        return Err(Failure::NoPolicy {
-            n_states: hopeless.count(),
-            region: verify::describe(model, &hopeless, &space, 6),
+        if !opts.partial {
+            return Err(Failure::NoPolicy {
+                n_states: hopeless.count(),
+                region: verify::describe(model, &hopeless, &space, 6),
+            });
+        }
+        solvable.and_not_with(&hopeless);
+        let (cubes, rest) = verify::cover(model, &solvable, &space, 32);
+        if rest > 0 || model.n_valuations > 1 << 22 {
+            return Err(Failure::Unsupported(
+                "--partial: the solvable states need more than 32 conjunctions to describe".into(),
+            ));
+        }
+        domain = Some(match cubes.len() {
+            1 => cubes.into_iter().next().unwrap_or(crate::model::Formula::Const(true)),
+            _ => crate::model::Formula::Or(cubes),
         });
     }
 
@@ -154,15 +176,15 @@ pub fn compile(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failure
     stats.n_variants = candidates::variants(model).len();
     stats.n_candidates = cands.len();
     lap(&mut stats, "candidates");
-    let mut live = space.clone();
+    let mut live = solvable.clone();
     live.and_not_with(&goal);
 
-    let strong_everywhere = space.ones().all(|s| strong.solvable(s as usize));
+    let strong_everywhere = solvable.ones().all(|s| strong.solvable(s as usize));
     let mut strong_note = if strong_everywhere {
         None
     } else {
-        let mut unsolved = space.clone();
-        for s in space.ones() {
+        let mut unsolved = solvable.clone();
+        for s in solvable.ones() {
             if strong.solvable(s as usize) {
                 unsolved.clear(s);
             }
@@ -201,43 +223,87 @@ pub fn compile(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failure
                 continue;
             }
             Found::None => {
-                let mut uncovered = live.clone();
-                for c in &corr {
-                    uncovered.and_not_with(c);
+                // Second phase: the best list with more steps than the optimum.
+                let progress: Vec<Bitset> = cands
+                    .iter()
+                    .map(|c| {
+                        let mut p = c.active.clone();
+                        p.and_with(&c.progress);
+                        p
+                    })
+                    .collect();
+                let (qa, v) = policy::lookahead(&graph, opt);
+                let class = opt.class;
+                let evaluate =
+                    |list: &[usize]| policy::evaluate(&graph, class, &actions_of(&cands, list, &live), &live, &goal);
+                let general = search::General {
+                    cands: &cands,
+                    progress: &progress,
+                    qa: &qa,
+                    v: &v,
+                    evaluate: &evaluate,
+                };
+                let mut gstats = stats.search.clone();
+                let (best, stop) = search::search_general(&general, &live, &opts.search, &mut gstats);
+                stats.search = gstats;
+                lap(&mut stats, &format!("second phase ({})", class_name(opt.class)));
+                match (best, stop) {
+                    (Some((_, list)), None) => (list, Optimality::Proven),
+                    (Some((_, list)), Some(reason)) => (
+                        list,
+                        Optimality::Unproven {
+                            lower_bound: root_lb,
+                            reason,
+                        },
+                    ),
+                    (None, stop) => {
+                        let mut uncovered = live.clone();
+                        for c in &corr {
+                            uncovered.and_not_with(c);
+                        }
+                        let detail = match stop {
+                            None => format!(
+                                "no list of the {} candidates (at most {} behaviours) leads to the goal as a {} network",
+                                cands.len(),
+                                opts.search.max_behaviours,
+                                class_name(opt.class)
+                            ),
+                            Some(r) => format!("the search stopped ({r:?}) before finding a {} network", class_name(opt.class)),
+                        };
+                        if opt.class == Class::Strong {
+                            strong_note = Some(format!("no strong network in the search space: {detail}"));
+                        }
+                        last_failure = Some(Failure::NoNetworkInSpace {
+                            uncovered: if uncovered.is_empty() {
+                                Vec::new()
+                            } else {
+                                verify::describe(model, &uncovered, &space, 6)
+                            },
+                            detail,
+                        });
+                        continue;
+                    }
                 }
-                let detail = format!(
-                    "no list of the {} candidates realises an optimal {} policy",
-                    cands.len(),
-                    class_name(opt.class)
-                );
-                if opt.class == Class::Strong {
-                    strong_note = Some(format!("no strong network in the search space: {detail}"));
-                }
-                last_failure = Some(Failure::NoNetworkInSpace {
-                    uncovered: if uncovered.is_empty() {
-                        Vec::new()
-                    } else {
-                        verify::describe(model, &uncovered, &space, 6)
-                    },
-                    detail,
-                });
-                continue;
             }
         };
-        let ran = to_ran(model, &cands, &list);
+        let mut ran = to_ran(model, &cands, &list);
+        ran.domain = domain.clone();
         let report = verify::verify(model, &ran, &VerifyOptions::default()).map_err(Failure::Verify)?;
         lap(&mut stats, "verify");
         let (n_behaviours, n_literals) = search::cost(&cands, &list);
         let optimal_steps = match opt.class {
-            Class::Strong => space.ones().map(|s| f64::from(opt.value[s as usize])).sum(),
-            Class::Fair => space.ones().map(|s| opt.expected[s as usize]).sum(),
+            Class::Strong => solvable.ones().map(|s| f64::from(opt.value[s as usize])).sum(),
+            Class::Fair => solvable.ones().map(|s| opt.expected[s as usize]).sum(),
         };
+        let steps = policy::evaluate(&graph, opt.class, &actions_of(&cands, &list, &live), &live, &goal)
+            .unwrap_or(f64::INFINITY);
         let _ = t0;
         return Ok(Compiled {
             ran,
             class: opt.class,
             optimality,
             optimal_steps,
+            steps,
             n_behaviours,
             n_literals,
             report,
@@ -269,6 +335,22 @@ pub fn correct_set(c: &Candidate, opt: &Optimum, _model: &Model) -> Bitset {
     s
 }
 
+/// The action a list of candidates takes in each state of `live` (the
+/// first active candidate's); 0 elsewhere.
+fn actions_of(cands: &[Candidate], list: &[usize], live: &Bitset) -> Vec<u16> {
+    let mut action = vec![0u16; live.len() as usize];
+    let mut left = live.clone();
+    for &b in list {
+        let mut d = cands[b].active.clone();
+        d.and_with(&left);
+        for s in d.ones() {
+            action[s as usize] = cands[b].variant.action.0 as u16;
+        }
+        left.and_not_with(&d);
+    }
+    action
+}
+
 fn to_ran(model: &Model, cands: &[Candidate], list: &[usize]) -> Ran {
     let mut names: Vec<String> = Vec::new();
     let behaviours = list
@@ -286,5 +368,8 @@ fn to_ran(model: &Model, cands: &[Candidate], list: &[usize]) -> Ran {
             }
         })
         .collect();
-    Ran { behaviours }
+    Ran {
+        behaviours,
+        domain: None,
+    }
 }

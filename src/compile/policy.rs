@@ -307,3 +307,132 @@ fn expected_steps(g: &ActionGraph, region: &Bitset, goal: &Bitset, safe: &[u64])
     }
     v
 }
+
+/// The steps objective a fixed policy achieves (`action[s]` for every
+/// non-goal state of `live`), or `None` when the policy is not of the
+/// class: strong needs every path to reach the goal, fair needs the goal
+/// to stay reachable. This is the compiler's own evaluation; the emitted
+/// network is checked again by the independent verifier.
+pub fn evaluate(g: &ActionGraph, class: Class, action: &[u16], live: &Bitset, goal: &Bitset) -> Option<f64> {
+    let n = action.len();
+    let succ = |s: usize| g.succ(s, action[s] as usize);
+    let mut rev: Vec<Vec<u32>> = vec![Vec::new(); n];
+    for s in live.ones() {
+        let s = s as usize;
+        if succ(s).is_empty() {
+            return None;
+        }
+        for &t in succ(s) {
+            rev[t as usize].push(s as u32);
+        }
+    }
+    match class {
+        Class::Strong => {
+            let mut pending: Vec<usize> = (0..n)
+                .map(|s| if live.get(s as u64) { succ(s).len() } else { 0 })
+                .collect();
+            let mut rank = vec![INF; n];
+            let mut frontier: Vec<u32> = goal.ones().map(|s| s as u32).collect();
+            for &s in &frontier {
+                rank[s as usize] = 0;
+            }
+            let mut round = 0;
+            while !frontier.is_empty() {
+                round += 1;
+                let mut next = Vec::new();
+                for &t in &frontier {
+                    for &p in &rev[t as usize] {
+                        pending[p as usize] -= 1;
+                        if pending[p as usize] == 0 {
+                            rank[p as usize] = round;
+                            next.push(p);
+                        }
+                    }
+                }
+                frontier = next;
+            }
+            let mut sum = 0.0;
+            for s in live.ones() {
+                let r = rank[s as usize];
+                if r == INF {
+                    return None;
+                }
+                sum += f64::from(r);
+            }
+            Some(sum)
+        }
+        Class::Fair => {
+            let mut reach = goal.clone();
+            let mut frontier: Vec<u32> = goal.ones().map(|s| s as u32).collect();
+            while let Some(t) = frontier.pop() {
+                for &p in &rev[t as usize] {
+                    if !reach.get(u64::from(p)) {
+                        reach.set(u64::from(p));
+                        frontier.push(p);
+                    }
+                }
+            }
+            if !live.is_subset_of(&reach) {
+                return None;
+            }
+            let states: Vec<usize> = live.ones().map(|s| s as usize).collect();
+            let mut e = vec![0.0f64; n];
+            for _ in 0..100_000 {
+                let mut delta: f64 = 0.0;
+                for &s in &states {
+                    let ss = succ(s);
+                    let v = 1.0 + ss.iter().map(|&t| e[t as usize]).sum::<f64>() / ss.len() as f64;
+                    delta = delta.max((v - e[s]).abs());
+                    e[s] = v;
+                }
+                if delta < 1e-12 {
+                    break;
+                }
+            }
+            Some(states.iter().map(|&s| e[s]).sum())
+        }
+    }
+}
+
+/// One-step lower bounds for every action and state, and the optimum as
+/// floats: the inputs of the search's second phase.
+pub fn lookahead(g: &ActionGraph, opt: &Optimum) -> (Vec<Vec<f64>>, Vec<f64>) {
+    let n = opt.value.len();
+    let v: Vec<f64> = match opt.class {
+        Class::Strong => opt
+            .value
+            .iter()
+            .map(|&x| if x == INF { f64::INFINITY } else { f64::from(x) })
+            .collect(),
+        Class::Fair => opt.expected.clone(),
+    };
+    let qa = (0..g.n_actions)
+        .map(|a| {
+            (0..n)
+                .map(|s| {
+                    if g.succ(s, a).is_empty() {
+                        return f64::INFINITY;
+                    }
+                    match opt.class {
+                        Class::Strong => {
+                            let q = opt.q(g, s, a);
+                            if q == INF {
+                                f64::INFINITY
+                            } else {
+                                f64::from(q)
+                            }
+                        }
+                        Class::Fair => {
+                            if opt.safe[s] >> a & 1 == 0 {
+                                f64::INFINITY
+                            } else {
+                                q_expected(g, &v, s, a)
+                            }
+                        }
+                    }
+                })
+                .collect()
+        })
+        .collect();
+    (qa, v)
+}

@@ -33,6 +33,10 @@ pub struct SearchOptions {
     pub time_limit: Option<Duration>,
     /// The longest network considered. Default 64; range 1 to 64.
     pub max_behaviours: usize,
+    /// Node budget of the second phase (networks with more steps than the
+    /// optimum, searched only when no network of the space realises an
+    /// optimal policy), whose nodes cost far more. Default 20 000.
+    pub max_second_phase_nodes: u64,
 }
 
 impl Default for SearchOptions {
@@ -42,6 +46,7 @@ impl Default for SearchOptions {
             max_nodes: 2_000_000,
             time_limit: None,
             max_behaviours: 64,
+            max_second_phase_nodes: 20_000,
         }
     }
 }
@@ -53,6 +58,8 @@ pub struct SearchStats {
     pub pruned_by_dominance: u64,
     pub lp_solves: u64,
     pub incumbents: u64,
+    /// Nodes of the second phase (zero when the first found a network).
+    pub second_phase_nodes: u64,
 }
 
 #[derive(Clone, Debug, PartialEq, Eq, serde::Serialize)]
@@ -335,4 +342,138 @@ pub fn ilp_optimum(cands: &[Candidate], corr: &[Bitset], u: &Bitset, max_len: us
     let sol = model.solve().ok()?;
     let total = sol.eval(&objective).round() as usize;
     Some((total / weight as usize, total % weight as usize))
+}
+
+/// The second phase, for when no list of the space realises an optimal
+/// policy: the best list by (steps, behaviours, literals) among all lists
+/// whose decisions respect progress. `qa[a][s]` is the one-step lower bound
+/// of taking action `a` in `s` (infinite where it cannot work), `v[s]` the
+/// Bellman optimum, and `evaluate` the steps a complete list achieves (or
+/// `None` when its verdict is not of the class being compiled).
+pub struct General<'a> {
+    pub cands: &'a [Candidate],
+    pub progress: &'a [Bitset],
+    pub qa: &'a [Vec<f64>],
+    pub v: &'a [f64],
+    pub evaluate: &'a dyn Fn(&[usize]) -> Option<f64>,
+}
+
+pub type GeneralCost = (f64, usize, usize);
+
+fn general_better(a: &GeneralCost, b: &GeneralCost) -> bool {
+    if (a.0 - b.0).abs() > 1e-9 {
+        return a.0 < b.0;
+    }
+    (a.1, a.2) < (b.1, b.2)
+}
+
+pub fn search_general(
+    g: &General,
+    u: &Bitset,
+    opts: &SearchOptions,
+    stats: &mut SearchStats,
+) -> (Option<(GeneralCost, Vec<usize>)>, Option<SearchStop>) {
+    let start = Instant::now();
+    let mut best: Option<(GeneralCost, Vec<usize>)> = None;
+    let mut stop = None;
+    let base: f64 = u.ones().map(|s| g.v[s as usize]).sum();
+    let mut prefix = Vec::new();
+    general_dfs(g, u, &mut prefix, 0, base, opts, stats, &start, &mut best, &mut stop);
+    (best, stop)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn general_dfs(
+    g: &General,
+    u: &Bitset,
+    prefix: &mut Vec<usize>,
+    lits: usize,
+    lb_steps: f64,
+    opts: &SearchOptions,
+    stats: &mut SearchStats,
+    start: &Instant,
+    best: &mut Option<(GeneralCost, Vec<usize>)>,
+    stop: &mut Option<SearchStop>,
+) {
+    if stop.is_some() {
+        return;
+    }
+    if u.is_empty() {
+        if let Some(steps) = (g.evaluate)(prefix) {
+            let c = (steps, prefix.len(), lits);
+            if best.as_ref().is_none_or(|(b, _)| general_better(&c, b)) {
+                stats.incumbents += 1;
+                *best = Some((c, prefix.clone()));
+            }
+        }
+        return;
+    }
+    if stats.second_phase_nodes >= opts.max_second_phase_nodes.min(opts.max_nodes) {
+        *stop = Some(SearchStop::NodeLimit);
+        return;
+    }
+    if opts.time_limit.is_some_and(|l| start.elapsed() > l) {
+        *stop = Some(SearchStop::TimeLimit);
+        return;
+    }
+    stats.second_phase_nodes += 1;
+    if prefix.len() >= opts.max_behaviours {
+        return;
+    }
+    // The bound: steps can only grow from the one-step lower bounds, and at
+    // least one more behaviour is needed.
+    let bound = (lb_steps, prefix.len() + 1, lits);
+    if best.as_ref().is_some_and(|(b, _)| !general_better(&bound, b)) {
+        stats.pruned_by_bound += 1;
+        return;
+    }
+    let mut children: Vec<(usize, Bitset, f64)> = Vec::new();
+    for (b, c) in g.cands.iter().enumerate() {
+        let mut d = c.active.clone();
+        d.and_with(u);
+        if d.is_empty() || !d.is_subset_of(&g.progress[b]) {
+            continue;
+        }
+        let a = c.variant.action.idx();
+        let mut delta = 0.0;
+        let mut finite = true;
+        for s in d.ones() {
+            let q = g.qa[a][s as usize];
+            if !q.is_finite() {
+                finite = false;
+                break;
+            }
+            delta += q - g.v[s as usize];
+        }
+        if finite {
+            children.push((b, d, delta));
+        }
+    }
+    children.sort_by(|x, y| {
+        x.2.partial_cmp(&y.2)
+            .unwrap_or(std::cmp::Ordering::Equal)
+            .then(y.1.count().cmp(&x.1.count()))
+            .then(x.0.cmp(&y.0))
+    });
+    for (b, d, delta) in children {
+        let mut rest = u.clone();
+        rest.and_not_with(&d);
+        prefix.push(b);
+        general_dfs(
+            g,
+            &rest,
+            prefix,
+            lits + g.cands[b].n_literals(),
+            lb_steps + delta,
+            opts,
+            stats,
+            start,
+            best,
+            stop,
+        );
+        prefix.pop();
+        if stop.is_some() {
+            return;
+        }
+    }
 }

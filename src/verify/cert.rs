@@ -102,7 +102,15 @@ pub fn check(model: &Model, ran: &Ran, cert: &Certificate) -> Result<&'static st
             return rank.and_then(|_| fail("has a rank but violates an invariant".into()));
         }
         let Some(rank) = rank else {
-            return fail("is a state but has no rank".into());
+            // A partial network need not work outside its domain; states
+            // the loop reaches from the domain are ranked, as the successor
+            // check below demands.
+            let required = ran.domain.as_ref().is_none_or(|d| d.eval(&digits));
+            return if required {
+                fail("is a state but has no rank".into())
+            } else {
+                None
+            };
         };
         let is_goal = model.goal.eval(&digits);
         if is_goal {

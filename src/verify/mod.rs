@@ -131,6 +131,9 @@ pub struct Counterexample {
 pub struct Report {
     pub verdict: Verdict,
     pub n_valuations: u64,
+    /// For a partial network: the states its domain and the loop reach
+    /// (the states the verdict is about).
+    pub n_domain: Option<u64>,
     pub n_states: u64,
     pub n_goal: u64,
     pub n_transitions: u64,
@@ -225,11 +228,26 @@ pub fn verify(model: &Model, ran: &Ran, opts: &VerifyOptions) -> Result<Report, 
     let graph = build_graph(model, ran, &space, &firing, &clock)?;
     clock.lap("transitions")?;
 
-    let n_states = space.count();
-    let n_goal = goal.count();
-    let n_uncovered = firing.iter().filter(|&&f| f == UNCOVERED).count() as u64;
+    // The states the verdict is about: all of them, or, for a partial
+    // network, its domain and every state the loop reaches from there.
+    let scope = match &ran.domain {
+        None => space.clone(),
+        Some(d) => {
+            let mut start = model.eval_set(d);
+            start.and_with(&space);
+            closure(&graph, &start)
+        }
+    };
+    let n_domain = ran.domain.as_ref().map(|_| scope.count());
+    let n_states = scope.count();
+    let n_goal = {
+        let mut g = goal.clone();
+        g.and_with(&scope);
+        g.count()
+    };
+    let n_uncovered = scope.ones().filter(|&s| firing[s as usize] == UNCOVERED).count() as u64;
     let stuck = |s: usize| firing[s] < UNCOVERED && graph.off[s] == graph.off[s + 1];
-    let n_stuck = (0..n).filter(|&s| stuck(s)).count() as u64;
+    let n_stuck = scope.ones().filter(|&s| stuck(s as usize)).count() as u64;
 
     // Phase 3: reverse edges, for the backward fixpoints.
     let rev = reverse(&graph, n);
@@ -239,12 +257,13 @@ pub fn verify(model: &Model, ran: &Ran, opts: &VerifyOptions) -> Result<Report, 
     // graph). A state is solved when all its successors are; its rank is
     // one more than the largest successor rank: the worst-case steps.
     let strong_rank = strong_ranks(&graph, &rev, &goal, &clock)?;
-    let n_strong = strong_rank.iter().filter(|&&r| r != NO_RANK).count() as u64;
+    let n_strong = scope.ones().filter(|&s| strong_rank[s as usize] != NO_RANK).count() as u64;
     clock.lap("strong fixpoint")?;
 
     let mut report = Report {
         verdict: Verdict::Strong,
         n_valuations: model.n_valuations,
+        n_domain,
         n_states,
         n_goal,
         n_transitions: graph.dst.len() as u64,
@@ -265,12 +284,12 @@ pub fn verify(model: &Model, ran: &Ran, opts: &VerifyOptions) -> Result<Report, 
         // Phase 5: backward reachability of the goal; its distances are the
         // certificate of a fair network.
         let dist = goal_distances(&rev, &goal, &clock)?;
-        let reached = dist.iter().filter(|&&r| r != NO_RANK).count() as u64;
+        let reached = scope.ones().filter(|&s| dist[s as usize] != NO_RANK).count() as u64;
         clock.lap("fair fixpoint")?;
         report.n_unreachable = n_states - reached;
         if reached == n_states {
             report.verdict = Verdict::Fair;
-            report.counterexamples = vec![cycle_counterexample(&graph, &strong_rank, &goal, &space, &firing)];
+            report.counterexamples = vec![cycle_counterexample(&graph, &strong_rank, &goal, &scope, &firing)];
             report.ranks = dist;
         } else {
             report.verdict = if n_uncovered > 0 {
@@ -280,7 +299,7 @@ pub fn verify(model: &Model, ran: &Ran, opts: &VerifyOptions) -> Result<Report, 
             } else {
                 Verdict::Trap
             };
-            let mut bad = space.clone();
+            let mut bad = scope.clone();
             for (s, &d) in dist.iter().enumerate() {
                 if d != NO_RANK {
                     bad.clear(s as u64);
@@ -289,6 +308,13 @@ pub fn verify(model: &Model, ran: &Ran, opts: &VerifyOptions) -> Result<Report, 
             report.counterexamples =
                 failure_counterexamples(model, &graph, &bad, &space, &firing, opts.max_counterexamples, &clock)?;
             clock.lap("counterexamples")?;
+        }
+    }
+    if ran.domain.is_some() {
+        for (s, r) in report.ranks.iter_mut().enumerate() {
+            if !scope.get(s as u64) {
+                *r = NO_RANK;
+            }
         }
     }
     if report.verdict.is_pass() {
@@ -408,6 +434,21 @@ fn build_graph(model: &Model, ran: &Ran, space: &Bitset, firing: &[u16], clock: 
         dst.extend_from_slice(&d);
     }
     Ok(Graph { off, dst })
+}
+
+/// The states reachable from `start` in the closed loop (start included).
+fn closure(g: &Graph, start: &Bitset) -> Bitset {
+    let mut seen = start.clone();
+    let mut stack: Vec<u32> = start.ones().map(|s| s as u32).collect();
+    while let Some(s) = stack.pop() {
+        for &t in g.succ(s as usize) {
+            if !seen.get(u64::from(t)) {
+                seen.set(u64::from(t));
+                stack.push(t);
+            }
+        }
+    }
+    seen
 }
 
 fn reverse(g: &Graph, n: usize) -> Graph {
@@ -748,11 +789,21 @@ fn bottom_sccs(g: &Graph, set: &Bitset) -> Vec<Vec<u32>> {
 /// the space are don't-cares). Returns the formulas as text, with a last
 /// line saying how many states are left when the cover is cut short.
 pub fn describe(model: &Model, set: &Bitset, space: &Bitset, max: usize) -> Vec<String> {
-    use crate::model::{Formula, SensorId, ValueSet};
-    // Large spaces would make every containment test slow; say so instead.
     if model.n_valuations > 1 << 22 {
         return vec![format!("({} states; too many to describe)", set.count())];
     }
+    let (cubes, rest) = cover(model, set, space, max);
+    let mut out: Vec<String> = cubes.iter().map(|f| model.formula_text(f)).collect();
+    if rest > 0 {
+        out.push(format!("... and {rest} more states"));
+    }
+    out
+}
+
+/// The cubes of [`describe`] as formulas, and how many states of `set`
+/// they leave out (0 when the cover is complete).
+pub fn cover(model: &Model, set: &Bitset, space: &Bitset, max: usize) -> (Vec<crate::model::Formula>, u64) {
+    use crate::model::{Formula, SensorId, ValueSet};
     let mut allowed = space.clone();
     allowed.negate();
     allowed.or_with(set);
@@ -761,8 +812,7 @@ pub fn describe(model: &Model, set: &Bitset, space: &Bitset, max: usize) -> Vec<
     let mut digits = Vec::new();
     while let Some(s) = rest.first_one() {
         if out.len() == max {
-            out.push(format!("... and {} more states", rest.count()));
-            break;
+            return (out, rest.count());
         }
         model.decode(s, &mut digits);
         let mut cube: Vec<ValueSet> = model
@@ -794,14 +844,13 @@ pub fn describe(model: &Model, set: &Bitset, space: &Bitset, max: usize) -> Vec<
         }
         let covered = cube_set(&cube);
         rest.and_not_with(&covered);
-        let f = Formula::and(
+        out.push(Formula::and(
             cube.into_iter()
                 .enumerate()
                 .filter(|(_, vs)| !vs.is_full())
                 .map(|(i, vs)| Formula::In(SensorId(i as u32), vs))
                 .collect(),
-        );
-        out.push(model.formula_text(&f));
+        ));
     }
-    out
+    (out, 0)
 }

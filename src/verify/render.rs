@@ -8,6 +8,9 @@ pub fn summary(model: &Model, report: &Report) -> String {
     let mut out = String::new();
     let v = report.verdict;
     out.push_str(&format!("verdict: {}\n", v.as_str()));
+    if report.n_domain.is_some() {
+        out.push_str("partial network: the verdict is about the states of its domain and the states the loop reaches from them\n");
+    }
     out.push_str(&format!(
         "states: {} ({} goal) of {} valuations; {} transitions\n",
         report.n_states, report.n_goal, report.n_valuations, report.n_transitions
