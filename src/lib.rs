@@ -8,6 +8,7 @@
 pub mod bitset;
 pub mod compile;
 pub mod diag;
+pub mod exec;
 pub mod gen;
 pub mod model;
 pub mod ran;
