@@ -12,6 +12,7 @@ pub mod exec;
 pub mod gen;
 pub mod model;
 pub mod ran;
+pub mod sim;
 pub mod spec;
 pub mod verify;
 

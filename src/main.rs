@@ -117,6 +117,37 @@ enum Command {
         #[arg(long, default_value_t = spec::DEFAULT_MAX_STATES)]
         max_states: u64,
     },
+    /// Run a network in the bundled rover simulator (compiling the spec when
+    /// no network is given).
+    Simulate {
+        spec: String,
+        /// The network to run (default: compile the spec).
+        #[arg(long, value_name = "RAN")]
+        ran: Option<String>,
+        /// A world file (TOML).
+        #[arg(long, value_name = "FILE", conflicts_with = "seed")]
+        world: Option<String>,
+        /// Generate the world from this seed (default 1).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Write a picture of the run.
+        #[arg(long, value_name = "FILE")]
+        svg: Option<String>,
+        /// Write the run tick by tick as JSON lines.
+        #[arg(long, value_name = "FILE")]
+        trace: Option<String>,
+        /// Run this many generated worlds (seeds SEED, SEED+1, ...) in parallel.
+        #[arg(long)]
+        runs: Option<u64>,
+        /// The network without its write_obstacle and plan_path behaviours.
+        #[arg(long)]
+        baseline: bool,
+        #[arg(long, default_value_t = ranc::sim::DEFAULT_MAX_TICKS)]
+        max_ticks: u64,
+        /// Print the summary as JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// Re-check a certificate written by `ranc verify --certificate`.
     CheckCert { spec: String, ran: String, cert: String },
     /// Write a generated spec (and, for the chain family, its network).
@@ -145,6 +176,8 @@ enum GenFamily {
     },
     /// A random small spec from a seed, printed to standard output.
     Random { seed: u64 },
+    /// A generated rover world (TOML), printed to standard output.
+    World { seed: u64 },
 }
 
 fn main() -> ExitCode {
@@ -178,6 +211,29 @@ fn main() -> ExitCode {
         ),
         Command::CheckCert { spec, ran, cert } => cmd_check_cert(&spec, &ran, &cert),
         Command::Gen { family } => cmd_gen(family),
+        Command::Simulate {
+            spec,
+            ran,
+            world,
+            seed,
+            svg,
+            trace,
+            runs,
+            baseline,
+            max_ticks,
+            json,
+        } => cmd_simulate(&SimArgs {
+            spec,
+            ran,
+            world,
+            seed,
+            svg,
+            trace,
+            runs,
+            baseline,
+            max_ticks,
+            json,
+        }),
         Command::Compile {
             spec,
             output,
@@ -504,6 +560,13 @@ fn cmd_gen(family: GenFamily) -> u8 {
             }
             0
         }
+        GenFamily::World { seed } => {
+            print!(
+                "{}",
+                ranc::sim::world::World::generate(seed, &Default::default()).to_toml()
+            );
+            0
+        }
         GenFamily::Random { seed } => {
             print!("{}", ranc::gen::random_spec(seed, ranc::gen::RandomSize::default()));
             0
@@ -697,4 +760,217 @@ fn cmd_compile(spec_path: &str, args: &CompileArgs) -> u8 {
         );
         1
     }
+}
+
+struct SimArgs {
+    spec: String,
+    ran: Option<String>,
+    world: Option<String>,
+    seed: Option<u64>,
+    svg: Option<String>,
+    trace: Option<String>,
+    runs: Option<u64>,
+    baseline: bool,
+    max_ticks: u64,
+    json: bool,
+}
+
+fn cmd_simulate(args: &SimArgs) -> u8 {
+    use ranc::sim::{self, world::GenParams, world::World};
+    let model = match load_model(&args.spec, spec::DEFAULT_MAX_STATES) {
+        Ok(m) => m,
+        Err(c) => return c,
+    };
+    if let Err(e) = sim::plant::bind(&model) {
+        eprintln!("error: {e}");
+        return 2;
+    }
+    let mut ran = match &args.ran {
+        Some(p) => match load_ran(&model, p) {
+            Ok(r) => r,
+            Err(c) => return c,
+        },
+        None => match ranc::compile::compile(&model, &Default::default()) {
+            Ok(c) => c.ran,
+            Err(_) => {
+                eprintln!(
+                    "error: the spec does not compile; run `ranc compile {}` for the reason",
+                    args.spec
+                );
+                return 1;
+            }
+        },
+    };
+    if args.baseline {
+        ran.behaviours
+            .retain(|b| !matches!(model.action(b.action).name.as_str(), "write_obstacle" | "plan_path"));
+    }
+    let seed = args.seed.unwrap_or(1);
+    if let Some(n) = args.runs {
+        if args.world.is_some() || args.svg.is_some() || args.trace.is_some() {
+            eprintln!("error: --runs takes generated worlds and writes no picture or trace");
+            return 2;
+        }
+        return simulate_many(&model, &ran, seed, n, args);
+    }
+    let world = match &args.world {
+        Some(p) => {
+            let text = match std::fs::read_to_string(p) {
+                Ok(t) => t,
+                Err(e) => {
+                    eprintln!("error: cannot read `{p}`: {e}");
+                    return 2;
+                }
+            };
+            match World::from_toml(&text) {
+                Ok(w) => w,
+                Err(e) => {
+                    eprintln!("error: `{p}`: {e}");
+                    return 2;
+                }
+            }
+        }
+        None => World::generate(seed, &GenParams::default()),
+    };
+    let r = match sim::simulate(&model, &ran, &world, args.max_ticks, true) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return 2;
+        }
+    };
+    let s = &r.summary;
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&serde_json::json!({ "summary": s, "monitor": r.run.monitor }))
+                .expect("serializes")
+        );
+    } else {
+        println!(
+            "outcome: {:?}; ticks: {}; distance: {:.1} m; collisions: {}; re-plans: {}; behaviour switches: {}; unpredicted transitions: {}",
+            s.outcome, s.ticks, s.distance, s.collisions, s.replans, s.switches, s.unpredicted
+        );
+        for u in r.run.monitor.unpredicted.iter().take(5) {
+            println!(
+                "  unpredicted at tick {}: {} from {} to {}",
+                u.tick,
+                u.action,
+                model.state_text(u.from),
+                model.state_text(u.to)
+            );
+        }
+    }
+    if let Some(p) = &args.svg {
+        let title = format!(
+            "{} on {}",
+            model.name,
+            args.world.clone().unwrap_or(format!("seed {seed}"))
+        );
+        if let Err(c) = write_file(p, &sim::render::svg(&model, &ran, &world, &r.log, &title)) {
+            return c;
+        }
+    }
+    if let Some(p) = &args.trace {
+        let mut text = String::new();
+        for (i, t) in r.run.trace.iter().enumerate() {
+            let pos = r.log.trajectory.get(i).map(|p| p.0).unwrap_or(world.start);
+            let line = serde_json::json!({
+                "tick": t.tick,
+                "x": (pos.x * 1000.0).round() / 1000.0,
+                "y": (pos.y * 1000.0).round() / 1000.0,
+                "state": model.state_text(t.state),
+                "behaviour": t.behaviour.map(|b| ran.behaviours[b].name.clone()),
+            });
+            text.push_str(&line.to_string());
+            text.push('\n');
+        }
+        if let Err(c) = write_file(p, &text) {
+            return c;
+        }
+    }
+    u8::from(s.outcome != ranc::exec::Outcome::Success)
+}
+
+fn simulate_many(model: &Model, ran: &ranc::ran::Ran, seed: u64, n: u64, args: &SimArgs) -> u8 {
+    use rayon::prelude::*;
+    use std::sync::atomic::{AtomicU64, Ordering};
+    let done = AtomicU64::new(0);
+    let show = std::io::stderr().is_terminal();
+    let results: Vec<ranc::sim::Summary> = (0..n)
+        .into_par_iter()
+        .map(|i| {
+            let world = ranc::sim::world::World::generate(seed + i, &Default::default());
+            let r = ranc::sim::simulate(model, ran, &world, args.max_ticks, false).expect("bound above");
+            let k = done.fetch_add(1, Ordering::Relaxed) + 1;
+            if show && (k % (n / 100).max(1) == 0 || k == n) {
+                eprint!("\r[{:<40}] {k}/{n}", "#".repeat((k * 40 / n.max(1)) as usize));
+            }
+            r.summary
+        })
+        .collect();
+    if show {
+        eprintln!();
+    }
+    let successes = results
+        .iter()
+        .filter(|r| r.outcome == ranc::exec::Outcome::Success)
+        .count() as u64;
+    let mut ticks: Vec<u64> = results
+        .iter()
+        .filter(|r| r.outcome == ranc::exec::Outcome::Success)
+        .map(|r| r.ticks)
+        .collect();
+    ticks.sort_unstable();
+    let mean = if ticks.is_empty() {
+        0.0
+    } else {
+        ticks.iter().sum::<u64>() as f64 / ticks.len() as f64
+    };
+    let median = ticks.get(ticks.len() / 2).copied().unwrap_or(0);
+    let collisions = results.iter().map(|r| r.collisions).sum::<u64>() as f64 / n.max(1) as f64;
+    let unpredicted: u64 = results.iter().map(|r| r.unpredicted).sum();
+    let mut by_action: std::collections::BTreeMap<String, u64> = Default::default();
+    for r in &results {
+        for (a, k) in &r.unpredicted_by_action {
+            *by_action.entry(a.clone()).or_insert(0) += k;
+        }
+    }
+    let examples: Vec<&String> = results
+        .iter()
+        .filter_map(|r| r.first_unpredicted.as_ref())
+        .take(3)
+        .collect();
+    let timeouts = results
+        .iter()
+        .filter(|r| r.outcome == ranc::exec::Outcome::Timeout)
+        .count();
+    let stuck = results
+        .iter()
+        .filter(|r| r.outcome == ranc::exec::Outcome::Stuck)
+        .count();
+    let rate = successes as f64 / n.max(1) as f64;
+    if args.json {
+        println!(
+            "{}",
+            serde_json::json!({
+                "runs": n, "successes": successes, "success_rate": rate, "timeouts": timeouts, "stuck": stuck,
+                "mean_ticks": mean, "median_ticks": median, "collisions_per_run": collisions, "unpredicted": unpredicted,
+                "unpredicted_by_action": by_action,
+            })
+        );
+    } else {
+        println!(
+            "runs: {n}; successes: {successes} ({:.1}%); timeouts: {timeouts}; stuck: {stuck}; ticks (successful runs): mean {mean:.0}, median {median}; collisions per run: {collisions:.2}; unpredicted transitions: {unpredicted}",
+            rate * 100.0
+        );
+        if unpredicted > 0 {
+            let parts: Vec<String> = by_action.iter().map(|(a, k)| format!("{a}: {k}")).collect();
+            println!("unpredicted by action: {}", parts.join(", "));
+            for e in examples {
+                println!("  e.g. {e}");
+            }
+        }
+    }
+    0
 }

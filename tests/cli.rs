@@ -308,3 +308,61 @@ fn partial_compiles_for_the_solvable_states() {
     std::fs::write(&whole, serde_json::to_string(&f).unwrap()).unwrap();
     assert_eq!(ranc(&["verify", "specs/arm.bnet", whole.to_str().unwrap()]).0, 1);
 }
+
+#[test]
+fn simulate_runs_are_the_same_on_any_number_of_threads() {
+    let net = tmp("rover.sim.json");
+    assert_eq!(ranc(&["compile", "specs/rover.bnet", "-o", net.to_str().unwrap()]).0, 0);
+    let run = |threads: &str| {
+        let out = Command::new(env!("CARGO_BIN_EXE_ranc"))
+            .env("RAYON_NUM_THREADS", threads)
+            .args([
+                "simulate",
+                "specs/rover.bnet",
+                "--ran",
+                net.to_str().unwrap(),
+                "--runs",
+                "24",
+                "--seed",
+                "5",
+                "--json",
+            ])
+            .output()
+            .unwrap();
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
+    let one = run("1");
+    assert_eq!(one, run("2"));
+    let v: serde_json::Value = serde_json::from_str(&one).unwrap();
+    assert_eq!(v["runs"], 24);
+    assert!(v["success_rate"].as_f64().unwrap() > 0.8);
+    // A trace is written line by line, byte for byte the same each time.
+    let t1 = tmp("t1.jsonl");
+    let t2 = tmp("t2.jsonl");
+    for t in [&t1, &t2] {
+        ranc(&[
+            "simulate",
+            "specs/rover.bnet",
+            "--ran",
+            net.to_str().unwrap(),
+            "--seed",
+            "9",
+            "--trace",
+            t.to_str().unwrap(),
+        ]);
+    }
+    assert_eq!(std::fs::read(&t1).unwrap(), std::fs::read(&t2).unwrap());
+    // A bad world file is an input error.
+    let bad = tmp("bad.toml");
+    std::fs::write(&bad, "size = [10.0, 10.0]\nobject = [2.0, 8.0]\n").unwrap();
+    let (code, _, err) = ranc(&[
+        "simulate",
+        "specs/rover.bnet",
+        "--ran",
+        net.to_str().unwrap(),
+        "--world",
+        bad.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2);
+    assert!(err.contains("missing field"), "{err}");
+}

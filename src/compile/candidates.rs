@@ -2,7 +2,7 @@
 //! 2 and 3), and the candidate behaviours the search chooses from.
 
 use crate::bitset::Bitset;
-use crate::model::{ActionId, Formula, Model, SensorId, ValueSet};
+use crate::model::{ActionId, Formula, Model, Origin, SensorId, ValueSet};
 use std::collections::BTreeSet;
 
 /// "Continue `action` until `sensor` = `value`."
@@ -53,12 +53,15 @@ impl Candidate {
     }
 }
 
-/// Rule 1: for each action and each value one of its rules can give a
-/// sensor, the variant "the action until the sensor has that value".
+/// Rule 1: for each action and each value one of its own rules (not an
+/// event's) can give a sensor, the variant "the action until the sensor
+/// has that value".
 pub fn variants(model: &Model) -> Vec<Variant> {
     let mut out = BTreeSet::new();
     for (ai, a) in model.actions.iter().enumerate() {
-        for r in &a.rules {
+        // An anomaly is not a purpose: only the action's own rules give
+        // variants (events still shape every transition).
+        for r in a.rules.iter().filter(|r| r.origin == Origin::Action) {
             for e in &r.effects {
                 for v in e.values.iter() {
                     out.insert(Variant {
@@ -162,10 +165,16 @@ pub fn regression(model: &Model, max_pool: usize) -> Vec<(Variant, Vec<Literal>)
             }
         }
     }
-    all.into_iter()
+    // Goal achievers first (the paper's rule 2 puts them at the lowest
+    // level): where the search ties, it prefers them.
+    let is_goal_achiever = |v: &Variant| goal_lits.iter().any(|l| achieves(v, l));
+    let mut out: Vec<(Variant, Vec<Literal>)> = all
+        .into_iter()
         .zip(pools)
         .filter_map(|(v, p)| p.map(|p| (v, p)))
-        .collect()
+        .collect();
+    out.sort_by_key(|(v, _)| (!is_goal_achiever(v), *v));
+    out
 }
 
 /// All candidates: every regression variant with every consistent stimulus
@@ -186,7 +195,12 @@ pub fn candidates(
     };
     for (v, pool) in regression(model, max_pool) {
         let mut progress = Bitset::new(model.n_valuations);
-        for r in &model.action(v.action).rules {
+        for r in model
+            .action(v.action)
+            .rules
+            .iter()
+            .filter(|r| r.origin == Origin::Action)
+        {
             if r.effects
                 .iter()
                 .any(|e| e.sensor == v.sensor && e.values.contains(v.value))

@@ -1,0 +1,441 @@
+//! The rover of the paper's Fig. 2 in a world: kinematics, touch sensors,
+//! camera, map and planner, bound to a spec's sensors and actions by name.
+
+use super::planner::Grid;
+use super::world::{bearing_right, World, ROVER_RADIUS};
+use crate::exec::Plant;
+use crate::model::{ActionId, Domain, Model};
+use nalgebra::{Point2, Vector2};
+
+/// Distance per tick when driving (m).
+pub const STEP: f64 = 0.1;
+/// Turn per tick (degrees).
+pub const TURN_DEG: f64 = 2.0;
+/// Bearings within this band of 0 read as 0 (degrees).
+pub const BAND_DEG: f64 = 4.0;
+/// Within this distance a target reads as reached (m).
+pub const REACH: f64 = 0.5;
+/// A waypoint is passed within this distance (m).
+pub const WAYPOINT_REACH: f64 = 0.3;
+/// Contact is sensed within this gap (m).
+const CONTACT_GAP: f64 = 0.02;
+
+const SENSORS: [(&str, &str); 8] = [
+    ("goal_heading", "real"),
+    ("goal_dist", "real >= 0"),
+    ("obj_heading", "real"),
+    ("obj_dist", "real >= 0"),
+    ("touch", "0..8"),
+    ("carrying", "bool"),
+    ("path_clear", "bool"),
+    ("map_updated", "bool"),
+];
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Act {
+    TurnRight,
+    TurnLeft,
+    Forward,
+    Backward,
+    PickUp,
+    WriteObstacle,
+    PlanPath,
+}
+
+const ACTIONS: [(&str, Act); 7] = [
+    ("turn_right", Act::TurnRight),
+    ("turn_left", Act::TurnLeft),
+    ("move_forward", Act::Forward),
+    ("move_backward", Act::Backward),
+    ("pick_up", Act::PickUp),
+    ("write_obstacle", Act::WriteObstacle),
+    ("plan_path", Act::PlanPath),
+];
+
+/// Checks that the plant has every sensor and action the spec names, with
+/// the right types, and returns the binding.
+pub fn bind(model: &Model) -> Result<(Vec<usize>, Vec<Act>), String> {
+    let mut sensors = Vec::new();
+    for s in &model.sensors {
+        let Some(k) = SENSORS.iter().position(|(n, _)| *n == s.name) else {
+            let names: Vec<&str> = SENSORS.iter().map(|(n, _)| *n).collect();
+            return Err(format!(
+                "the rover simulator has no sensor `{}`; it has: {}",
+                s.name,
+                names.join(", ")
+            ));
+        };
+        let want = SENSORS[k].1;
+        if s.domain.type_text() != want {
+            return Err(format!(
+                "sensor `{}` is `{}` in the spec, but the simulator reads it as `{want}`",
+                s.name,
+                s.domain.type_text()
+            ));
+        }
+        sensors.push(k);
+    }
+    let mut actions = Vec::new();
+    for a in &model.actions {
+        let Some(&(_, act)) = ACTIONS.iter().find(|(n, _)| *n == a.name) else {
+            let names: Vec<&str> = ACTIONS.iter().map(|(n, _)| *n).collect();
+            return Err(format!(
+                "the rover simulator has no action `{}`; it has: {}",
+                a.name,
+                names.join(", ")
+            ));
+        };
+        actions.push(act);
+    }
+    let _ = Domain::Bool;
+    Ok((sensors, actions))
+}
+
+/// What a run leaves behind for the summary and the picture.
+#[derive(Clone, Debug, Default)]
+pub struct Log {
+    pub trajectory: Vec<(Point2<f64>, Option<usize>)>,
+    pub contacts: Vec<Point2<f64>>,
+    pub plans: Vec<Vec<Point2<f64>>>,
+    pub distance: f64,
+    pub collisions: u64,
+    pub replans: u64,
+}
+
+pub struct RoverPlant<'a> {
+    world: &'a World,
+    sensors: Vec<usize>,
+    actions: Vec<Act>,
+    pub pos: Point2<f64>,
+    pub heading: f64,
+    pub carrying: bool,
+    known: Vec<bool>,
+    map_updated: bool,
+    path: Vec<Point2<f64>>,
+    path_valid: bool,
+    /// The rock of the last contact not yet written to the map.
+    unwritten: Option<usize>,
+    /// Extra clearance the planner keeps from each rock (m).
+    extra: Vec<f64>,
+    pub log: Log,
+}
+
+impl<'a> RoverPlant<'a> {
+    pub fn new(world: &'a World, model: &Model) -> Result<RoverPlant<'a>, String> {
+        let (sensors, actions) = bind(model)?;
+        let mut p = RoverPlant {
+            world,
+            sensors,
+            actions,
+            pos: world.start,
+            heading: world.start_heading,
+            carrying: false,
+            known: world.rocks.iter().map(|r| r.known).collect(),
+            map_updated: true,
+            path: Vec::new(),
+            path_valid: false,
+            unwritten: None,
+            extra: vec![0.0; world.rocks.len()],
+            log: Log::default(),
+        };
+        p.replan();
+        p.log.trajectory.push((p.pos, None));
+        Ok(p)
+    }
+
+    fn target(&self) -> Point2<f64> {
+        if self.carrying {
+            self.world.goal
+        } else {
+            self.world.object
+        }
+    }
+
+    fn replan(&mut self) {
+        let grown: Vec<super::world::Rock> = self
+            .world
+            .rocks
+            .iter()
+            .zip(&self.known)
+            .zip(&self.extra)
+            .filter(|((_, k), _)| **k)
+            .map(|((r, _), e)| super::world::Rock {
+                radius: r.radius + e,
+                ..r.clone()
+            })
+            .collect();
+        let rocks: Vec<&super::world::Rock> = grown.iter().collect();
+        let grid = Grid::new(self.world, &rocks);
+        match grid.plan(self.pos, self.target()) {
+            Some(path) => {
+                self.log
+                    .plans
+                    .push(std::iter::once(self.pos).chain(path.iter().copied()).collect());
+                self.path = path;
+                self.path_valid = true;
+            }
+            None => {
+                self.path.clear();
+                self.path_valid = false;
+            }
+        }
+    }
+
+    /// The next point to head for: the next waypoint, or the target.
+    fn aim(&self) -> Point2<f64> {
+        self.path.first().copied().unwrap_or(self.target())
+    }
+
+    /// Turns by `angle`, or by less when that would change two sensors at
+    /// once: bisection finds the first change, so that two bearings that
+    /// cross their thresholds at different angles change on different ticks.
+    fn turn_to_first_change(&mut self, angle: f64, reference: &[u32]) {
+        let start = self.heading;
+        let changes = |p: &mut Self, a: f64| {
+            p.heading = super::world::normalize(start + a);
+            let now = p.observe();
+            now.iter().zip(reference).filter(|(x, y)| x != y).count()
+        };
+        if changes(self, angle) < 2 {
+            return;
+        }
+        let (mut lo, mut hi) = (0.0, angle);
+        for _ in 0..30 {
+            let mid = (lo + hi) / 2.0;
+            if changes(self, mid) == 0 {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        self.heading = super::world::normalize(start + hi);
+    }
+
+    /// The rock in contact (the nearest within the sensing gap), if any.
+    fn contact_rock(&self) -> Option<usize> {
+        self.world
+            .rocks
+            .iter()
+            .enumerate()
+            .map(|(i, r)| (i, (self.pos - r.center).norm() - r.radius - ROVER_RADIUS))
+            .filter(|&(_, gap)| gap <= CONTACT_GAP)
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(i, _)| i)
+    }
+
+    /// The touch reading: 0, 1..4 for a contact ahead (right to left... by
+    /// sector from -90 to +90 degrees), 5..8 for one behind.
+    fn touch(&self) -> u32 {
+        let mut best: Option<(f64, f64)> = None;
+        for r in &self.world.rocks {
+            let gap = (self.pos - r.center).norm() - r.radius - ROVER_RADIUS;
+            if gap <= CONTACT_GAP && best.is_none_or(|(g, _)| gap < g) {
+                best = Some((gap, bearing_right(self.pos, self.heading, r.center)));
+            }
+        }
+        let walls = [
+            (self.pos.x, Point2::new(0.0, self.pos.y)),
+            (self.world.width - self.pos.x, Point2::new(self.world.width, self.pos.y)),
+            (self.pos.y, Point2::new(self.pos.x, 0.0)),
+            (
+                self.world.height - self.pos.y,
+                Point2::new(self.pos.x, self.world.height),
+            ),
+        ];
+        for (d, at) in walls {
+            let gap = d - ROVER_RADIUS;
+            if gap <= CONTACT_GAP && best.is_none_or(|(g, _)| gap < g) {
+                best = Some((gap, bearing_right(self.pos, self.heading, at)));
+            }
+        }
+        let Some((_, b)) = best else { return 0 };
+        let quarter = std::f64::consts::FRAC_PI_4;
+        if b.abs() <= 2.0 * quarter {
+            1 + (((b + 2.0 * quarter) / quarter).floor() as u32).min(3)
+        } else {
+            let rb = super::world::normalize(b - std::f64::consts::PI);
+            5 + (((rb + 2.0 * quarter) / quarter).floor().max(0.0) as u32).min(3)
+        }
+    }
+
+    /// Moves by `dist` along the heading (negative: backwards), stopping at
+    /// the first contact. Returns whether it hit something.
+    fn drive(&mut self, dist: f64) -> bool {
+        let touch_before = self.touch();
+        let dir = Vector2::new(self.heading.cos(), self.heading.sin()) * dist.signum();
+        let mut allowed = dist.abs();
+        let mut hit = None;
+        for (i, r) in self.world.rocks.iter().enumerate() {
+            // Distance along `dir` before touching this rock, if any.
+            let rel = r.center - self.pos;
+            let along = rel.dot(&dir);
+            if along <= 0.0 {
+                continue;
+            }
+            let reach = r.radius + ROVER_RADIUS;
+            let perp2 = rel.norm_squared() - along * along;
+            if perp2 >= reach * reach {
+                continue;
+            }
+            let t = along - (reach * reach - perp2).sqrt();
+            // Ending within the sensing gap of a rock is a contact too.
+            if t < allowed + CONTACT_GAP {
+                allowed = t.max(0.0);
+                hit = Some(Some(i));
+            }
+        }
+        let next = self.pos + dir * allowed;
+        let lim = ROVER_RADIUS;
+        let clamped = Point2::new(
+            next.x.clamp(lim, self.world.width - lim),
+            next.y.clamp(lim, self.world.height - lim),
+        );
+        if clamped != next {
+            hit = Some(None);
+        }
+        self.log.distance += (clamped - self.pos).norm();
+        self.pos = clamped;
+        if touch_before == 0 && self.touch() != 0 {
+            // A new contact: the plan no longer holds and the map is stale.
+            self.log.collisions += 1;
+            self.log.contacts.push(self.pos + dir * ROVER_RADIUS);
+            self.map_updated = false;
+            self.path_valid = false;
+            self.unwritten = self.contact_rock();
+            return true;
+        }
+        if hit.is_some() {
+            return true;
+        }
+        if self.path.len() > 1 && (self.path[0] - self.pos).norm() < WAYPOINT_REACH {
+            self.path.remove(0);
+        }
+        false
+    }
+
+    fn sign(v: f64, band: f64) -> u32 {
+        if v.abs() <= band {
+            1
+        } else if v > 0.0 {
+            2
+        } else {
+            0
+        }
+    }
+
+    pub fn at_goal(&self) -> bool {
+        self.carrying && (self.pos - self.world.goal).norm() <= REACH
+    }
+}
+
+impl RoverPlant<'_> {
+    /// The abstract state (what [`Plant::observe`] returns).
+    pub fn observe_pure(&self) -> Vec<u32> {
+        let band = BAND_DEG.to_radians();
+        let goal_dist = u32::from((self.pos - self.world.goal).norm() > REACH);
+        let obj_dist = u32::from(!self.carrying && (self.pos - self.world.object).norm() > REACH);
+        let (gh, oh) = if self.carrying {
+            // At the goal its bearing reads 0, as the object's does in reach.
+            let gh = if goal_dist == 0 {
+                1
+            } else {
+                Self::sign(bearing_right(self.pos, self.heading, self.aim()), band)
+            };
+            (gh, 1)
+        } else {
+            (
+                Self::sign(bearing_right(self.pos, self.heading, self.world.goal), band),
+                // Within reach the object is at hand: its bearing reads 0.
+                if obj_dist == 0 {
+                    1
+                } else {
+                    Self::sign(bearing_right(self.pos, self.heading, self.aim()), band)
+                },
+            )
+        };
+        let values = [
+            gh,
+            goal_dist,
+            oh,
+            obj_dist,
+            self.touch(),
+            u32::from(self.carrying),
+            u32::from(self.path_valid),
+            u32::from(self.map_updated),
+        ];
+        self.sensors.iter().map(|&k| values[k]).collect()
+    }
+}
+
+impl Plant for RoverPlant<'_> {
+    fn observe(&mut self) -> Vec<u32> {
+        self.observe_pure()
+    }
+
+    fn apply(&mut self, action: ActionId) {
+        // Motions are integrated in sub-steps that stop at the first change
+        // of the abstract state, so that one tick changes as few sensors as
+        // the world allows (the paper's "until at least one sensor changes").
+        const SUB: u32 = 8;
+        let act = self.actions[action.idx()];
+        if matches!(act, Act::TurnRight | Act::TurnLeft | Act::Forward | Act::Backward) {
+            let before = self.observe();
+            let mut changed: Option<Vec<u32>> = None;
+            let turn = TURN_DEG.to_radians() / f64::from(SUB);
+            for _ in 0..SUB {
+                let saved = (self.pos, self.heading, self.log.distance);
+                let hit = match act {
+                    Act::TurnRight | Act::TurnLeft => {
+                        let sign = if act == Act::TurnRight { -1.0 } else { 1.0 };
+                        self.turn_to_first_change(sign * turn, changed.as_ref().unwrap_or(&before));
+                        false
+                    }
+                    Act::Forward => self.drive(STEP / f64::from(SUB)),
+                    _ => self.drive(-STEP / f64::from(SUB)),
+                };
+                if hit {
+                    break;
+                }
+                let now = self.observe();
+                match &changed {
+                    None if now != before => changed = Some(now),
+                    Some(first) if now != *first => {
+                        // A second change within the tick: take it next tick.
+                        (self.pos, self.heading, self.log.distance) = saved;
+                        break;
+                    }
+                    _ => {}
+                }
+            }
+            self.log.trajectory.push((self.pos, None));
+            return;
+        }
+        match act {
+            Act::TurnRight | Act::TurnLeft | Act::Forward | Act::Backward => {}
+            Act::PickUp => {
+                if !self.carrying && (self.pos - self.world.object).norm() <= REACH {
+                    self.carrying = true;
+                    self.replan();
+                }
+            }
+            Act::WriteObstacle => {
+                if let Some(r) = self.unwritten.take() {
+                    if self.known[r] {
+                        // Touched although on the map: keep further away
+                        // from it next time.
+                        self.extra[r] += 0.2;
+                    }
+                    self.known[r] = true;
+                }
+                self.map_updated = true;
+            }
+            Act::PlanPath => {
+                if self.map_updated && !self.path_valid {
+                    self.log.replans += 1;
+                    self.replan();
+                }
+            }
+        }
+        self.log.trajectory.push((self.pos, None));
+    }
+}

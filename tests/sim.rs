@@ -1,0 +1,176 @@
+//! The rover simulator: kinematics and sensors, world files, and runs end
+//! to end with the compiled network.
+
+use nalgebra::Point2;
+use ranc::exec::Plant;
+use ranc::sim::plant::RoverPlant;
+use ranc::sim::world::{bearing_right, Rock, World, ROVER_RADIUS};
+use ranc::spec::{check_text, CheckOptions};
+use std::f64::consts::PI;
+
+fn rover_model() -> ranc::Model {
+    let text = std::fs::read_to_string("specs/rover.bnet").unwrap();
+    check_text("specs/rover.bnet", &text, &CheckOptions::default())
+        .model
+        .unwrap()
+}
+
+fn open_world(rocks: Vec<Rock>, heading: f64) -> World {
+    World {
+        width: 20.0,
+        height: 20.0,
+        rocks,
+        object: Point2::new(15.0, 10.0),
+        goal: Point2::new(15.0, 15.0),
+        start: Point2::new(10.0, 10.0),
+        start_heading: heading,
+    }
+}
+
+#[test]
+fn bearings_are_positive_to_the_right() {
+    let p = Point2::new(0.0, 0.0);
+    // Facing +x: a target at -y is to the right.
+    assert!(bearing_right(p, 0.0, Point2::new(1.0, -1.0)) > 0.0);
+    assert!(bearing_right(p, 0.0, Point2::new(1.0, 1.0)) < 0.0);
+    assert!(bearing_right(p, 0.0, Point2::new(1.0, 0.0)).abs() < 1e-12);
+    assert!((bearing_right(p, PI / 2.0, Point2::new(0.0, -1.0)).abs() - PI).abs() < 1e-12);
+}
+
+#[test]
+fn touch_encodes_front_and_rear_contacts() {
+    let model = rover_model();
+    let touch = model.sensor_by_name("touch").unwrap().idx();
+    let gap = ROVER_RADIUS + 0.5 + 0.01;
+    // A rock straight ahead: a front sensor.
+    let ahead = open_world(
+        vec![Rock {
+            center: Point2::new(10.0 + gap, 10.0),
+            radius: 0.5,
+            known: false,
+        }],
+        0.0,
+    );
+    let mut plant = RoverPlant::new(&ahead, &model).unwrap();
+    let t = plant.observe()[touch];
+    assert!((1..=4).contains(&t), "{t}");
+    // The same rock behind the rover: a rear sensor.
+    let behind = open_world(
+        vec![Rock {
+            center: Point2::new(10.0 - gap, 10.0),
+            radius: 0.5,
+            known: false,
+        }],
+        0.0,
+    );
+    let mut plant = RoverPlant::new(&behind, &model).unwrap();
+    let t = plant.observe()[touch];
+    assert!((5..=8).contains(&t), "{t}");
+    // Nothing near: no contact.
+    let empty = open_world(vec![], 0.0);
+    let mut plant = RoverPlant::new(&empty, &model).unwrap();
+    assert_eq!(plant.observe()[touch], 0);
+}
+
+#[test]
+fn the_tolerance_band_reads_small_bearings_as_zero() {
+    let model = rover_model();
+    let oh = model.sensor_by_name("obj_heading").unwrap().idx();
+    // The object at (15, 10) from (10, 10): facing it 3 degrees off reads
+    // 0; 6 degrees off reads a sign.
+    // Heading 6 degrees to the left of the object puts it to the right (+).
+    for (deg, want) in [(3.0f64, 1u32), (-3.0, 1), (6.0, 2), (-6.0, 0)] {
+        let w = open_world(vec![], deg.to_radians());
+        let mut plant = RoverPlant::new(&w, &model).unwrap();
+        assert_eq!(plant.observe()[oh], want, "{deg} degrees");
+    }
+}
+
+#[test]
+fn moving_into_a_rock_stops_at_contact_and_invalidates_the_plan() {
+    let model = rover_model();
+    let rock = Rock {
+        center: Point2::new(11.5, 10.0),
+        radius: 0.5,
+        known: false,
+    };
+    let w = open_world(vec![rock], 0.0);
+    let mut plant = RoverPlant::new(&w, &model).unwrap();
+    let mf = model.action_by_name("move_forward").unwrap();
+    for _ in 0..30 {
+        plant.apply(mf);
+    }
+    let d = plant.observe();
+    let s = |n: &str| d[model.sensor_by_name(n).unwrap().idx()];
+    assert!((1..=4).contains(&s("touch")));
+    assert_eq!(s("path_clear"), 0);
+    assert_eq!(s("map_updated"), 0);
+    assert!(
+        (plant.pos.x - (11.5 - 0.5 - ROVER_RADIUS)).abs() < 0.03,
+        "{}",
+        plant.pos.x
+    );
+    assert_eq!(plant.log.collisions, 1);
+}
+
+#[test]
+fn world_files_round_trip_and_bad_ones_are_refused() {
+    let w = World::generate(42, &Default::default());
+    let again = World::from_toml(&w.to_toml()).unwrap();
+    assert_eq!(w, again);
+    // The same seed gives the same world.
+    assert_eq!(World::generate(42, &Default::default()), w);
+    assert_ne!(World::generate(43, &Default::default()), w);
+    let base =
+        "size = [10.0, 10.0]\nobject = [2.0, 8.0]\ngoal = [8.0, 2.0]\n[start]\nx = 2.0\ny = 2.0\nheading = 0.0\n";
+    assert!(World::from_toml(base).is_ok());
+    let e = World::from_toml(&base.replace("heading = 0.0", "heading = 0.0\ncolour = 1")).unwrap_err();
+    assert!(e.contains("unknown field"), "{e}");
+    let e = World::from_toml(&format!("{base}[[rocks]]\nx = 8.0\ny = 2.0\nr = 1.0\n")).unwrap_err();
+    assert!(e.contains("covers the goal"), "{e}");
+    let walled = format!("{base}[[rocks]]\nx = 2.0\ny = 8.0\nr = 0.01\n");
+    assert!(World::from_toml(&walled).unwrap_err().contains("covers the object"));
+    let mut ring = base.to_string();
+    for k in 0..16 {
+        let a = k as f64 * PI / 8.0;
+        ring.push_str(&format!(
+            "[[rocks]]\nx = {}\ny = {}\nr = 0.5\n",
+            2.0 + 1.6 * a.cos(),
+            8.0 + 1.6 * a.sin()
+        ));
+    }
+    let e = World::from_toml(&ring).unwrap_err();
+    assert!(e.contains("cannot be reached"), "{e}");
+    assert!(World::from_toml("size = [").is_err());
+}
+
+#[test]
+fn a_spec_with_a_sensor_the_rover_lacks_is_refused() {
+    let text = "spec x\nsensor sonar: bool\ngoal sonar\naction turn_right { when !sonar then sonar }\n";
+    let model = check_text("x.bnet", text, &CheckOptions::default()).model.unwrap();
+    let w = World::generate(1, &Default::default());
+    let e = RoverPlant::new(&w, &model).err().unwrap();
+    assert!(e.contains("no sensor `sonar`"), "{e}");
+}
+
+#[test]
+fn the_compiled_network_fetches_and_carries_on_a_fixed_world() {
+    let model = rover_model();
+    let c = ranc::compile::compile(&model, &Default::default()).ok().unwrap();
+    let text = std::fs::read_to_string("specs/worlds/corridor.toml").unwrap();
+    let w = World::from_toml(&text).unwrap();
+    let r = ranc::sim::simulate(&model, &c.ran, &w, 20_000, true).unwrap();
+    assert_eq!(r.summary.outcome, ranc::exec::Outcome::Success);
+    assert!(r.summary.collisions >= 1, "the corridor has an unknown rock on the way");
+    assert_eq!(r.summary.unpredicted, 0);
+    // Deterministic: the same world gives the same run.
+    let r2 = ranc::sim::simulate(&model, &c.ran, &w, 20_000, true).unwrap();
+    assert_eq!(r.run.trace, r2.run.trace);
+    // Without planning the rover does not get through.
+    let mut baseline = c.ran.clone();
+    baseline
+        .behaviours
+        .retain(|b| !matches!(model.action(b.action).name.as_str(), "write_obstacle" | "plan_path"));
+    let b = ranc::sim::simulate(&model, &baseline, &w, 5_000, false).unwrap();
+    assert_ne!(b.summary.outcome, ranc::exec::Outcome::Success);
+}
