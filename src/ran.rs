@@ -193,22 +193,9 @@ pub fn load(model: &Model, src: &Source) -> Result<Ran, Vec<Diagnostic>> {
     for entry in &file.behaviours {
         let action_span = next_span(&src.text, &entry.action, &mut seen).unwrap_or(whole);
         let action = crate::spec::check::resolve_action(model, &entry.action, action_span, &mut diags);
+        let context = format!("in behaviour `{}`", entry.name);
         let mut formula = |text: &str, diags: &mut Vec<Diagnostic>| {
-            let at = next_span(&src.text, text, &mut seen);
-            let mut local = Vec::new();
-            let f = crate::spec::formula_for(model, text, &mut local);
-            for mut d in local {
-                for l in &mut d.labels {
-                    l.span = match at {
-                        // The string is in the file verbatim: shift the span.
-                        Some(s) => Span::new(s.start + l.span.start, s.start + l.span.end),
-                        None => whole,
-                    };
-                }
-                d.message = format!("in behaviour `{}`: {}", entry.name, d.message);
-                diags.push(d);
-            }
-            f
+            formula_in_file(model, src, text, &context, &mut seen, diags)
         };
         let until = formula(&entry.until, &mut diags);
         let stimulus = formula(&entry.stimulus, &mut diags);
@@ -228,22 +215,8 @@ pub fn load(model: &Model, src: &Source) -> Result<Ran, Vec<Diagnostic>> {
     }
     let domain = match &file.domain {
         Some(text) => {
-            let at = next_span(&src.text, text, &mut seen);
-            let mut local = Vec::new();
-            let f = crate::spec::formula_for(model, text, &mut local);
-            for mut d in local {
-                for l in &mut d.labels {
-                    l.span = match at {
-                        Some(s) => Span::new(s.start + l.span.start, s.start + l.span.end),
-                        None => whole,
-                    };
-                }
-                d.message = format!("in the domain: {}", d.message);
-                diags.push(d);
-            }
-            if f.is_none() {
-                ok = false;
-            }
+            let f = formula_in_file(model, src, text, "in the domain", &mut seen, &mut diags);
+            ok &= f.is_some();
             f
         }
         None => None,
@@ -253,6 +226,33 @@ pub fn load(model: &Model, src: &Source) -> Result<Ran, Vec<Diagnostic>> {
     } else {
         Err(diags)
     }
+}
+
+/// Checks a formula written as a JSON string of the RAN file, with its
+/// diagnostics pointing at the formula's characters in the file when the
+/// string is there verbatim (else at the file's start).
+fn formula_in_file(
+    model: &Model,
+    src: &Source,
+    text: &str,
+    context: &str,
+    seen: &mut BTreeMap<String, usize>,
+    diags: &mut Vec<Diagnostic>,
+) -> Option<Formula> {
+    let at = next_span(&src.text, text, seen);
+    let mut local = Vec::new();
+    let f = crate::spec::formula_for(model, text, &mut local);
+    for mut d in local {
+        for l in &mut d.labels {
+            l.span = match at {
+                Some(s) => Span::new(s.start + l.span.start, s.start + l.span.end),
+                None => Span::new(0, src.text.len().min(1)),
+            };
+        }
+        d.message = format!("{context}: {}", d.message);
+        diags.push(d);
+    }
+    f
 }
 
 fn offset_of(text: &str, line: usize, column: usize) -> usize {
