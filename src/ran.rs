@@ -194,9 +194,8 @@ pub fn load(model: &Model, src: &Source) -> Result<Ran, Vec<Diagnostic>> {
         let action_span = next_span(&src.text, &entry.action, &mut seen).unwrap_or(whole);
         let action = crate::spec::check::resolve_action(model, &entry.action, action_span, &mut diags);
         let context = format!("in behaviour `{}`", entry.name);
-        let mut formula = |text: &str, diags: &mut Vec<Diagnostic>| {
-            formula_in_file(model, src, text, &context, &mut seen, diags)
-        };
+        let mut formula =
+            |text: &str, diags: &mut Vec<Diagnostic>| formula_in_file(model, src, text, &context, &mut seen, diags);
         let until = formula(&entry.until, &mut diags);
         let stimulus = formula(&entry.stimulus, &mut diags);
         match (action, until, stimulus) {

@@ -175,7 +175,8 @@ impl<'a> RoverPlant<'a> {
                 self.path_valid = true;
             }
             None => {
-                self.path.clear();
+                // No path: keep the old waypoints (the bearings do not
+                // change) and report the path as not clear.
                 self.path_valid = false;
             }
         }
