@@ -126,7 +126,14 @@ fn setup(model: &Model) -> (Bitset, Bitset, Vec<Candidate>) {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(200))]
+    #![proptest_config(ProptestConfig {
+        cases: 200,
+        // Failing cases are kept here and committed, so that they run first next time.
+        failure_persistence: Some(Box::new(proptest::test_runner::FileFailurePersistence::Direct(
+            "tests/proptest-regressions/compile_props.txt"
+        ))),
+        ..ProptestConfig::default()
+    })]
 
     #[test]
     fn compile_agrees_with_brute_force(seed in any::<u64>()) {

@@ -25,7 +25,14 @@ fn meaning(m: &ranc::Model) -> String {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(300))]
+    #![proptest_config(ProptestConfig {
+        cases: 300,
+        // Failing cases are kept here and committed, so that they run first next time.
+        failure_persistence: Some(Box::new(proptest::test_runner::FileFailurePersistence::Direct(
+            "tests/proptest-regressions/spec_props.txt"
+        ))),
+        ..ProptestConfig::default()
+    })]
 
     #[test]
     fn formatting_keeps_the_model_and_is_idempotent(seed in any::<u64>()) {

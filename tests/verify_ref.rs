@@ -25,7 +25,14 @@ fn model_and_ran(seed: u64, ran_seed: u64) -> Option<(Model, Ran)> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(400))]
+    #![proptest_config(ProptestConfig {
+        cases: 400,
+        // Failing cases are kept here and committed, so that they run first next time.
+        failure_persistence: Some(Box::new(proptest::test_runner::FileFailurePersistence::Direct(
+            "tests/proptest-regressions/verify_ref.txt"
+        ))),
+        ..ProptestConfig::default()
+    })]
 
     #[test]
     fn verifier_agrees_with_the_reference(seed in any::<u64>(), ran_seed in any::<u64>()) {
