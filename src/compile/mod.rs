@@ -117,7 +117,6 @@ pub enum Failure {
 }
 
 pub fn compile(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failure> {
-    let t0 = Instant::now();
     let mut lap = {
         let mut last = Instant::now();
         move |stats: &mut Stats, name: &str| {
@@ -297,7 +296,6 @@ pub fn compile(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failure
         };
         let steps = policy::evaluate(&graph, opt.class, &actions_of(&cands, &list, &live), &live, &goal)
             .unwrap_or(f64::INFINITY);
-        let _ = t0;
         return Ok(Compiled {
             ran,
             class: opt.class,

@@ -4,7 +4,7 @@
 use super::planner::Grid;
 use super::world::{bearing_right, World, ROVER_RADIUS};
 use crate::exec::Plant;
-use crate::model::{ActionId, Domain, Model};
+use crate::model::{ActionId, Model};
 use nalgebra::{Point2, Vector2};
 
 /// Distance per tick when driving (m).
@@ -87,7 +87,6 @@ pub fn bind(model: &Model) -> Result<(Vec<usize>, Vec<Act>), String> {
         };
         actions.push(act);
     }
-    let _ = Domain::Bool;
     Ok((sensors, actions))
 }
 
