@@ -81,73 +81,10 @@ enum Command {
         timeout: Option<f64>,
     },
     /// Compile a spec into the best network, and verify it.
-    Compile {
-        spec: String,
-        /// Write the network as a RAN file.
-        #[arg(short = 'o', long = "output", value_name = "FILE")]
-        output: Option<String>,
-        /// Write the network as Graphviz.
-        #[arg(long, value_name = "FILE")]
-        dot: Option<String>,
-        /// Write the verifier's certificate.
-        #[arg(long, value_name = "FILE")]
-        certificate: Option<String>,
-        /// Print search statistics: nodes, pruning, LP solves, time per phase.
-        #[arg(long)]
-        stats: bool,
-        /// Turn the covering bounds off (same optimum, more nodes).
-        #[arg(long)]
-        no_bound: bool,
-        /// Literals in a stimulus at most (0 to 6).
-        #[arg(long, default_value_t = 2)]
-        max_literals: usize,
-        /// Stop the search after this many nodes.
-        #[arg(long, default_value_t = 2_000_000)]
-        max_nodes: u64,
-        /// Stop the search after this many seconds.
-        #[arg(long, value_name = "SECONDS")]
-        timeout: Option<f64>,
-        /// Print the result as JSON.
-        #[arg(long)]
-        json: bool,
-        /// When no network can work from some states, compile one for the
-        /// others; the RAN file records its domain.
-        #[arg(long)]
-        partial: bool,
-        #[arg(long, default_value_t = spec::DEFAULT_MAX_STATES)]
-        max_states: u64,
-    },
+    Compile(CompileArgs),
     /// Run a network in the bundled rover simulator (compiling the spec when
     /// no network is given).
-    Simulate {
-        spec: String,
-        /// The network to run (default: compile the spec).
-        #[arg(long, value_name = "RAN")]
-        ran: Option<String>,
-        /// A world file (TOML).
-        #[arg(long, value_name = "FILE", conflicts_with = "seed")]
-        world: Option<String>,
-        /// Generate the world from this seed (default 1).
-        #[arg(long)]
-        seed: Option<u64>,
-        /// Write a picture of the run.
-        #[arg(long, value_name = "FILE")]
-        svg: Option<String>,
-        /// Write the run tick by tick as JSON lines.
-        #[arg(long, value_name = "FILE")]
-        trace: Option<String>,
-        /// Run this many generated worlds (seeds SEED, SEED+1, ...) in parallel.
-        #[arg(long)]
-        runs: Option<u64>,
-        /// The network without its write_obstacle and plan_path behaviours.
-        #[arg(long)]
-        baseline: bool,
-        #[arg(long, default_value_t = ranc::sim::DEFAULT_MAX_TICKS)]
-        max_ticks: u64,
-        /// Print the summary as JSON.
-        #[arg(long)]
-        json: bool,
-    },
+    Simulate(SimArgs),
     /// Re-check a certificate written by `ranc verify --certificate`.
     CheckCert { spec: String, ran: String, cert: String },
     /// Write a generated spec (and, for the chain family, its network).
@@ -211,58 +148,8 @@ fn main() -> ExitCode {
         ),
         Command::CheckCert { spec, ran, cert } => cmd_check_cert(&spec, &ran, &cert),
         Command::Gen { family } => cmd_gen(family),
-        Command::Simulate {
-            spec,
-            ran,
-            world,
-            seed,
-            svg,
-            trace,
-            runs,
-            baseline,
-            max_ticks,
-            json,
-        } => cmd_simulate(&SimArgs {
-            spec,
-            ran,
-            world,
-            seed,
-            svg,
-            trace,
-            runs,
-            baseline,
-            max_ticks,
-            json,
-        }),
-        Command::Compile {
-            spec,
-            output,
-            dot,
-            certificate,
-            stats,
-            no_bound,
-            max_literals,
-            max_nodes,
-            timeout,
-            json,
-            partial,
-            max_states,
-        } => {
-            let opts = CompileArgs {
-                partial,
-                output,
-                dot,
-                certificate,
-                stats,
-                no_bound,
-                max_literals,
-                max_nodes,
-                timeout,
-                json,
-                max_states,
-            };
-            cmd_compile(&spec, &opts)
-        }
+        Command::Simulate(args) => cmd_simulate(&args),
+        Command::Compile(args) => cmd_compile(&args),
     };
     ExitCode::from(code)
 }
@@ -574,17 +461,41 @@ fn cmd_gen(family: GenFamily) -> u8 {
     }
 }
 
+#[derive(clap::Args)]
 struct CompileArgs {
-    partial: bool,
+    spec: String,
+    /// Write the network as a RAN file.
+    #[arg(short = 'o', long = "output", value_name = "FILE")]
     output: Option<String>,
+    /// Write the network as Graphviz.
+    #[arg(long, value_name = "FILE")]
     dot: Option<String>,
+    /// Write the verifier's certificate.
+    #[arg(long, value_name = "FILE")]
     certificate: Option<String>,
+    /// Print search statistics: nodes, pruning, LP solves, time per phase.
+    #[arg(long)]
     stats: bool,
+    /// Turn the covering bounds off (same optimum, more nodes).
+    #[arg(long)]
     no_bound: bool,
+    /// Literals in a stimulus at most (0 to 6).
+    #[arg(long, default_value_t = 2)]
     max_literals: usize,
+    /// Stop the search after this many nodes.
+    #[arg(long, default_value_t = 2_000_000)]
     max_nodes: u64,
+    /// Stop the search after this many seconds.
+    #[arg(long, value_name = "SECONDS")]
     timeout: Option<f64>,
+    /// Print the result as JSON.
+    #[arg(long)]
     json: bool,
+    /// When no network can work from some states, compile one for the
+    /// others; the RAN file records its domain.
+    #[arg(long)]
+    partial: bool,
+    #[arg(long, default_value_t = spec::DEFAULT_MAX_STATES)]
     max_states: u64,
 }
 
@@ -595,7 +506,8 @@ fn write_file(path: &str, text: &str) -> Result<(), u8> {
     })
 }
 
-fn cmd_compile(spec_path: &str, args: &CompileArgs) -> u8 {
+fn cmd_compile(args: &CompileArgs) -> u8 {
+    let spec_path = args.spec.as_str();
     use ranc::compile::{self, CompileOptions, Failure, Optimality};
     let model = match load_model(spec_path, args.max_states) {
         Ok(m) => m,
@@ -762,16 +674,34 @@ fn cmd_compile(spec_path: &str, args: &CompileArgs) -> u8 {
     }
 }
 
+#[derive(clap::Args)]
 struct SimArgs {
     spec: String,
+    /// The network to run (default: compile the spec).
+    #[arg(long, value_name = "RAN")]
     ran: Option<String>,
+    /// A world file (TOML).
+    #[arg(long, value_name = "FILE", conflicts_with = "seed")]
     world: Option<String>,
+    /// Generate the world from this seed (default 1).
+    #[arg(long)]
     seed: Option<u64>,
+    /// Write a picture of the run.
+    #[arg(long, value_name = "FILE")]
     svg: Option<String>,
+    /// Write the run tick by tick as JSON lines.
+    #[arg(long, value_name = "FILE")]
     trace: Option<String>,
+    /// Run this many generated worlds (seeds SEED, SEED+1, ...) in parallel.
+    #[arg(long)]
     runs: Option<u64>,
+    /// The network without its write_obstacle and plan_path behaviours.
+    #[arg(long)]
     baseline: bool,
+    #[arg(long, default_value_t = ranc::sim::DEFAULT_MAX_TICKS)]
     max_ticks: u64,
+    /// Print the summary as JSON.
+    #[arg(long)]
     json: bool,
 }
 

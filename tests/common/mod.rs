@@ -37,9 +37,17 @@ pub fn all_valuations(m: &Model) -> Vec<Vec<u32>> {
     out
 }
 
-/// The reference verdict: build the closed loop's graph explicitly, then
-/// decide by backward BFS (reachability) and by searching for a cycle.
-pub fn reference(m: &Model, ran: &Ran) -> Verdict {
+/// The closed loop, built explicitly: the states, which are goals, the
+/// behaviour that decides each non-goal state (none: uncovered), and each
+/// state's successors under that behaviour's action.
+pub struct Loop {
+    pub states: Vec<Vec<u32>>,
+    pub goal: Vec<bool>,
+    pub decided: Vec<Option<usize>>,
+    pub succ: Vec<BTreeSet<usize>>,
+}
+
+pub fn closed_loop(m: &Model, ran: &Ran) -> Loop {
     let states: Vec<Vec<u32>> = all_valuations(m)
         .into_iter()
         .filter(|v| m.invariants.iter().all(|f| eval(f, v)))
@@ -47,20 +55,18 @@ pub fn reference(m: &Model, ran: &Ran) -> Verdict {
     let index = |v: &Vec<u32>| states.iter().position(|w| w == v);
     let goal: Vec<bool> = states.iter().map(|v| eval(&m.goal, v)).collect();
     let mut succ: Vec<BTreeSet<usize>> = vec![BTreeSet::new(); states.len()];
-    let mut uncovered = vec![false; states.len()];
+    let mut decided = vec![None; states.len()];
     for (i, v) in states.iter().enumerate() {
         if goal[i] {
             continue;
         }
-        let fired = ran
-            .behaviours
-            .iter()
-            .find(|b| eval(&b.stimulus, v) && !eval(&b.until, v));
-        let Some(b) = fired else {
-            uncovered[i] = true;
+        let Some(b) = (0..ran.behaviours.len())
+            .find(|&b| eval(&ran.behaviours[b].stimulus, v) && !eval(&ran.behaviours[b].until, v))
+        else {
             continue;
         };
-        for r in &m.action(b.action).rules {
+        decided[i] = Some(b);
+        for r in &m.action(ran.behaviours[b].action).rules {
             if !eval(&r.cond, v) {
                 continue;
             }
@@ -86,8 +92,23 @@ pub fn reference(m: &Model, ran: &Ran) -> Verdict {
             }
         }
     }
-    // Backward BFS from the goal.
-    let n = states.len();
+    Loop {
+        states,
+        goal,
+        decided,
+        succ,
+    }
+}
+
+/// The reference verdict: backward BFS (reachability) and peeling (cycles)
+/// over the explicit closed loop.
+pub fn reference(m: &Model, ran: &Ran) -> Verdict {
+    verdict(&closed_loop(m, ran))
+}
+
+fn verdict(l: &Loop) -> Verdict {
+    let (goal, succ) = (&l.goal, &l.succ);
+    let n = l.states.len();
     let mut can_reach = goal.clone();
     let mut queue: VecDeque<usize> = (0..n).filter(|&i| goal[i]).collect();
     while let Some(t) = queue.pop_front() {
@@ -120,9 +141,9 @@ pub fn reference(m: &Model, ran: &Ran) -> Verdict {
             Verdict::Strong
         };
     }
-    if uncovered.iter().any(|&u| u) {
+    if (0..n).any(|i| !goal[i] && l.decided[i].is_none()) {
         Verdict::Uncovered
-    } else if (0..n).any(|i| !goal[i] && !uncovered[i] && succ[i].is_empty()) {
+    } else if (0..n).any(|i| !goal[i] && l.decided[i].is_some() && succ[i].is_empty()) {
         Verdict::Stuck
     } else {
         Verdict::Trap
@@ -140,54 +161,14 @@ pub struct Evaluation {
 }
 
 pub fn evaluate(m: &Model, ran: &Ran) -> Evaluation {
-    let verdict = reference(m, ran);
-    let states: Vec<Vec<u32>> = all_valuations(m)
-        .into_iter()
-        .filter(|v| m.invariants.iter().all(|f| eval(f, v)))
+    let l = closed_loop(m, ran);
+    let verdict = verdict(&l);
+    let n = l.states.len();
+    let goal = &l.goal;
+    let succ: Vec<Vec<usize>> = l.succ.iter().map(|s| s.iter().copied().collect()).collect();
+    let decided_by = (0..n)
+        .filter_map(|i| l.decided[i].map(|b| (m.encode(&l.states[i]), b)))
         .collect();
-    let index = |v: &Vec<u32>| states.iter().position(|w| w == v);
-    let goal: Vec<bool> = states.iter().map(|v| eval(&m.goal, v)).collect();
-    let n = states.len();
-    let mut succ: Vec<Vec<usize>> = vec![Vec::new(); n];
-    let mut decided_by = Vec::new();
-    for (i, v) in states.iter().enumerate() {
-        if goal[i] {
-            continue;
-        }
-        let Some(b) = (0..ran.behaviours.len())
-            .find(|&b| eval(&ran.behaviours[b].stimulus, v) && !eval(&ran.behaviours[b].until, v))
-        else {
-            continue;
-        };
-        decided_by.push((m.encode(v), b));
-        let mut set = BTreeSet::new();
-        for r in &m.action(ran.behaviours[b].action).rules {
-            if !eval(&r.cond, v) {
-                continue;
-            }
-            let mut outs = vec![v.clone()];
-            for e in &r.effects {
-                outs = outs
-                    .iter()
-                    .flat_map(|o| {
-                        e.values.iter().map(move |x| {
-                            let mut w = o.clone();
-                            w[e.sensor.0 as usize] = x;
-                            w
-                        })
-                    })
-                    .collect();
-            }
-            for o in outs {
-                if o != *v {
-                    if let Some(j) = index(&o) {
-                        set.insert(j);
-                    }
-                }
-            }
-        }
-        succ[i] = set.into_iter().collect();
-    }
     let steps = match verdict {
         Verdict::Strong => {
             let mut rank: Vec<Option<f64>> = (0..n).map(|i| goal[i].then_some(0.0)).collect();
