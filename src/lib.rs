@@ -10,6 +10,7 @@ pub mod compile;
 pub mod diag;
 pub mod exec;
 pub mod gen;
+pub mod learn;
 pub mod model;
 pub mod ran;
 pub mod sim;

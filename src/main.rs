@@ -85,6 +85,9 @@ enum Command {
     /// Run a network in the bundled rover simulator (compiling the spec when
     /// no network is given).
     Simulate(SimArgs),
+    /// Learn the rules of every action declared without rules, by exploring
+    /// the bundled rover simulator, and write the completed spec.
+    Learn(LearnArgs),
     /// Re-check a certificate written by `ranc verify --certificate`.
     CheckCert { spec: String, ran: String, cert: String },
     /// Write a generated spec (and, for the chain family, its network).
@@ -150,6 +153,7 @@ fn main() -> ExitCode {
         Command::Gen { family } => cmd_gen(family),
         Command::Simulate(args) => cmd_simulate(&args),
         Command::Compile(args) => cmd_compile(&args),
+        Command::Learn(args) => cmd_learn(&args),
     };
     ExitCode::from(code)
 }
@@ -483,8 +487,12 @@ struct CompileArgs {
     #[arg(long, default_value_t = 2)]
     max_literals: usize,
     /// Stop the search after this many nodes.
-    #[arg(long, default_value_t = 2_000_000)]
+    #[arg(long, default_value_t = 200_000)]
     max_nodes: u64,
+    /// Node budget of the second phase (the search for the best network
+    /// with more steps than the optimum, when no optimal one exists).
+    #[arg(long, default_value_t = 20_000)]
+    max_second_phase_nodes: u64,
     /// Stop the search after this many seconds.
     #[arg(long, value_name = "SECONDS")]
     timeout: Option<f64>,
@@ -530,6 +538,7 @@ fn cmd_compile(args: &CompileArgs) -> u8 {
         search: ranc::compile::search::SearchOptions {
             use_bound: !args.no_bound,
             max_nodes: args.max_nodes.max(1),
+            max_second_phase_nodes: args.max_second_phase_nodes.max(1),
             time_limit,
             ..Default::default()
         },
@@ -625,6 +634,14 @@ fn cmd_compile(args: &CompileArgs) -> u8 {
                 compile::class_name(c.class),
                 if c.class == compile::policy::Class::Strong { "worst-case" } else { "expected (outcomes equally likely)" },
                 c.optimal_steps
+            ),
+            Optimality::Relaxed { slack, proven } => println!(
+                "no network realises an optimal policy: this is the {} network whose every decision gets closer to the goal{}",
+                if *proven { "smallest" } else { "smallest found (NOT PROVEN)" },
+                match slack {
+                    Some(k) => format!(" at most {k} expected steps worse than the best decision"),
+                    None => String::new(),
+                }
             ),
             Optimality::Unproven { lower_bound, reason } => println!(
                 "NOT PROVEN OPTIMAL: stopped by {reason:?}; best found has {} behaviours, at least {lower_bound} are needed (gap {})",
@@ -903,4 +920,337 @@ fn simulate_many(model: &Model, ran: &ranc::ran::Ran, seed: u64, n: u64, args: &
         }
     }
     0
+}
+
+#[derive(clap::Args)]
+struct LearnArgs {
+    spec: String,
+    /// Transitions to record in exploration, over all actions.
+    #[arg(long, default_value_t = ranc::learn::explore::DEFAULT_SAMPLES)]
+    samples: u64,
+    /// Seeds the worlds, the start states and the choice of actions.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Write the learned spec here (default: standard output).
+    #[arg(short = 'o', long, value_name = "FILE")]
+    output: Option<String>,
+    /// Overwrite the output file if it exists.
+    #[arg(long)]
+    force: bool,
+    /// Score the learned rules on held-out transitions (a quarter of
+    /// --samples, from another seed): precision and recall per action.
+    #[arg(long)]
+    eval: bool,
+    /// With --eval: score this spec (say, the hand-written one) on the same
+    /// held-out transitions.
+    #[arg(long, value_name = "SPEC", requires = "eval")]
+    compare: Option<String>,
+    /// With --eval: write the learning curve (samples against recall and
+    /// precision) as an SVG plot.
+    #[arg(long, value_name = "FILE", requires = "eval")]
+    curve: Option<String>,
+    /// Print the report as JSON (to standard error when the spec goes to
+    /// standard output).
+    #[arg(long)]
+    json: bool,
+}
+
+fn progress_bar(label: &'static str, total: u64) -> impl Fn(u64) + Sync {
+    let show = std::io::stderr().is_terminal();
+    let step = (total / 100).max(1);
+    let last = std::sync::atomic::AtomicU64::new(0);
+    move |k: u64| {
+        let bucket = k / step;
+        if show && last.fetch_max(bucket, std::sync::atomic::Ordering::Relaxed) < bucket {
+            eprint!(
+                "\r{label} [{:<40}] {}/{total}",
+                "#".repeat((k.min(total) * 40 / total.max(1)) as usize),
+                k.min(total)
+            );
+            if k >= total {
+                eprintln!();
+            }
+        }
+    }
+}
+
+fn cmd_learn(args: &LearnArgs) -> u8 {
+    use ranc::learn::{self, explore, render, Accuracy, Tuning};
+    let model = match load_model(&args.spec, spec::DEFAULT_MAX_STATES) {
+        Ok(m) => m,
+        Err(c) => return c,
+    };
+    let text = match std::fs::read_to_string(&args.spec) {
+        Ok(t) => t,
+        Err(e) => {
+            eprintln!("error: cannot read `{}`: {e}", args.spec);
+            return 2;
+        }
+    };
+    if let Err(e) = ranc::sim::plant::bind(&model) {
+        eprintln!("error: `{}`: {e}", args.spec);
+        eprintln!(
+            "hint: `ranc learn` explores the bundled rover simulator; the spec must use its sensor and action names"
+        );
+        return 2;
+    }
+    let targets: Vec<ranc::ActionId> = (0..model.actions.len())
+        .map(|i| ranc::ActionId(i as u32))
+        .filter(|&a| model.action(a).to_learn)
+        .collect();
+    if targets.is_empty() {
+        eprintln!(
+            "error: `{}` declares no action to learn\nhint: declare an action without rules, as `action turn_right`, to have it learned",
+            args.spec
+        );
+        return 2;
+    }
+    if args.samples == 0 {
+        eprintln!("error: --samples must be at least 1");
+        return 2;
+    }
+    if let Some(out) = &args.output {
+        if std::fs::canonicalize(out).ok() == std::fs::canonicalize(&args.spec).ok() {
+            eprintln!("error: `{out}` is the input spec; write the learned spec to another file");
+            return 2;
+        }
+        if std::path::Path::new(out).exists() && !args.force {
+            eprintln!("error: `{out}` exists\nhint: pass --force to overwrite it");
+            return 2;
+        }
+    }
+    let started = std::time::Instant::now();
+    let opts = explore::ExploreOptions {
+        samples: args.samples,
+        seed: args.seed,
+        ..Default::default()
+    };
+    let samples = match explore::explore_rover(&model, &opts, &progress_bar("exploring", args.samples)) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return 2;
+        }
+    };
+    let explore_secs = started.elapsed().as_secs_f64();
+    let tuning = Tuning::default();
+    let (_, learned) = learn::learn(&model, &samples, None, &tuning);
+    let learn_secs = started.elapsed().as_secs_f64() - explore_secs;
+    let header = format!(
+        "Learned by `ranc learn {} --samples {} --seed {}`: {} transitions recorded in the rover simulator.\nEvery rule of a learned action below says how many recorded transitions support it.",
+        args.spec,
+        args.samples,
+        args.seed,
+        samples.len()
+    );
+    let out_text = render::learned_spec(&model, &text, &learned, &header);
+    // The learned spec must check as it is: re-read it like a user would.
+    let name = args.output.clone().unwrap_or("learned.bnet".into());
+    let checked = spec::check_text(&name, &out_text, &CheckOptions::default());
+    let Some(learned_model) = checked.model.clone().filter(|_| !checked.has_errors()) else {
+        let errors: Vec<Diagnostic> = checked.diags.iter().filter(|d| d.is_error()).cloned().collect();
+        diag::print_stderr(&checked.source, &errors, color());
+        eprintln!("internal error: the learned spec does not check; please report this");
+        return 2;
+    };
+    let mut report = serde_json::json!({
+        "samples": samples.len(),
+        "seed": args.seed,
+        "explore_seconds": explore_secs,
+        "learn_seconds": learn_secs,
+    });
+    let mut lines: Vec<String> = vec![format!(
+        "explored: {} transitions in {explore_secs:.1} s; learned in {learn_secs:.2} s",
+        samples.len()
+    )];
+    let mut actions_json = Vec::new();
+    for la in &learned {
+        let name = &model.action(la.action).name;
+        lines.push(format!(
+            "{name}: {} rules from {} samples ({} without change, {} by the designer's events, {} unexplained)",
+            la.rules.len(),
+            la.samples,
+            la.no_change,
+            la.by_designer,
+            la.unexplained
+        ));
+        actions_json.push(serde_json::json!({
+            "action": name, "rules": la.rules.len(), "samples": la.samples, "no_change": la.no_change,
+            "by_designer": la.by_designer, "unexplained": la.unexplained,
+        }));
+    }
+    report["actions"] = serde_json::json!(actions_json);
+    if args.eval {
+        let held_opts = explore::ExploreOptions {
+            samples: (args.samples / 4).max(1),
+            seed: args.seed ^ 0x00c0_ffee_0000_0000,
+            ..Default::default()
+        };
+        let held = match explore::explore_rover(&model, &held_opts, &progress_bar("held-out", held_opts.samples)) {
+            Ok(s) => s,
+            Err(e) => {
+                eprintln!("error: {e}");
+                return 2;
+            }
+        };
+        let compare = match &args.compare {
+            Some(p) => match load_model(p, spec::DEFAULT_MAX_STATES) {
+                Ok(m) => match same_sensors(&model, &m) {
+                    Ok(()) => Some(m),
+                    Err(e) => {
+                        eprintln!("error: `{p}` cannot be compared: {e}");
+                        return 2;
+                    }
+                },
+                Err(c) => return c,
+            },
+            None => None,
+        };
+        let score = |m: &Model, held: &[learn::Sample]| -> (Vec<(String, Accuracy)>, Accuracy) {
+            let mut total = Accuracy::default();
+            let mut per = Vec::new();
+            for &a in &targets {
+                let name = &model.action(a).name;
+                let Some(b) = m.action_by_name(name) else { continue };
+                let mapped: Vec<learn::Sample> = held
+                    .iter()
+                    .filter(|s| s.action == a)
+                    .map(|s| learn::Sample { action: b, ..*s })
+                    .collect();
+                let acc = learn::accuracy(m, b, &mapped);
+                total.add(&acc);
+                per.push((name.clone(), acc));
+            }
+            (per, total)
+        };
+        let (per, total) = score(&learned_model, &held);
+        let reference = compare.as_ref().map(|m| score(m, &held));
+        lines.push(format!(
+            "held-out: {} transitions (seed {:#x}); recall = share of observed changes predicted, precision = share of predicted successors observed (a lower bound)",
+            held.len(),
+            held_opts.seed
+        ));
+        let mut eval_json = Vec::new();
+        for (k, (name, acc)) in per.iter().enumerate() {
+            let mut line = format!(
+                "  {name:<14} recall {:.3}  precision {:.3}  ({} changes)",
+                acc.recall(),
+                acc.precision(),
+                acc.transitions
+            );
+            let mut j = serde_json::json!({"action": name, "recall": acc.recall(), "precision": acc.precision(), "transitions": acc.transitions});
+            if let Some((rp, _)) = &reference {
+                if let Some((_, r)) = rp.get(k) {
+                    line.push_str(&format!(
+                        "   hand-written: recall {:.3}  precision {:.3}",
+                        r.recall(),
+                        r.precision()
+                    ));
+                    j["hand_recall"] = r.recall().into();
+                    j["hand_precision"] = r.precision().into();
+                }
+            }
+            lines.push(line);
+            eval_json.push(j);
+        }
+        let mut line = format!(
+            "  {:<14} recall {:.3}  precision {:.3}  ({} changes)",
+            "all",
+            total.recall(),
+            total.precision(),
+            total.transitions
+        );
+        if let Some((_, r)) = &reference {
+            line.push_str(&format!(
+                "   hand-written: recall {:.3}  precision {:.3}",
+                r.recall(),
+                r.precision()
+            ));
+        }
+        lines.push(line);
+        report["eval"] = serde_json::json!({
+            "held_out": held.len(), "per_action": eval_json, "recall": total.recall(), "precision": total.precision(),
+            "hand_recall": reference.as_ref().map(|r| r.1.recall()),
+            "hand_precision": reference.as_ref().map(|r| r.1.precision()),
+        });
+        if let Some(path) = &args.curve {
+            let mut points = Vec::new();
+            let mut budget = args.samples;
+            let mut budgets = Vec::new();
+            while budget >= 100 && budgets.len() < 8 {
+                budgets.push(budget);
+                budget /= 2;
+            }
+            budgets.reverse();
+            for &n in &budgets {
+                let (m, _) = learn::learn(&model, &samples[..n as usize], None, &tuning);
+                let (_, acc) = score(&m, &held);
+                lines.push(format!(
+                    "  curve: {n:>7} samples: recall {:.3}  precision {:.3}",
+                    acc.recall(),
+                    acc.precision()
+                ));
+                points.push(render::CurvePoint {
+                    samples: n,
+                    recall: acc.recall(),
+                    precision: acc.precision(),
+                });
+            }
+            report["curve"] = serde_json::json!(points);
+            let svg = render::curve_svg(
+                &points,
+                reference.as_ref().map(|r| (r.1.recall(), r.1.precision())),
+                &format!(
+                    "{}: learning curve (seed {}, {} held-out transitions)",
+                    model.name,
+                    args.seed,
+                    held.len()
+                ),
+            );
+            if let Err(c) = write_file(path, &svg) {
+                return c;
+            }
+        }
+    }
+    match &args.output {
+        Some(p) => {
+            if let Err(c) = write_file(p, &out_text) {
+                return c;
+            }
+            lines.push(format!("wrote {p}"));
+        }
+        None => print!("{out_text}"),
+    }
+    if args.json {
+        let j = serde_json::to_string_pretty(&report).expect("serializes");
+        if args.output.is_some() {
+            println!("{j}");
+        } else {
+            eprintln!("{j}");
+        }
+    } else {
+        for l in lines {
+            if args.output.is_some() {
+                println!("{l}");
+            } else {
+                eprintln!("{l}");
+            }
+        }
+    }
+    0
+}
+
+/// Two specs over the same sensors (names, types, order).
+fn same_sensors(a: &Model, b: &Model) -> Result<(), String> {
+    let names = |m: &Model| -> Vec<(String, String)> {
+        m.sensors
+            .iter()
+            .map(|s| (s.name.clone(), s.domain.type_text()))
+            .collect()
+    };
+    if names(a) == names(b) {
+        Ok(())
+    } else {
+        Err("the two specs must declare the same sensors with the same types, in the same order".into())
+    }
 }

@@ -366,3 +366,56 @@ fn simulate_runs_are_the_same_on_any_number_of_threads() {
     assert_eq!(code, 2);
     assert!(err.contains("missing field"), "{err}");
 }
+
+#[test]
+fn learn_writes_a_spec_that_checks_and_is_deterministic() {
+    let a = tmp("learned-a.bnet");
+    let b = tmp("learned-b.bnet");
+    for p in [&a, &b] {
+        let _ = std::fs::remove_file(p);
+        let (code, out, err) = ranc(&[
+            "learn",
+            "specs/learn/rover.bnet",
+            "--samples",
+            "3000",
+            "--seed",
+            "5",
+            "-o",
+            p.to_str().unwrap(),
+        ]);
+        assert_eq!(code, 0, "{out}{err}");
+        assert!(out.contains("turn_right:") && out.contains("wrote"), "{out}");
+    }
+    let text = std::fs::read_to_string(&a).unwrap();
+    assert_eq!(text, std::fs::read_to_string(&b).unwrap(), "same seed, same spec");
+    assert!(text.contains("action turn_right {") && text.contains("// support: "));
+    assert_eq!(ranc(&["check", a.to_str().unwrap()]).0, 0);
+    // An existing file is not overwritten without --force.
+    let (code, _, err) = ranc(&[
+        "learn",
+        "specs/learn/rover.bnet",
+        "--samples",
+        "100",
+        "-o",
+        a.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2);
+    assert!(err.contains("exists") && err.contains("--force"), "{err}");
+    assert_eq!(std::fs::read_to_string(&a).unwrap(), text);
+}
+
+#[test]
+fn learn_rejects_a_sensor_the_simulator_lacks() {
+    let p = tmp("sonar.bnet");
+    std::fs::write(
+        &p,
+        "spec s\nsensor sonar: real >= 0\ngoal sonar = 0\naction turn_right\n",
+    )
+    .unwrap();
+    let (code, _, err) = ranc(&["learn", p.to_str().unwrap(), "--samples", "10"]);
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("no sensor `sonar`") && err.contains("goal_heading"),
+        "{err}"
+    );
+}

@@ -65,6 +65,42 @@ pub enum Optimality {
         lower_bound: usize,
         reason: search::SearchStop,
     },
+    /// No network of the search space realises an optimal policy; this is
+    /// the smallest one (proven, or best found) among the networks whose
+    /// every decision is a correct one (its action keeps the goal reachable
+    /// and can get closer to it) costing at most `slack` expected steps
+    /// more than the optimal decision (`None`: any correct decision).
+    Relaxed { slack: Option<u32>, proven: bool },
+}
+
+/// The slacks tried, in order, when no network realises an optimal policy.
+pub const RELAXED_SLACKS: [Option<u32>; 2] = [Some(2), None];
+
+/// The node budget of each relaxed search.
+pub const RELAXED_MAX_NODES: u64 = 50_000;
+
+/// The optimum with its best actions widened to every correct action whose
+/// one-step value is within `slack` of the optimal one.
+#[allow(clippy::needless_range_loop)] // indexes several per-state tables at once
+fn relaxed(graph: &ActionGraph, opt: &Optimum, slack: Option<u32>) -> Optimum {
+    let (qa, v) = policy::lookahead(graph, opt);
+    let mut r = opt.clone();
+    for s in 0..opt.value.len() {
+        if !opt.solvable(s) || opt.value[s] == 0 {
+            continue;
+        }
+        for a in 0..graph.n_actions {
+            if opt.safe[s] >> a & 1 == 0 || !qa[a][s].is_finite() {
+                continue;
+            }
+            let closer = graph.succ(s, a).iter().any(|&t| opt.value[t as usize] < opt.value[s]);
+            let near = slack.is_none_or(|k| qa[a][s] <= v[s] + f64::from(k));
+            if closer && near {
+                r.best[s] |= 1 << a;
+            }
+        }
+    }
+    r
 }
 
 /// A compiled network with its proof obligations and numbers.
@@ -206,7 +242,18 @@ pub fn compile(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failure
         stats.search = sstats;
         stats.root_lower_bound = root_lb;
         lap(&mut stats, &format!("search ({})", class_name(opt.class)));
+        // No list realises an optimal policy: look for the smallest one
+        // that realises a near-optimal correct policy before the costlier
+        // second phase.
+        let relaxed_found = match found {
+            Found::None | Found::Stopped { best: None, .. } if opt.class == Class::Fair => {
+                relaxed_list(&cands, &live, opt, &graph, &goal, model, opts)
+            }
+            _ => None,
+        };
+        lap(&mut stats, "relaxed search");
         let (list, optimality) = match found {
+            _ if relaxed_found.is_some() => relaxed_found.expect("checked in the guard"),
             Found::Optimal(list) => (list, Optimality::Proven),
             Found::Stopped {
                 best: Some(list),
@@ -310,6 +357,38 @@ pub fn compile(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failure
         });
     }
     Err(last_failure.unwrap_or(Failure::Unsupported("no class to compile".into())))
+}
+
+/// The relaxed search: the smallest list whose decisions are all correct
+/// and near-optimal, for the slacks of [`RELAXED_SLACKS`] in turn.
+fn relaxed_list(
+    cands: &[Candidate],
+    live: &Bitset,
+    opt: &Optimum,
+    graph: &ActionGraph,
+    goal: &Bitset,
+    model: &Model,
+    opts: &CompileOptions,
+) -> Option<(Vec<usize>, Optimality)> {
+    for slack in RELAXED_SLACKS {
+        let r = relaxed(graph, opt, slack);
+        let corr: Vec<Bitset> = cands.iter().map(|c| correct_set(c, &r, model)).collect();
+        // Its own, smaller budget: this is a fallback before the second phase.
+        let budget = search::SearchOptions {
+            max_nodes: opts.search.max_nodes.min(RELAXED_MAX_NODES),
+            ..opts.search.clone()
+        };
+        let (found, _, _) = search::search(cands, &corr, live, &budget);
+        let (list, proven) = match found {
+            Found::Optimal(list) => (list, true),
+            Found::Stopped { best: Some(list), .. } => (list, false),
+            _ => continue,
+        };
+        if policy::evaluate(graph, opt.class, &actions_of(cands, &list, live), live, goal).is_some() {
+            return Some((list, Optimality::Relaxed { slack, proven }));
+        }
+    }
+    None
 }
 
 pub fn class_name(c: Class) -> &'static str {

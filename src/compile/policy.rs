@@ -85,6 +85,7 @@ pub enum Class {
 }
 
 /// The optimal values and actions for one class.
+#[derive(Clone)]
 pub struct Optimum {
     pub class: Class,
     /// Per valuation: the optimal rank (worst-case steps for strong, the

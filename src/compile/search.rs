@@ -43,7 +43,7 @@ impl Default for SearchOptions {
     fn default() -> Self {
         SearchOptions {
             use_bound: true,
-            max_nodes: 2_000_000,
+            max_nodes: 200_000,
             time_limit: None,
             max_behaviours: 64,
             max_second_phase_nodes: 20_000,
@@ -399,6 +399,8 @@ fn general_dfs(
         return;
     }
     if u.is_empty() {
+        // A complete list costs an evaluation: count it against the budget.
+        stats.second_phase_nodes += 1;
         if let Some(steps) = (g.evaluate)(prefix) {
             let c = (steps, prefix.len(), lits);
             if best.as_ref().is_none_or(|(b, _)| general_better(&c, b)) {
@@ -449,8 +451,13 @@ fn general_dfs(
             children.push((b, d, delta));
         }
     }
+    // Cheapest per decided state first, then the widest: a behaviour that
+    // decides many states at little extra cost leads to a complete list
+    // (an incumbent for the bound) in few levels.
+    let per_state = |c: &(usize, Bitset, f64)| c.2 / c.1.count() as f64;
     children.sort_by(|x, y| {
-        x.2.partial_cmp(&y.2)
+        per_state(x)
+            .partial_cmp(&per_state(y))
             .unwrap_or(std::cmp::Ordering::Equal)
             .then(y.1.count().cmp(&x.1.count()))
             .then(x.0.cmp(&y.0))

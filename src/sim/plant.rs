@@ -90,6 +90,18 @@ pub fn bind(model: &Model) -> Result<(Vec<usize>, Vec<Act>), String> {
     Ok((sensors, actions))
 }
 
+/// Where and in which state a rover starts (see [`RoverPlant::with_start`]).
+#[derive(Clone, Debug)]
+pub struct Start {
+    pub pos: Point2<f64>,
+    /// Radians, counter-clockwise from +x.
+    pub heading: f64,
+    pub carrying: bool,
+    /// The planned path is valid (when a path exists at all).
+    pub path_clear: bool,
+    pub map_updated: bool,
+}
+
 /// What a run leaves behind for the summary and the picture.
 #[derive(Clone, Debug, Default)]
 pub struct Log {
@@ -121,8 +133,29 @@ pub struct RoverPlant<'a> {
 
 impl<'a> RoverPlant<'a> {
     pub fn new(world: &'a World, model: &Model) -> Result<RoverPlant<'a>, String> {
+        let mut p = Self::unplanned(world, model)?;
+        p.replan();
+        p.log.trajectory.push((p.pos, None));
+        Ok(p)
+    }
+
+    /// A rover placed anywhere in the world, in any state of its software:
+    /// the start states of exploration.
+    pub fn with_start(world: &'a World, model: &Model, start: &Start) -> Result<RoverPlant<'a>, String> {
+        let mut p = Self::unplanned(world, model)?;
+        p.pos = start.pos;
+        p.heading = start.heading;
+        p.carrying = start.carrying;
+        p.replan();
+        p.path_valid &= start.path_clear;
+        p.map_updated = start.map_updated;
+        p.log.trajectory.push((p.pos, None));
+        Ok(p)
+    }
+
+    fn unplanned(world: &'a World, model: &Model) -> Result<RoverPlant<'a>, String> {
         let (sensors, actions) = bind(model)?;
-        let mut p = RoverPlant {
+        Ok(RoverPlant {
             world,
             sensors,
             actions,
@@ -136,10 +169,7 @@ impl<'a> RoverPlant<'a> {
             unwritten: None,
             extra: vec![0.0; world.rocks.len()],
             log: Log::default(),
-        };
-        p.replan();
-        p.log.trajectory.push((p.pos, None));
-        Ok(p)
+        })
     }
 
     fn target(&self) -> Point2<f64> {

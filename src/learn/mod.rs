@@ -1,0 +1,598 @@
+//! Learning behaviour networks from exploration (the paper's first
+//! enhancement): recorded transitions are abstracted, then generalised by
+//! inductive learning into the rules of the spec language.
+//!
+//! The data of one action is a multiset of abstract transitions
+//! `(state, next)` where `next` is the first different state, or the state
+//! itself when nothing changed within the time limit. Each transition is
+//! first written in the paper's abstract form (its condition is the whole
+//! state, its effect names the changed sensors, every other sensor is
+//! `**`), then generalised greedily, one operator at a time:
+//!
+//! - **constraint deletion**: a sensor's test is dropped from the condition;
+//! - **turning a constant into a variable**: a constant in the condition
+//!   (`touch = 2`) or in an effect (`goal_heading = +`) is widened to the
+//!   values the data supports (`touch in 1..4`, `goal_heading = *`), and an
+//!   unchanged `**` sensor can become a variable of the effect (`= *`).
+//!
+//! A step is kept only while the data does not refute it (see [`Tuning`]);
+//! when none can be taken, the rule is finished and the transitions it does
+//! not explain seed further rules: the paper's disjunctive generalisation,
+//! several disjunctive rules per action.
+
+pub mod explore;
+pub mod render;
+
+use crate::bitset::Bitset;
+use crate::model::{ActionId, Effect, Formula, Model, Origin, Rule, RuleKernel, SensorId, ValueSet};
+use serde::Serialize;
+use std::collections::BTreeMap;
+
+/// One recorded transition: `to == from` when nothing changed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize)]
+pub struct Sample {
+    pub action: ActionId,
+    pub from: u64,
+    pub to: u64,
+}
+
+/// The thresholds of generalisation; each with its default and range.
+#[derive(Clone, Debug)]
+pub struct Tuning {
+    /// A step must keep the rate at which the newly predicted outcomes are
+    /// observed at least this share of the rule's rate so far. Default 0.5;
+    /// range 0 (anything goes) to 1 (never lose rate).
+    pub min_rate_share: f64,
+    /// Evidence (samples times the rule's rate) below which the data cannot
+    /// refute a step. Default 3; range 1 to 100.
+    pub min_evidence: f64,
+    /// A single state refutes a step when its samples times the rule's
+    /// rate reach this and it never showed a newly predicted outcome.
+    /// Default 4; range 1 to 100.
+    pub state_evidence: f64,
+    /// Rules supported by fewer samples are dropped as noise. Default 2;
+    /// range 1 (keep everything) up.
+    pub min_support: u64,
+    /// Rules whose outcomes were seen in fewer than this share of the
+    /// samples where they apply are dropped: outcomes that rare depend on
+    /// something the abstract state does not show (a wall behind the
+    /// rover), and a network that waits for them can wait for ever.
+    /// Default 0.1; range 0 (keep everything) to 1.
+    pub min_rate: f64,
+}
+
+impl Default for Tuning {
+    fn default() -> Tuning {
+        Tuning {
+            min_rate_share: 0.2,
+            min_evidence: 3.0,
+            state_evidence: 10.0,
+            min_support: 2,
+            min_rate: 0.0,
+        }
+    }
+}
+
+/// A rule as the learner holds it: per sensor, the condition's values and
+/// the effect (`None`: the value is kept, the paper's `**`).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Hypothesis {
+    pub cond: Vec<ValueSet>,
+    pub effect: Vec<Option<ValueSet>>,
+}
+
+impl Hypothesis {
+    /// The paper's abstract form of one transition.
+    pub fn exact(from: &[u32], to: &[u32], sizes: &[u64]) -> Hypothesis {
+        Hypothesis {
+            cond: from.iter().zip(sizes).map(|(&v, &n)| ValueSet::single(n, v)).collect(),
+            effect: from
+                .iter()
+                .zip(to)
+                .zip(sizes)
+                .map(|((&f, &t), &n)| (f != t).then(|| ValueSet::single(n, t)))
+                .collect(),
+        }
+    }
+
+    pub fn covers(&self, digits: &[u32]) -> bool {
+        self.cond.iter().zip(digits).all(|(c, &v)| c.contains(v))
+    }
+
+    /// Whether `to` is an outcome this rule predicts from `from` (which it
+    /// covers), `to != from`.
+    pub fn predicts(&self, from: &[u32], to: &[u32]) -> bool {
+        from != to
+            && self
+                .effect
+                .iter()
+                .zip(from.iter().zip(to))
+                .all(|(e, (&f, &t))| match e {
+                    None => f == t,
+                    Some(vs) => vs.contains(t),
+                })
+    }
+
+    /// The rule in the model's form.
+    pub fn to_rule(&self, origin: Origin) -> Rule {
+        let atoms: Vec<Formula> = self
+            .cond
+            .iter()
+            .enumerate()
+            .filter(|(_, c)| !c.is_full())
+            .map(|(i, c)| Formula::In(SensorId(i as u32), c.clone()))
+            .collect();
+        Rule {
+            cond: Formula::and(atoms),
+            effects: self
+                .effect
+                .iter()
+                .enumerate()
+                .filter_map(|(i, e)| {
+                    e.as_ref().map(|vs| Effect {
+                        sensor: SensorId(i as u32),
+                        values: vs.clone(),
+                    })
+                })
+                .collect(),
+            origin,
+            span: Default::default(),
+        }
+    }
+
+    /// Whether every outcome of `self` is one of `other`'s.
+    fn subsumed_by(&self, other: &Hypothesis) -> bool {
+        let cond = self
+            .cond
+            .iter()
+            .zip(&other.cond)
+            .all(|(a, b)| a.iter().all(|v| b.contains(v)));
+        let eff = self.effect.iter().zip(&other.effect).all(|(a, b)| match (a, b) {
+            (None, None) => true,
+            (None, Some(b)) => b.is_full(),
+            (Some(_), None) => false,
+            (Some(a), Some(b)) => a.iter().all(|v| b.contains(v)),
+        });
+        cond && eff
+    }
+}
+
+/// One learned rule with its support.
+#[derive(Clone, Debug)]
+pub struct LearnedRule {
+    pub hyp: Hypothesis,
+    /// Training samples whose outcome the rule predicts.
+    pub support: u64,
+    /// Training samples from states where the rule predicts something.
+    pub relevant: u64,
+}
+
+impl LearnedRule {
+    /// How often the rule's outcomes were seen where it applies.
+    pub fn rate(&self) -> f64 {
+        ratio(self.support, self.relevant)
+    }
+}
+
+/// The result for one action.
+#[derive(Clone, Debug)]
+pub struct LearnedAction {
+    pub action: ActionId,
+    pub rules: Vec<LearnedRule>,
+    /// Samples of the action, in all.
+    pub samples: u64,
+    /// Samples in which nothing changed within the time limit.
+    pub no_change: u64,
+    /// Changes already predicted by the designer's rules (its events).
+    pub by_designer: u64,
+    /// Changes no kept rule predicts (noise below `min_support`).
+    pub unexplained: u64,
+}
+
+/// The samples of one action, grouped by start state.
+struct Data {
+    states: Vec<StateData>,
+    sizes: Vec<u64>,
+}
+
+struct StateData {
+    state: u64,
+    digits: Vec<u32>,
+    n: u64,
+    /// (next, its digits, count); `next == state` for no change.
+    outcomes: Vec<(u64, Vec<u32>, u64)>,
+}
+
+impl Data {
+    fn new(model: &Model, counts: &BTreeMap<(u64, u64), u64>) -> Data {
+        let mut states: Vec<StateData> = Vec::new();
+        let mut digits = Vec::new();
+        for (&(from, to), &n) in counts {
+            if states.last().is_none_or(|s| s.state != from) {
+                model.decode(from, &mut digits);
+                states.push(StateData {
+                    state: from,
+                    digits: digits.clone(),
+                    n: 0,
+                    outcomes: Vec::new(),
+                });
+            }
+            model.decode(to, &mut digits);
+            let s = states.last_mut().expect("pushed above");
+            s.n += n;
+            s.outcomes.push((to, digits.clone(), n));
+        }
+        Data {
+            states,
+            sizes: model.sensors.iter().map(|s| s.domain.size()).collect(),
+        }
+    }
+}
+
+/// Per state: how many outcomes the rule predicts there (0 when it does not
+/// cover the state), and how many samples showed one of them.
+#[derive(Clone)]
+struct Eval {
+    predicted: Vec<u32>,
+    hits: Vec<u64>,
+    relevant: u64,
+    total_hits: u64,
+}
+
+impl Eval {
+    fn rate(&self) -> f64 {
+        if self.relevant == 0 {
+            0.0
+        } else {
+            self.total_hits as f64 / self.relevant as f64
+        }
+    }
+}
+
+fn evaluate(model: &Model, space: &Bitset, data: &Data, h: &Hypothesis) -> Eval {
+    let rule = h.to_rule(Origin::Action);
+    let kernel = RuleKernel::new(model, &rule);
+    let mut scratch = Vec::new();
+    let mut e = Eval {
+        predicted: vec![0; data.states.len()],
+        hits: vec![0; data.states.len()],
+        relevant: 0,
+        total_hits: 0,
+    };
+    for (k, s) in data.states.iter().enumerate() {
+        if !h.covers(&s.digits) {
+            continue;
+        }
+        let mut n = 0u32;
+        kernel.successors(s.state, |t| space.get(t), &mut scratch, &mut |_| n += 1);
+        if n == 0 {
+            continue;
+        }
+        e.predicted[k] = n;
+        e.relevant += s.n;
+        let hits: u64 = s
+            .outcomes
+            .iter()
+            .filter(|(_, to, _)| h.predicts(&s.digits, to))
+            .map(|(_, _, c)| c)
+            .sum();
+        e.hits[k] = hits;
+        e.total_hits += hits;
+    }
+    e
+}
+
+/// What the data says about a step from `old` to `new` (a generalisation
+/// of it): `None` when it refutes the step, else the number of samples that
+/// show one of the newly predicted outcomes (the step's positive evidence).
+///
+/// The states the step adds predictions to are judged in groups by the
+/// value of the sensor the step widens (`key`): deleting the test on
+/// `touch` claims the outcome for every touch value, so each value must
+/// bear it out on its own wherever the data is enough to tell.
+fn judge(data: &Data, old: &Eval, new: &Eval, key: usize, t: &Tuning) -> Option<u64> {
+    let rate = old.rate();
+    // Per value of the key sensor: samples, and samples with a new outcome.
+    let mut groups: BTreeMap<u32, (u64, u64)> = BTreeMap::new();
+    let mut hits = 0;
+    for (k, s) in data.states.iter().enumerate() {
+        if new.predicted[k] <= old.predicted[k] {
+            continue;
+        }
+        let gained = new.hits[k] - old.hits[k];
+        if gained == 0 && s.n as f64 * rate >= t.state_evidence {
+            return None;
+        }
+        let g = groups.entry(s.digits[key]).or_insert((0, 0));
+        g.0 += s.n;
+        g.1 += gained;
+        hits += gained;
+    }
+    for (relevant, gained) in groups.values() {
+        let expected = *relevant as f64 * rate;
+        if expected >= t.min_evidence && (*gained as f64) < t.min_rate_share * expected {
+            return None;
+        }
+    }
+    Some(hits)
+}
+
+/// The steps that generalise `h` by one operator.
+#[allow(clippy::needless_range_loop)] // a sensor index into cond, effect and sizes
+fn steps(h: &Hypothesis, sizes: &[u64]) -> Vec<(Hypothesis, bool, usize)> {
+    // An effect's values never meet the condition's values of the same
+    // sensor: a rule says what changes, and an outcome that may or may not
+    // change a sensor is two outcomes, each with its own evidence. (Merging
+    // them lets a rare joint change ride on a common single one.)
+    let changes_only = |i: usize, v: u32| h.effect[i].as_ref().is_none_or(|e| !e.contains(v));
+    let mut out = Vec::new();
+    for i in 0..h.cond.len() {
+        if h.cond[i].is_full() {
+            continue;
+        }
+        // Constraint deletion.
+        if h.effect[i].is_none() {
+            let mut cand = h.clone();
+            cand.cond[i] = ValueSet::full(sizes[i]);
+            out.push((cand, true, i));
+        }
+        // A constant of the condition turned into a variable over one
+        // more value.
+        for v in 0..sizes[i] as u32 {
+            if !h.cond[i].contains(v) && changes_only(i, v) {
+                let mut cand = h.clone();
+                cand.cond[i].insert(v);
+                out.push((cand, false, i));
+            }
+        }
+    }
+    // A constant of an effect turned into a variable over one more value
+    // (never one the condition allows, as above). Sensors the transitions
+    // did not change stay `**`: widening them would predict joint changes
+    // that were never seen.
+    for i in 0..h.effect.len() {
+        let Some(vs) = &h.effect[i] else { continue };
+        for v in 0..sizes[i] as u32 {
+            if !vs.contains(v) && !h.cond[i].contains(v) {
+                let mut cand = h.clone();
+                let mut w = vs.clone();
+                w.insert(v);
+                cand.effect[i] = Some(w);
+                out.push((cand, false, i));
+            }
+        }
+    }
+    out
+}
+
+/// Generalises `h` as far as the data allows, best-supported step first,
+/// so that steps the data says little about come last, when the rule has
+/// grown enough for the data to judge them.
+fn generalise(model: &Model, space: &Bitset, data: &Data, mut h: Hypothesis, t: &Tuning) -> Hypothesis {
+    let mut cur = evaluate(model, space, data, &h);
+    loop {
+        let mut best: Option<(u64, Hypothesis, Eval)> = None;
+        let mut unjudged: Option<(Hypothesis, Eval)> = None;
+        for (cand, deletion, key) in steps(&h, &data.sizes) {
+            let e = evaluate(model, space, data, &cand);
+            let Some(hits) = judge(data, &cur, &e, key, t) else {
+                continue;
+            };
+            if hits > 0 {
+                if best.as_ref().is_none_or(|b| hits > b.0) {
+                    best = Some((hits, cand, e));
+                }
+            } else if deletion && unjudged.is_none() {
+                unjudged = Some((cand, e));
+            }
+        }
+        match (best, unjudged) {
+            (Some((_, c, e)), _) | (None, Some((c, e))) => (h, cur) = (c, e),
+            (None, None) => return h,
+        }
+    }
+}
+
+/// Learns the rules of one action from its samples. `designer` are the
+/// rules the designer gave for it (events), whose changes need no rule.
+pub fn learn_action(
+    model: &Model,
+    action: ActionId,
+    samples: &[Sample],
+    designer: &[Rule],
+    t: &Tuning,
+) -> LearnedAction {
+    let space = model.space_set();
+    let mut counts: BTreeMap<(u64, u64), u64> = BTreeMap::new();
+    for s in samples.iter().filter(|s| s.action == action) {
+        *counts.entry((s.from, s.to)).or_insert(0) += 1;
+    }
+    let data = Data::new(model, &counts);
+    let total: u64 = counts.values().sum();
+    let no_change: u64 = counts.iter().filter(|((f, t), _)| f == t).map(|(_, n)| n).sum();
+    // Changes the designer's rules already predict.
+    let by_designer_rule = |s: &StateData, to: u64| {
+        designer.iter().any(|r| {
+            r.cond.eval(&s.digits) && {
+                let mut out = Vec::new();
+                model.rule_successors(r, s.state, |x| space.get(x), &mut out);
+                out.contains(&to)
+            }
+        })
+    };
+    let mut seeds: Vec<(u64, usize, usize)> = Vec::new();
+    let mut by_designer = 0;
+    for (k, s) in data.states.iter().enumerate() {
+        for (j, (to, _, n)) in s.outcomes.iter().enumerate() {
+            if *to == s.state {
+                continue;
+            }
+            if by_designer_rule(s, *to) {
+                by_designer += n;
+            } else {
+                seeds.push((*n, k, j));
+            }
+        }
+    }
+    // The most frequent transitions seed rules first; ties in state order.
+    seeds.sort_by(|a, b| b.0.cmp(&a.0).then((a.1, a.2).cmp(&(b.1, b.2))));
+    let mut rules: Vec<LearnedRule> = Vec::new();
+    let explained = |rules: &[LearnedRule], s: &StateData, to: &[u32]| {
+        rules
+            .iter()
+            .any(|r| r.hyp.covers(&s.digits) && r.hyp.predicts(&s.digits, to))
+    };
+    for &(_, k, j) in &seeds {
+        let s = &data.states[k];
+        let to = &s.outcomes[j].1;
+        if explained(&rules, s, to) {
+            continue;
+        }
+        let h = generalise(model, &space, &data, Hypothesis::exact(&s.digits, to, &data.sizes), t);
+        let e = evaluate(model, &space, &data, &h);
+        rules.push(LearnedRule {
+            hyp: h,
+            support: e.total_hits,
+            relevant: e.relevant,
+        });
+    }
+    // Drop rules another rule subsumes, then the ones with too little support.
+    let mut kept: Vec<LearnedRule> = Vec::new();
+    for (i, r) in rules.iter().enumerate() {
+        let subsumed = rules
+            .iter()
+            .enumerate()
+            .any(|(j, o)| j != i && r.hyp.subsumed_by(&o.hyp) && (!o.hyp.subsumed_by(&r.hyp) || j < i));
+        if !subsumed && r.support >= t.min_support && r.rate() >= t.min_rate {
+            kept.push(r.clone());
+        }
+    }
+    let mut unexplained = 0;
+    for &(n, k, j) in &seeds {
+        let s = &data.states[k];
+        if !explained(&kept, s, &s.outcomes[j].1) {
+            unexplained += n;
+        }
+    }
+    LearnedAction {
+        action,
+        rules: kept,
+        samples: total,
+        no_change,
+        by_designer,
+        unexplained,
+    }
+}
+
+/// Learns every action marked `to_learn` (or those in `only`), and returns
+/// the model with the learned rules in place (an action's event rules kept).
+pub fn learn(model: &Model, samples: &[Sample], only: Option<&[ActionId]>, t: &Tuning) -> (Model, Vec<LearnedAction>) {
+    let targets: Vec<ActionId> = match only {
+        Some(a) => a.to_vec(),
+        None => (0..model.actions.len())
+            .map(|i| ActionId(i as u32))
+            .filter(|&a| model.action(a).to_learn)
+            .collect(),
+    };
+    let results: Vec<LearnedAction> = {
+        use rayon::prelude::*;
+        targets
+            .par_iter()
+            .map(|&a| {
+                let designer: Vec<Rule> = model
+                    .action(a)
+                    .rules
+                    .iter()
+                    .filter(|r| matches!(r.origin, Origin::Event(_)))
+                    .cloned()
+                    .collect();
+                learn_action(model, a, samples, &designer, t)
+            })
+            .collect()
+    };
+    (with_rules(model, &results), results)
+}
+
+/// The model with each learned action's own rules replaced by the learned
+/// ones; event rules stay.
+pub fn with_rules(model: &Model, learned: &[LearnedAction]) -> Model {
+    let mut m = model.clone();
+    for la in learned {
+        let act = &mut m.actions[la.action.idx()];
+        act.rules.retain(|r| matches!(r.origin, Origin::Event(_)));
+        let mut new: Vec<Rule> = la.rules.iter().map(|r| r.hyp.to_rule(Origin::Action)).collect();
+        new.append(&mut act.rules);
+        act.rules = new;
+        act.to_learn = false;
+    }
+    m
+}
+
+/// Precision and recall of a model's predicted successor sets against
+/// observed transitions, for one action.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Accuracy {
+    /// Observed changes.
+    pub transitions: u64,
+    /// Of them, predicted (the monitor would not flag them).
+    pub predicted: u64,
+    /// Distinct (state, next) pairs observed, and of them predicted.
+    pub observed_pairs: u64,
+    /// Predicted successors of the observed start states, and of them
+    /// observed at least once.
+    pub predicted_pairs: u64,
+    pub confirmed_pairs: u64,
+}
+
+impl Accuracy {
+    /// Share of observed transitions the model predicts.
+    pub fn recall(&self) -> f64 {
+        ratio(self.predicted, self.transitions)
+    }
+    /// Share of predicted successors that were observed: a lower bound of
+    /// the true precision, as held-out data shows only some outcomes.
+    pub fn precision(&self) -> f64 {
+        ratio(self.confirmed_pairs, self.predicted_pairs)
+    }
+    pub fn add(&mut self, o: &Accuracy) {
+        self.transitions += o.transitions;
+        self.predicted += o.predicted;
+        self.observed_pairs += o.observed_pairs;
+        self.predicted_pairs += o.predicted_pairs;
+        self.confirmed_pairs += o.confirmed_pairs;
+    }
+}
+
+fn ratio(a: u64, b: u64) -> f64 {
+    if b == 0 {
+        1.0
+    } else {
+        a as f64 / b as f64
+    }
+}
+
+/// Scores `model`'s action `a` on `samples` (given in `model`'s encoding).
+pub fn accuracy(model: &Model, a: ActionId, samples: &[Sample]) -> Accuracy {
+    let space = model.space_set();
+    let mut by_state: BTreeMap<u64, BTreeMap<u64, u64>> = BTreeMap::new();
+    for s in samples.iter().filter(|s| s.action == a && s.from != s.to) {
+        *by_state.entry(s.from).or_default().entry(s.to).or_insert(0) += 1;
+    }
+    let mut acc = Accuracy::default();
+    for (from, outs) in &by_state {
+        let pred = model.action_successors(a, *from, |t| space.get(t));
+        for (to, n) in outs {
+            acc.transitions += n;
+            acc.observed_pairs += 1;
+            if pred.binary_search(to).is_ok() {
+                acc.predicted += n;
+            }
+        }
+        acc.predicted_pairs += pred.len() as u64;
+        acc.confirmed_pairs += pred.iter().filter(|t| outs.contains_key(t)).count() as u64;
+    }
+    acc
+}
+
+#[cfg(test)]
+mod tests;

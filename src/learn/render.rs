@@ -1,0 +1,165 @@
+//! The learner's outputs: the learned spec as text, and the learning curve
+//! as an SVG plot.
+
+use super::LearnedAction;
+use crate::model::{Model, Origin};
+
+/// The rules of one learned action as spec text, one per line, each with
+/// its support.
+pub fn rules_text(model: &Model, la: &LearnedAction, indent: &str) -> String {
+    let mut out = String::new();
+    for r in &la.rules {
+        let rule = r.hyp.to_rule(Origin::Action);
+        out.push_str(&format!(
+            "{indent}when {} then {}  // support: {} of {} samples\n",
+            model.formula_text(&rule.cond),
+            model.effects_text(&rule.effects),
+            r.support,
+            r.relevant
+        ));
+    }
+    out
+}
+
+/// The input spec with every learned action's rules written into its
+/// declaration (`action turn_right` becomes `action turn_right { ... }`);
+/// everything else, comments included, is kept as written.
+pub fn learned_spec(model: &Model, text: &str, learned: &[LearnedAction], header: &str) -> String {
+    let mut spans: Vec<(usize, &LearnedAction)> = learned
+        .iter()
+        .map(|la| (model.action(la.action).span.end, la))
+        .collect();
+    spans.sort_by_key(|s| std::cmp::Reverse(s.0));
+    let mut out = text.to_string();
+    for (end, la) in spans {
+        let block = format!(
+            " {{  // learned from {} samples ({} without change, {} explained by the designer's events, {} left unexplained)\n{}}}",
+            la.samples,
+            la.no_change,
+            la.by_designer,
+            la.unexplained,
+            rules_text(model, la, "  ")
+        );
+        out.insert_str(end, &block);
+    }
+    let mut head = String::new();
+    for line in header.lines() {
+        head.push_str("// ");
+        head.push_str(line);
+        head.push('\n');
+    }
+    head + &out
+}
+
+/// One point of a learning curve.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct CurvePoint {
+    pub samples: u64,
+    pub recall: f64,
+    pub precision: f64,
+}
+
+/// Samples (log scale) against recall and precision, with the hand-written
+/// spec's values as dashed lines when given.
+pub fn curve_svg(points: &[CurvePoint], reference: Option<(f64, f64)>, title: &str) -> String {
+    let (w, h) = (640.0, 380.0);
+    let (left, right, top, bottom) = (60.0, 170.0, 40.0, 50.0);
+    let pw = w - left - right;
+    let ph = h - top - bottom;
+    let xs: Vec<f64> = points.iter().map(|p| (p.samples.max(1) as f64).log10()).collect();
+    let x_lo = xs.iter().cloned().fold(f64::INFINITY, f64::min).floor();
+    let x_hi = xs
+        .iter()
+        .cloned()
+        .fold(f64::NEG_INFINITY, f64::max)
+        .ceil()
+        .max(x_lo + 1.0);
+    let px = |x: f64| left + (x - x_lo) / (x_hi - x_lo) * pw;
+    let py = |y: f64| top + (1.0 - y) * ph;
+    let mut s = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" viewBox=\"0 0 {w} {h}\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"{w}\" height=\"{h}\" fill=\"white\"/>\n<text x=\"{}\" y=\"22\" font-size=\"14\">{}</text>\n",
+        left,
+        escape(title)
+    );
+    // Axes and grid.
+    for k in 0..=5 {
+        let y = k as f64 / 5.0;
+        s.push_str(&format!(
+            "<line x1=\"{left}\" y1=\"{0:.1}\" x2=\"{1:.1}\" y2=\"{0:.1}\" stroke=\"#ddd\"/><text x=\"{2}\" y=\"{3:.1}\" text-anchor=\"end\">{4:.1}</text>\n",
+            py(y),
+            left + pw,
+            left - 6.0,
+            py(y) + 4.0,
+            y
+        ));
+    }
+    let mut e = x_lo;
+    while e <= x_hi + 1e-9 {
+        s.push_str(&format!(
+            "<line x1=\"{0:.1}\" y1=\"{top}\" x2=\"{0:.1}\" y2=\"{1:.1}\" stroke=\"#ddd\"/><text x=\"{0:.1}\" y=\"{2:.1}\" text-anchor=\"middle\">{3}</text>\n",
+            px(e),
+            top + ph,
+            top + ph + 16.0,
+            10f64.powf(e).round()
+        ));
+        e += 1.0;
+    }
+    s.push_str(&format!(
+        "<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\">training samples (log scale)</text>\n",
+        left + pw / 2.0,
+        h - 12.0
+    ));
+    let series = [("recall", "#1f77b4"), ("precision", "#d62728")];
+    for (k, (name, colour)) in series.iter().enumerate() {
+        let pts: Vec<String> = points
+            .iter()
+            .zip(&xs)
+            .map(|(p, &x)| {
+                let y = if k == 0 { p.recall } else { p.precision };
+                format!("{:.1},{:.1}", px(x), py(y))
+            })
+            .collect();
+        s.push_str(&format!(
+            "<polyline points=\"{}\" fill=\"none\" stroke=\"{colour}\" stroke-width=\"2\"/>\n",
+            pts.join(" ")
+        ));
+        for p in &pts {
+            let (cx, cy) = p.split_once(',').unwrap_or(("0", "0"));
+            s.push_str(&format!(
+                "<circle cx=\"{cx}\" cy=\"{cy}\" r=\"3\" fill=\"{colour}\"/>\n"
+            ));
+        }
+        let ly = top + 10.0 + 20.0 * k as f64;
+        s.push_str(&format!(
+            "<line x1=\"{0:.1}\" y1=\"{ly:.1}\" x2=\"{1:.1}\" y2=\"{ly:.1}\" stroke=\"{colour}\" stroke-width=\"2\"/><text x=\"{2:.1}\" y=\"{3:.1}\">learned: {name}</text>\n",
+            left + pw + 10.0,
+            left + pw + 30.0,
+            left + pw + 35.0,
+            ly + 4.0
+        ));
+        if let Some((r, p)) = reference {
+            let y = if k == 0 { r } else { p };
+            s.push_str(&format!(
+                "<line x1=\"{left}\" y1=\"{0:.1}\" x2=\"{1:.1}\" y2=\"{0:.1}\" stroke=\"{colour}\" stroke-dasharray=\"6 4\"/>\n",
+                py(y),
+                left + pw
+            ));
+            let ly = ly + 40.0;
+            s.push_str(&format!(
+                "<line x1=\"{0:.1}\" y1=\"{ly:.1}\" x2=\"{1:.1}\" y2=\"{ly:.1}\" stroke=\"{colour}\" stroke-dasharray=\"6 4\"/><text x=\"{2:.1}\" y=\"{3:.1}\">hand-written: {name}</text>\n",
+                left + pw + 10.0,
+                left + pw + 30.0,
+                left + pw + 35.0,
+                ly + 4.0
+            ));
+        }
+    }
+    s.push_str(&format!(
+        "<rect x=\"{left}\" y=\"{top}\" width=\"{pw}\" height=\"{ph}\" fill=\"none\" stroke=\"#444\"/>\n</svg>\n"
+    ));
+    s
+}
+
+fn escape(t: &str) -> String {
+    t.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+}

@@ -1,0 +1,386 @@
+use super::*;
+use crate::exec::SpecPlant;
+use crate::spec::{check_text, CheckOptions};
+
+fn model(text: &str) -> Model {
+    let c = check_text("t.bnet", text, &CheckOptions::default());
+    assert!(!c.has_errors(), "{:?}", c.diags);
+    c.model.unwrap()
+}
+
+/// Encodes a state given as (sensor name, value) pairs; other sensors 0.
+fn st(m: &Model, vals: &[(&str, u32)]) -> u64 {
+    let mut d = vec![0u32; m.sensors.len()];
+    for (n, v) in vals {
+        d[m.sensor_by_name(n).unwrap().idx()] = *v;
+    }
+    m.encode(&d)
+}
+
+fn rules_of(m: &Model, la: &LearnedAction) -> Vec<String> {
+    la.rules
+        .iter()
+        .map(|r| {
+            let rule = r.hyp.to_rule(Origin::Action);
+            format!("{} -> {}", m.formula_text(&rule.cond), m.effects_text(&rule.effects))
+        })
+        .collect()
+}
+
+const TURN: &str = "spec t
+sensor goal_heading: real
+sensor obj_heading: real
+sensor touch: 0..2
+sensor carrying: bool
+goal goal_heading = 0
+action turn_right
+";
+
+/// The paper's Fig. 4 in this notation: raw transitions of `turn_right`,
+/// their abstract form, and the generalised rule.
+#[test]
+fn fig4_turning_right_generalises_to_one_rule_per_sign() {
+    let m = model(TURN);
+    let a = m.action_by_name("turn_right").unwrap();
+    let mut samples = Vec::new();
+    // Every start state with the goal to the right (+, digit 2), several
+    // times: turning right brings it dead ahead (0, digit 1).
+    for oh in 0..3 {
+        for touch in 0..3 {
+            for carrying in 0..2 {
+                let from = st(
+                    &m,
+                    &[
+                        ("goal_heading", 2),
+                        ("obj_heading", oh),
+                        ("touch", touch),
+                        ("carrying", carrying),
+                    ],
+                );
+                let to = st(
+                    &m,
+                    &[
+                        ("goal_heading", 1),
+                        ("obj_heading", oh),
+                        ("touch", touch),
+                        ("carrying", carrying),
+                    ],
+                );
+                for _ in 0..3 {
+                    samples.push(Sample { action: a, from, to });
+                }
+                // From dead ahead it goes to the left.
+                let from0 = st(
+                    &m,
+                    &[
+                        ("goal_heading", 1),
+                        ("obj_heading", oh),
+                        ("touch", touch),
+                        ("carrying", carrying),
+                    ],
+                );
+                let to0 = st(
+                    &m,
+                    &[
+                        ("goal_heading", 0),
+                        ("obj_heading", oh),
+                        ("touch", touch),
+                        ("carrying", carrying),
+                    ],
+                );
+                for _ in 0..3 {
+                    samples.push(Sample {
+                        action: a,
+                        from: from0,
+                        to: to0,
+                    });
+                }
+            }
+        }
+    }
+    // The abstract form of one raw transition: the whole state is the
+    // condition; only the changed sensor is in the effect (the rest `**`).
+    let sizes: Vec<u64> = m.sensors.iter().map(|s| s.domain.size()).collect();
+    let mut f = Vec::new();
+    let mut t = Vec::new();
+    m.decode(samples[0].from, &mut f);
+    m.decode(samples[0].to, &mut t);
+    let exact = Hypothesis::exact(&f, &t, &sizes).to_rule(Origin::Action);
+    assert_eq!(
+        m.formula_text(&exact.cond),
+        "goal_heading > 0 & obj_heading < 0 & touch = 0 & !carrying"
+    );
+    assert_eq!(m.effects_text(&exact.effects), "goal_heading = 0");
+    // Generalised: the constraints on the other sensors are deleted.
+    let la = learn_action(&m, a, &samples, &[], &Tuning::default());
+    let mut got = rules_of(&m, &la);
+    got.sort();
+    assert_eq!(
+        got,
+        vec![
+            "goal_heading = 0 -> goal_heading < 0",
+            "goal_heading > 0 -> goal_heading = 0"
+        ]
+    );
+    assert_eq!(la.unexplained, 0);
+    assert!(la.rules.iter().all(|r| r.support == 54));
+}
+
+#[test]
+fn constraint_deletion_stops_where_the_data_refutes_it() {
+    let m = model(TURN);
+    let a = m.action_by_name("turn_right").unwrap();
+    let mut samples = Vec::new();
+    for oh in 0..3 {
+        for touch in 0..3 {
+            let from = st(&m, &[("goal_heading", 2), ("obj_heading", oh), ("touch", touch)]);
+            // Without contact the goal comes ahead; in contact (touch > 0)
+            // the rover cannot turn: nothing changes, many times.
+            let to = if touch == 0 {
+                st(&m, &[("goal_heading", 1), ("obj_heading", oh), ("touch", touch)])
+            } else {
+                from
+            };
+            for _ in 0..6 {
+                samples.push(Sample { action: a, from, to });
+            }
+        }
+    }
+    let la = learn_action(&m, a, &samples, &[], &Tuning::default());
+    assert_eq!(
+        rules_of(&m, &la),
+        vec!["goal_heading > 0 & touch = 0 -> goal_heading = 0"]
+    );
+    assert_eq!(la.no_change, 36);
+}
+
+#[test]
+fn constants_become_variables_in_conditions_and_effects() {
+    let m = model(
+        "spec t
+sensor touch: 0..3
+sensor pushed: bool
+goal touch = 0
+action push
+",
+    );
+    let a = m.action_by_name("push").unwrap();
+    let mut samples = Vec::new();
+    // From touch 0, pushing gives touch 1 or 2 (a variable over two
+    // values); from touch 1 and 2 (a variable in the condition) it sets
+    // `pushed`; from touch 3 nothing happens.
+    for pushed in 0..2 {
+        let from = st(&m, &[("touch", 0), ("pushed", pushed)]);
+        for v in 1..3 {
+            for _ in 0..4 {
+                samples.push(Sample {
+                    action: a,
+                    from,
+                    to: st(&m, &[("touch", v), ("pushed", pushed)]),
+                });
+            }
+        }
+    }
+    for touch in 1..4 {
+        let from = st(&m, &[("touch", touch)]);
+        let to = if touch < 3 {
+            st(&m, &[("touch", touch), ("pushed", 1)])
+        } else {
+            from
+        };
+        for _ in 0..8 {
+            samples.push(Sample { action: a, from, to });
+        }
+    }
+    let la = learn_action(&m, a, &samples, &[], &Tuning::default());
+    let mut got = rules_of(&m, &la);
+    got.sort();
+    assert_eq!(
+        got,
+        vec!["touch = 0 -> touch in 1..2", "touch in 1..2 & !pushed -> pushed"]
+    );
+}
+
+#[test]
+fn disjoint_regions_give_disjunctive_rules_and_noise_is_dropped() {
+    let m = model(TURN);
+    let a = m.action_by_name("turn_right").unwrap();
+    let mut samples = Vec::new();
+    for touch in 0..3 {
+        for carrying in 0..2 {
+            let base = [("touch", touch), ("carrying", carrying)];
+            let with = |gh: u32, oh: u32| {
+                let mut v = base.to_vec();
+                v.push(("goal_heading", gh));
+                v.push(("obj_heading", oh));
+                st(&m, &v)
+            };
+            for _ in 0..4 {
+                samples.push(Sample {
+                    action: a,
+                    from: with(2, 0),
+                    to: with(1, 0),
+                });
+                samples.push(Sample {
+                    action: a,
+                    from: with(0, 2),
+                    to: with(0, 1),
+                });
+            }
+        }
+    }
+    // One odd reading.
+    samples.push(Sample {
+        action: a,
+        from: st(&m, &[("goal_heading", 1), ("obj_heading", 1)]),
+        to: st(&m, &[("goal_heading", 1), ("obj_heading", 1), ("touch", 2)]),
+    });
+    let la = learn_action(&m, a, &samples, &[], &Tuning::default());
+    assert_eq!(la.rules.len(), 2, "{:?}", rules_of(&m, &la));
+    assert_eq!(la.unexplained, 1, "the single odd reading is below min_support");
+}
+
+#[test]
+fn the_designers_event_rules_explain_their_changes() {
+    let m = model(
+        "spec t
+sensor d: real >= 0
+sensor hit: bool
+goal d = 0
+action go
+event bump during go {
+  when !hit then hit
+}
+",
+    );
+    let a = m.action_by_name("go").unwrap();
+    let far = st(&m, &[("d", 1)]);
+    let mut samples = Vec::new();
+    for _ in 0..10 {
+        samples.push(Sample {
+            action: a,
+            from: far,
+            to: st(&m, &[("d", 0)]),
+        });
+        samples.push(Sample {
+            action: a,
+            from: far,
+            to: st(&m, &[("d", 1), ("hit", 1)]),
+        });
+    }
+    let (learned, las) = learn(&m, &samples, None, &Tuning::default());
+    assert_eq!(las[0].by_designer, 10);
+    assert_eq!(rules_of(&m, &las[0]), vec!["d > 0 -> d = 0"]);
+    // The event's rule is still there, after the learned one.
+    assert_eq!(learned.action(a).rules.len(), 2);
+    assert!(!learned.action(a).to_learn);
+}
+
+/// A toy plant whose true rules are known: explored exhaustively, the
+/// learned model predicts exactly the plant's successors in every state.
+#[test]
+fn a_toy_plant_is_learned_exactly() {
+    let truth = model(
+        "spec door
+sensor at_door: bool
+sensor door: 0..2
+sensor dist: real >= 0
+invariant at_door => dist = 0
+goal door = 2 & !at_door
+action push {
+  when at_door & door < 2 then door in 1..2
+}
+action approach {
+  when !at_door & dist > 0 then dist = 0
+  when !at_door & dist = 0 then at_door
+}
+action leave {
+  when at_door then !at_door
+  when !at_door & dist = 0 then dist > 0
+}
+",
+    );
+    let blank = model(
+        "spec door
+sensor at_door: bool
+sensor door: 0..2
+sensor dist: real >= 0
+invariant at_door => dist = 0
+goal door = 2 & !at_door
+action push
+action approach
+action leave
+",
+    );
+    let space = truth.space_set();
+    let states: Vec<u64> = space.ones().collect();
+    let mut samples = Vec::new();
+    let mut rng = crate::gen::Rng::new(7);
+    for &s in &states {
+        for a in 0..3 {
+            for k in 0..12 {
+                let mut plant = SpecPlant::new(&truth, s, rng.next_u64() ^ k, 0);
+                samples.push(explore::sample_once(&truth, &mut plant, ActionId(a), 3));
+            }
+        }
+    }
+    let (learned, _) = learn(&blank, &samples, None, &Tuning::default());
+    for &s in &states {
+        for a in 0..3 {
+            let a = ActionId(a);
+            assert_eq!(
+                learned.action_successors(a, s, |t| space.get(t)),
+                truth.action_successors(a, s, |t| space.get(t)),
+                "{} in {}",
+                truth.action(a).name,
+                truth.state_text(s)
+            );
+        }
+    }
+    // The learned spec text checks as it is and means the same.
+    let text = "spec door\nsensor at_door: bool\nsensor door: 0..2\nsensor dist: real >= 0\ninvariant at_door => dist = 0\ngoal door = 2 & !at_door\naction push\naction approach\naction leave\n";
+    let (_, las) = learn(&blank, &samples, None, &Tuning::default());
+    let out = render::learned_spec(&blank, text, &las, "test");
+    let again = model(&out);
+    for &s in &states {
+        for a in 0..3 {
+            let a = ActionId(a);
+            assert_eq!(
+                again.action_successors(a, s, |t| space.get(t)),
+                truth.action_successors(a, s, |t| space.get(t))
+            );
+        }
+    }
+}
+
+#[test]
+fn accuracy_counts_predicted_transitions_and_confirmed_successors() {
+    let m = model(TURN);
+    let a = m.action_by_name("turn_right").unwrap();
+    let from = st(&m, &[("goal_heading", 2)]);
+    let samples = vec![
+        Sample {
+            action: a,
+            from,
+            to: st(&m, &[("goal_heading", 1)]),
+        },
+        Sample {
+            action: a,
+            from,
+            to: st(&m, &[("goal_heading", 1), ("touch", 1)]),
+        },
+    ];
+    let (learned, _) = learn(
+        &m,
+        &samples[..1],
+        None,
+        &Tuning {
+            min_support: 1,
+            ..Tuning::default()
+        },
+    );
+    let acc = accuracy(&learned, a, &samples);
+    assert_eq!((acc.transitions, acc.predicted), (2, 1));
+    assert_eq!((acc.predicted_pairs, acc.confirmed_pairs), (1, 1));
+    assert!((acc.recall() - 0.5).abs() < 1e-9 && (acc.precision() - 1.0).abs() < 1e-9);
+}
