@@ -80,6 +80,9 @@ pub enum Outcome {
     Timeout,
     /// No behaviour was active in a non-goal state.
     Stuck,
+    /// Adaptation found that no network exists any more: the rover stopped.
+    #[serde(rename = "gave_up")]
+    GaveUp,
 }
 
 /// One tick of a run, for traces.

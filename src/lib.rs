@@ -5,6 +5,7 @@
 //! The pipeline: [`spec`] (text to [`Model`]) -> [`ran`] (networks and
 //! their meaning) -> [`verify`] (the independent checker).
 
+pub mod adapt;
 pub mod bitset;
 pub mod compile;
 pub mod diag;

@@ -717,9 +717,35 @@ struct SimArgs {
     baseline: bool,
     #[arg(long, default_value_t = ranc::sim::DEFAULT_MAX_TICKS)]
     max_ticks: u64,
+    /// Inject a fault from a tick on: reverse-turn, dead-touch, slow-drive or
+    /// flaky-pickup, as `reverse-turn@300`.
+    #[arg(long, value_name = "KIND@TICK")]
+    fault: Option<ranc::sim::plant::Fault>,
+    /// Adapt at run time: on repeated contradictions of an action, relearn
+    /// it by local exploration, recompile, verify, and resume.
+    #[arg(long)]
+    adapt: bool,
+    /// With --adapt: contradictions of one action that raise the alarm.
+    #[arg(long, default_value_t = 2)]
+    alarm_after: u32,
     /// Print the summary as JSON.
     #[arg(long)]
     json: bool,
+}
+
+impl SimArgs {
+    fn sim_options(&self, keep_trace: bool, seed: u64) -> ranc::sim::SimOptions {
+        ranc::sim::SimOptions {
+            max_ticks: self.max_ticks,
+            keep_trace,
+            fault: self.fault,
+            adapt: self.adapt.then(|| ranc::adapt::AdaptOptions {
+                alarm_after: self.alarm_after.max(1),
+                seed,
+                ..Default::default()
+            }),
+        }
+    }
 }
 
 fn cmd_simulate(args: &SimArgs) -> u8 {
@@ -779,7 +805,7 @@ fn cmd_simulate(args: &SimArgs) -> u8 {
         }
         None => World::generate(seed, &GenParams::default()),
     };
-    let r = match sim::simulate(&model, &ran, &world, args.max_ticks, true) {
+    let r = match sim::simulate_with(&model, &ran, &world, &args.sim_options(true, seed)) {
         Ok(r) => r,
         Err(e) => {
             eprintln!("error: {e}");
@@ -790,8 +816,10 @@ fn cmd_simulate(args: &SimArgs) -> u8 {
     if args.json {
         println!(
             "{}",
-            serde_json::to_string_pretty(&serde_json::json!({ "summary": s, "monitor": r.run.monitor }))
-                .expect("serializes")
+            serde_json::to_string_pretty(&serde_json::json!({
+                "summary": s, "monitor": r.run.monitor, "adaptations": r.adaptations, "gave_up": r.gave_up,
+            }))
+            .expect("serializes")
         );
     } else {
         println!(
@@ -806,6 +834,37 @@ fn cmd_simulate(args: &SimArgs) -> u8 {
                 model.state_text(u.from),
                 model.state_text(u.to)
             );
+        }
+        for (k, a) in r.adaptations.iter().enumerate() {
+            println!(
+                "adaptation {} at tick {}: `{}` contradicted its rules {} times; last: {}",
+                k + 1,
+                a.tick,
+                a.action,
+                args.alarm_after.max(1),
+                a.contradiction
+            );
+            println!(
+                "  relearned from {} transitions ({} ticks exploring); recompiled in {:.0} ms{}; verdict: {}",
+                a.samples,
+                a.exploration_ticks,
+                a.compile_ms,
+                if a.reused_network {
+                    " (the old network still verifies: kept)"
+                } else {
+                    ""
+                },
+                a.verdict
+            );
+            for r in &a.rules_before {
+                println!("  - {r}");
+            }
+            for r in &a.rules_after {
+                println!("  + {r}");
+            }
+        }
+        if let Some(why) = &r.gave_up {
+            println!("stopped: {why}");
         }
     }
     if let Some(p) = &args.svg {
@@ -848,7 +907,8 @@ fn simulate_many(model: &Model, ran: &ranc::ran::Ran, seed: u64, n: u64, args: &
         .into_par_iter()
         .map(|i| {
             let world = ranc::sim::world::World::generate(seed + i, &Default::default());
-            let r = ranc::sim::simulate(model, ran, &world, args.max_ticks, false).expect("bound above");
+            let r =
+                ranc::sim::simulate_with(model, ran, &world, &args.sim_options(false, seed + i)).expect("bound above");
             let k = done.fetch_add(1, Ordering::Relaxed) + 1;
             if show && (k % (n / 100).max(1) == 0 || k == n) {
                 eprint!("\r[{:<40}] {k}/{n}", "#".repeat((k * 40 / n.max(1)) as usize));
@@ -896,6 +956,12 @@ fn simulate_many(model: &Model, ran: &ranc::ran::Ran, seed: u64, n: u64, args: &
         .iter()
         .filter(|r| r.outcome == ranc::exec::Outcome::Stuck)
         .count();
+    let gave_up = results
+        .iter()
+        .filter(|r| r.outcome == ranc::exec::Outcome::GaveUp)
+        .count();
+    let adapted_runs = results.iter().filter(|r| r.adaptations > 0).count();
+    let adaptations: u64 = results.iter().map(|r| r.adaptations).sum();
     let rate = successes as f64 / n.max(1) as f64;
     if args.json {
         println!(
@@ -903,7 +969,8 @@ fn simulate_many(model: &Model, ran: &ranc::ran::Ran, seed: u64, n: u64, args: &
             serde_json::json!({
                 "runs": n, "successes": successes, "success_rate": rate, "timeouts": timeouts, "stuck": stuck,
                 "mean_ticks": mean, "median_ticks": median, "collisions_per_run": collisions, "unpredicted": unpredicted,
-                "unpredicted_by_action": by_action,
+                "unpredicted_by_action": by_action, "gave_up": gave_up, "adapted_runs": adapted_runs,
+                "adaptations": adaptations,
             })
         );
     } else {
@@ -911,6 +978,12 @@ fn simulate_many(model: &Model, ran: &ranc::ran::Ran, seed: u64, n: u64, args: &
             "runs: {n}; successes: {successes} ({:.1}%); timeouts: {timeouts}; stuck: {stuck}; ticks (successful runs): mean {mean:.0}, median {median}; collisions per run: {collisions:.2}; unpredicted transitions: {unpredicted}",
             rate * 100.0
         );
+        if args.adapt || gave_up > 0 {
+            println!("adaptations: {adaptations} in {adapted_runs} runs; gave up (no network any more): {gave_up}");
+            for why in results.iter().filter_map(|r| r.gave_up.as_ref()).take(3) {
+                println!("  e.g. {why}");
+            }
+        }
         if unpredicted > 0 {
             let parts: Vec<String> = by_action.iter().map(|(a, k)| format!("{a}: {k}")).collect();
             println!("unpredicted by action: {}", parts.join(", "));

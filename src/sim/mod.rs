@@ -30,19 +30,67 @@ pub struct Summary {
     pub unpredicted_by_action: std::collections::BTreeMap<String, u64>,
     /// The first unpredicted transition, as `action: from -> to` text.
     pub first_unpredicted: Option<String>,
+    /// Adaptations (relearn and recompile) during the run.
+    pub adaptations: u64,
+    /// Why the rover stopped, when adaptation found no network any more.
+    pub gave_up: Option<String>,
 }
 
 pub struct SimRun {
     pub summary: Summary,
     pub run: exec::Run,
     pub log: Log,
+    /// Adaptations, with `--adapt`.
+    pub adaptations: Vec<crate::adapt::Adaptation>,
+    /// Why the rover stopped, when adaptation found no network.
+    pub gave_up: Option<String>,
+}
+
+/// How to run: the tick budget, a fault to inject, adaptation.
+#[derive(Clone, Debug, Default)]
+pub struct SimOptions {
+    pub max_ticks: u64,
+    pub keep_trace: bool,
+    pub fault: Option<plant::Fault>,
+    pub adapt: Option<crate::adapt::AdaptOptions>,
 }
 
 /// Runs a network in a world.
 pub fn simulate(model: &Model, ran: &Ran, world: &World, max_ticks: u64, keep_trace: bool) -> Result<SimRun, String> {
+    simulate_with(
+        model,
+        ran,
+        world,
+        &SimOptions {
+            max_ticks,
+            keep_trace,
+            ..Default::default()
+        },
+    )
+}
+
+/// Runs a network in a world, with a fault and adaptation as asked.
+pub fn simulate_with(model: &Model, ran: &Ran, world: &World, opts: &SimOptions) -> Result<SimRun, String> {
+    let (max_ticks, keep_trace) = (opts.max_ticks, opts.keep_trace);
     let mut plant = RoverPlant::new(world, model)?;
-    let run = exec::run(model, ran, &mut plant, max_ticks, keep_trace);
+    plant.fault = opts.fault;
+    let (run, adaptations, gave_up) = match &opts.adapt {
+        Some(a) => {
+            let r = crate::adapt::run_adaptive(model, ran, &mut plant, max_ticks, a, keep_trace);
+            (r.run, r.adaptations, r.gave_up)
+        }
+        None => (
+            exec::run(model, ran, &mut plant, max_ticks, keep_trace),
+            Vec::new(),
+            None,
+        ),
+    };
     let mut log = plant.log;
+    for a in &adaptations {
+        if let Some(p) = log.trajectory.get(a.tick as usize) {
+            log.adapted.push(p.0);
+        }
+    }
     // Colour the trajectory by the behaviour that fired at each tick.
     if keep_trace {
         for (i, t) in run.trace.iter().enumerate() {
@@ -60,6 +108,8 @@ pub fn simulate(model: &Model, ran: &Ran, world: &World, max_ticks: u64, keep_tr
         switches: run.switches,
         unpredicted: run.monitor.unpredicted.len() as u64,
         unpredicted_by_action: run.monitor.per_action.clone(),
+        adaptations: adaptations.len() as u64,
+        gave_up: gave_up.clone(),
         first_unpredicted: run.monitor.unpredicted.first().map(|u| {
             format!(
                 "{}: {} -> {}",
@@ -69,5 +119,11 @@ pub fn simulate(model: &Model, ran: &Ran, world: &World, max_ticks: u64, keep_tr
             )
         }),
     };
-    Ok(SimRun { summary, run, log })
+    Ok(SimRun {
+        summary,
+        run,
+        log,
+        adaptations,
+        gave_up,
+    })
 }

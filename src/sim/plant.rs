@@ -111,10 +111,81 @@ pub struct Log {
     pub distance: f64,
     pub collisions: u64,
     pub replans: u64,
+    /// Where the rover stopped to relearn and recompile.
+    pub adapted: Vec<Point2<f64>>,
 }
+
+/// A fault injected into the rover from a given tick on (`--fault KIND@TICK`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FaultKind {
+    /// turn_right turns left and turn_left turns right.
+    ReverseTurn,
+    /// The front touch sensor 2 stops reporting: a contact there reads 0.
+    DeadTouch,
+    /// move_forward drives at half speed.
+    SlowDrive,
+    /// pick_up fails half the time, knocking the object 0.8 m away.
+    FlakyPickup,
+}
+
+impl FaultKind {
+    pub const ALL: [(&'static str, FaultKind); 4] = [
+        ("reverse-turn", FaultKind::ReverseTurn),
+        ("dead-touch", FaultKind::DeadTouch),
+        ("slow-drive", FaultKind::SlowDrive),
+        ("flaky-pickup", FaultKind::FlakyPickup),
+    ];
+
+    pub fn name(self) -> &'static str {
+        FaultKind::ALL
+            .iter()
+            .find(|(_, k)| *k == self)
+            .map(|(n, _)| *n)
+            .unwrap_or("?")
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Fault {
+    pub kind: FaultKind,
+    /// The tick (of the plant's own count) from which it acts.
+    pub tick: u64,
+}
+
+impl std::str::FromStr for Fault {
+    type Err = String;
+    /// `KIND@TICK`, as in `reverse-turn@300`.
+    fn from_str(text: &str) -> Result<Fault, String> {
+        let names: Vec<&str> = FaultKind::ALL.iter().map(|(n, _)| *n).collect();
+        let (kind, tick) = text.split_once('@').ok_or_else(|| {
+            format!(
+                "expected KIND@TICK, as in `reverse-turn@300`; kinds: {}",
+                names.join(", ")
+            )
+        })?;
+        let kind = FaultKind::ALL
+            .iter()
+            .find(|(n, _)| *n == kind)
+            .map(|(_, k)| *k)
+            .ok_or_else(|| format!("unknown fault `{kind}`; kinds: {}", names.join(", ")))?;
+        let tick = tick
+            .parse::<u64>()
+            .map_err(|_| format!("`{tick}` is not a tick number (a non-negative integer)"))?;
+        Ok(Fault { kind, tick })
+    }
+}
+
+/// The touch sensor that `dead-touch` silences.
+pub const DEAD_TOUCH_SENSOR: u32 = 2;
 
 pub struct RoverPlant<'a> {
     world: &'a World,
+    /// Where the object lies (a flaky gripper can knock it away).
+    object: Point2<f64>,
+    pub fault: Option<Fault>,
+    /// Ticks applied so far.
+    pub ticks: u64,
+    fault_rng: crate::gen::Rng,
     sensors: Vec<usize>,
     actions: Vec<Act>,
     pub pos: Point2<f64>,
@@ -157,6 +228,10 @@ impl<'a> RoverPlant<'a> {
         let (sensors, actions) = bind(model)?;
         Ok(RoverPlant {
             world,
+            object: world.object,
+            fault: None,
+            ticks: 0,
+            fault_rng: crate::gen::Rng::new(0xfa17),
             sensors,
             actions,
             pos: world.start,
@@ -176,7 +251,7 @@ impl<'a> RoverPlant<'a> {
         if self.carrying {
             self.world.goal
         } else {
-            self.world.object
+            self.object
         }
     }
 
@@ -280,11 +355,40 @@ impl<'a> RoverPlant<'a> {
         }
         let Some((_, b)) = best else { return 0 };
         let quarter = std::f64::consts::FRAC_PI_4;
-        if b.abs() <= 2.0 * quarter {
+        let reading = if b.abs() <= 2.0 * quarter {
             1 + (((b + 2.0 * quarter) / quarter).floor() as u32).min(3)
         } else {
             let rb = super::world::normalize(b - std::f64::consts::PI);
             5 + (((rb + 2.0 * quarter) / quarter).floor().max(0.0) as u32).min(3)
+        };
+        if reading == DEAD_TOUCH_SENSOR && self.faulty(FaultKind::DeadTouch) {
+            0
+        } else {
+            reading
+        }
+    }
+
+    fn faulty(&self, kind: FaultKind) -> bool {
+        self.fault.is_some_and(|f| f.kind == kind && self.ticks >= f.tick)
+    }
+
+    /// Where a knocked object lands: 0.8 m ahead, or to a side, or behind,
+    /// the first of them clear of rocks and walls.
+    fn knock_object(&mut self) {
+        let d = 0.8;
+        for turn in [0.0, 1.0, -1.0, 2.0] {
+            let a = self.heading + turn * std::f64::consts::FRAC_PI_2;
+            let p = self.pos + Vector2::new(a.cos(), a.sin()) * d;
+            let inside = p.x > 0.5 && p.y > 0.5 && p.x < self.world.width - 0.5 && p.y < self.world.height - 0.5;
+            let clear = self
+                .world
+                .rocks
+                .iter()
+                .all(|r| (p - r.center).norm() > r.radius + ROVER_RADIUS + 0.1);
+            if inside && clear {
+                self.object = p;
+                return;
+            }
         }
     }
 
@@ -363,7 +467,7 @@ impl RoverPlant<'_> {
     pub fn observe_pure(&self) -> Vec<u32> {
         let band = BAND_DEG.to_radians();
         let goal_dist = u32::from((self.pos - self.world.goal).norm() > REACH);
-        let obj_dist = u32::from(!self.carrying && (self.pos - self.world.object).norm() > REACH);
+        let obj_dist = u32::from(!self.carrying && (self.pos - self.object).norm() > REACH);
         let (gh, oh) = if self.carrying {
             // At the goal its bearing reads 0, as the object's does in reach.
             let gh = if goal_dist == 0 {
@@ -407,7 +511,17 @@ impl Plant for RoverPlant<'_> {
         // of the abstract state, so that one tick changes as few sensors as
         // the world allows (the paper's "until at least one sensor changes").
         const SUB: u32 = 8;
-        let act = self.actions[action.idx()];
+        self.ticks += 1;
+        let act = match self.actions[action.idx()] {
+            Act::TurnRight if self.faulty(FaultKind::ReverseTurn) => Act::TurnLeft,
+            Act::TurnLeft if self.faulty(FaultKind::ReverseTurn) => Act::TurnRight,
+            a => a,
+        };
+        let step = if self.faulty(FaultKind::SlowDrive) {
+            STEP / 2.0
+        } else {
+            STEP
+        };
         if matches!(act, Act::TurnRight | Act::TurnLeft | Act::Forward | Act::Backward) {
             let before = self.observe();
             let mut changed: Option<Vec<u32>> = None;
@@ -420,7 +534,7 @@ impl Plant for RoverPlant<'_> {
                         self.turn_to_first_change(sign * turn, changed.as_ref().unwrap_or(&before));
                         false
                     }
-                    Act::Forward => self.drive(STEP / f64::from(SUB)),
+                    Act::Forward => self.drive(step / f64::from(SUB)),
                     _ => self.drive(-STEP / f64::from(SUB)),
                 };
                 if hit {
@@ -443,8 +557,12 @@ impl Plant for RoverPlant<'_> {
         match act {
             Act::TurnRight | Act::TurnLeft | Act::Forward | Act::Backward => {}
             Act::PickUp => {
-                if !self.carrying && (self.pos - self.world.object).norm() <= REACH {
-                    self.carrying = true;
+                if !self.carrying && (self.pos - self.object).norm() <= REACH {
+                    if self.faulty(FaultKind::FlakyPickup) && self.fault_rng.chance(1, 2) {
+                        self.knock_object();
+                    } else {
+                        self.carrying = true;
+                    }
                     self.replan();
                 }
             }

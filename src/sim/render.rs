@@ -92,6 +92,18 @@ pub fn svg(model: &Model, ran: &Ran, world: &World, log: &Log, title: &str) -> S
             h - p.y * scale - 9.0
         )
     };
+    for (k, p) in log.adapted.iter().enumerate() {
+        out.push_str(&format!(
+            "<rect x=\"{:.1}\" y=\"{:.1}\" width=\"12\" height=\"12\" fill=\"#8e44ad\" stroke=\"#000\" transform=\"rotate(45 {:.1} {:.1})\"/><text x=\"{:.1}\" y=\"{:.1}\">adapted ({})</text>\n",
+            p.x * scale - 6.0,
+            h - p.y * scale - 6.0,
+            p.x * scale,
+            h - p.y * scale,
+            p.x * scale + 10.0,
+            h - p.y * scale + 16.0,
+            k + 1
+        ));
+    }
     out.push_str(&marker(world.start, "#ffffff", "start"));
     out.push_str(&marker(world.object, "#f1c40f", "object"));
     out.push_str(&marker(world.goal, "#27ae60", "goal (lander)"));
@@ -117,6 +129,12 @@ pub fn svg(model: &Model, ran: &Ran, world: &World, log: &Log, title: &str) -> S
         "<text x=\"{lx:.0}\" y=\"{ly:.0}\">grey: known rock; dashed: unknown rock</text>\n<text x=\"{lx:.0}\" y=\"{:.0}\">red x: contact; blue dashes: planned path</text>\n",
         ly + 16.0
     ));
+    if !log.adapted.is_empty() {
+        out.push_str(&format!(
+            "<text x=\"{lx:.0}\" y=\"{:.0}\">purple diamond: relearned and recompiled (colours: the first network)</text>\n",
+            ly + 32.0
+        ));
+    }
     let _ = model;
     out.push_str("</svg>\n");
     out
