@@ -36,6 +36,10 @@ pub struct AdaptOptions {
     /// motions, 5 for actions that act at once.
     pub hold_ticks: u32,
     pub hold_ticks_instant: u32,
+    /// Ticks an action may run without any change, where its rules predict
+    /// one, before that counts as a contradiction. Default 600 (twice the
+    /// longest a turn or a drive to a threshold takes in the simulator).
+    pub stall_ticks: u64,
     /// Ticks each other action is held between two tries of the action
     /// being relearned. Default 6.
     pub nudge_ticks: u32,
@@ -54,6 +58,7 @@ impl Default for AdaptOptions {
             hold_ticks: 300,
             hold_ticks_instant: 5,
             nudge_ticks: 6,
+            stall_ticks: 600,
             max_adaptations: 4,
             seed: 1,
             compile: adapt_compile_options(),
@@ -213,6 +218,7 @@ pub fn run_adaptive(
     let mut switches = 0;
     let mut last_behaviour: Option<usize> = None;
     let mut started: Option<(u64, ActionId)> = None;
+    let mut started_tick = 0u64;
     let mut contradictions: BTreeMap<ActionId, u32> = BTreeMap::new();
     let mut history: BTreeMap<ActionId, Vec<Sample>> = BTreeMap::new();
     let mut rng = Rng::new(opts.seed ^ 0xada9);
@@ -261,6 +267,28 @@ pub fn run_adaptive(
                     }
                 }
                 started = None;
+            } else if tick - started_tick >= opts.stall_ticks
+                && !model.action_successors(a, from, |t| space.get(t)).is_empty()
+            {
+                // The action runs and runs, and nothing changes, where the
+                // rules say something must: that contradicts them too.
+                let name = model.action(a).name.clone();
+                *monitor.per_action.entry(name.clone()).or_insert(0) += 1;
+                monitor.unpredicted.push(crate::exec::Unpredicted {
+                    tick,
+                    action: name,
+                    from,
+                    to: from,
+                });
+                if contradictions.get(&a).copied().unwrap_or(0) == 0 {
+                    history.entry(a).or_default().clear();
+                }
+                let n = contradictions.entry(a).or_insert(0);
+                *n += 1;
+                if *n >= opts.alarm_after && (adaptations.len() as u32) < opts.max_adaptations {
+                    alarm = Some((a, from));
+                }
+                started_tick = tick;
             }
         }
         if model.goal.eval(&digits) {
@@ -300,88 +328,24 @@ pub fn run_adaptive(
                 .flat_map(|&t| rules_text(&model, t).into_iter().map(move |r| (t, r)))
                 .map(|(t, r)| format!("{}: {r}", model.action(t).name))
                 .collect();
-            let mut samples: BTreeMap<ActionId, Vec<Sample>> = targets
-                .iter()
-                .map(|&t| (t, history.get(&t).cloned().unwrap_or_default()))
-                .collect();
             let t0 = tick;
-            let n_actions = model.actions.len() as u64;
-            // Local exploration: each relearned action in turn, held until a
-            // change, alternating with a random other action held only a few
-            // ticks to move the state a little (so the rover stays near).
-            for k in 0..2 * opts.explore_samples * targets.len() as u64 {
-                let trying = k % 2 == 0;
-                let act = if trying {
-                    targets[(k / 2) as usize % targets.len()]
-                } else {
-                    ActionId(rng.below(n_actions) as u32)
-                };
-                let hold = if !trying {
-                    opts.nudge_ticks
-                } else if matches!(
-                    model.action(act).name.as_str(),
-                    "pick_up" | "write_obstacle" | "plan_path"
-                ) {
-                    opts.hold_ticks_instant
-                } else {
-                    opts.hold_ticks
-                };
-                let from = model.encode(&plant.observe());
-                let mut to = from;
-                for _ in 0..hold {
-                    if tick >= max_ticks {
-                        break;
-                    }
-                    plant.apply(act);
-                    tick += 1;
-                    to = model.encode(&plant.observe());
-                    if to != from {
-                        break;
-                    }
-                }
-                if let Some(v) = samples.get_mut(&act) {
-                    v.push(Sample { action: act, from, to });
-                }
-            }
-            // Few samples: keep every rule, and ask for more evidence before
-            // the data may refute a generalisation.
-            let tuning = Tuning {
-                min_support: 1,
-                min_evidence: 6.0,
-                ..Tuning::default()
-            };
-            let mut new_model = model.clone();
-            let mut n_samples = 0;
-            for &t in &targets {
-                let data = &samples[&t];
-                n_samples += data.len() as u64;
-                let designer: Vec<_> = model
-                    .action(t)
-                    .rules
-                    .iter()
-                    .filter(|r| r.origin != Origin::Action)
-                    .cloned()
-                    .collect();
-                let la = learn::learn_action(&model, t, data, &designer, &tuning);
-                let old_rules: Vec<_> = model
-                    .action(t)
-                    .rules
-                    .iter()
-                    .filter(|r| r.origin == Origin::Action)
-                    .cloned()
-                    .collect();
-                let kept = unrefuted(&model, &old_rules, data, tuning.min_evidence);
-                new_model = learn::with_rules(&new_model, std::slice::from_ref(&la));
-                // Old rules the data does not refute stay, after the learned ones.
-                let rules = &mut new_model.actions[t.idx()].rules;
-                let n_learned = rules.iter().filter(|r| r.origin == Origin::Action).count();
-                for (k, r) in kept.into_iter().enumerate() {
-                    rules.insert(n_learned + k, r);
-                }
-            }
+            let (mut new_model, mut n_samples) =
+                relearn(&model, plant, &targets, &history, opts, &mut rng, &mut tick, max_ticks);
             let started_compile = Instant::now();
-            let result = recompile(&new_model, &ran, &opts.compile);
-            let compile_ms = started_compile.elapsed().as_secs_f64() * 1000.0;
+            let mut result = recompile(&new_model, &ran, &opts.compile);
+            let mut compile_ms = started_compile.elapsed().as_secs_f64() * 1000.0;
+            // Before concluding that no network exists, relearn every action
+            // where the rover stands: the ones the network never used may
+            // have changed too.
+            if matches!(result, Err(Failure::NoPolicy { .. })) {
+                targets = (0..model.actions.len()).map(|i| ActionId(i as u32)).collect();
+                let (m, n) = relearn(&model, plant, &targets, &history, opts, &mut rng, &mut tick, max_ticks);
+                new_model = m;
+                n_samples += n;
+                let started_compile = Instant::now();
+                result = recompile(&new_model, &ran, &opts.compile);
+                compile_ms += started_compile.elapsed().as_secs_f64() * 1000.0;
+            }
             let mut event = Adaptation {
                 tick: t0,
                 action: targets
@@ -473,7 +437,10 @@ pub fn run_adaptive(
         let action = ran.behaviours[b].action;
         match started {
             Some((_, a)) if a == action => {}
-            _ => started = Some((state, action)),
+            _ => {
+                started = Some((state, action));
+                started_tick = tick;
+            }
         }
         plant.apply(action);
         tick += 1;
@@ -489,4 +456,214 @@ pub fn run_adaptive(
         model,
         ran,
     )
+}
+
+/// Relearns `targets` by local exploration on `plant` (the mission's
+/// transitions of each since its first contradiction, in `history`, come
+/// first), and returns the model with their new rules and the number of
+/// samples used. `tick` counts the exploration's ticks.
+#[allow(clippy::too_many_arguments)]
+fn relearn(
+    model: &Model,
+    plant: &mut dyn Plant,
+    targets: &[ActionId],
+    history: &BTreeMap<ActionId, Vec<Sample>>,
+    opts: &AdaptOptions,
+    rng: &mut Rng,
+    tick: &mut u64,
+    max_ticks: u64,
+) -> (Model, u64) {
+    let mut samples: BTreeMap<ActionId, Vec<Sample>> = targets
+        .iter()
+        .map(|&t| (t, history.get(&t).cloned().unwrap_or_default()))
+        .collect();
+    let n_actions = model.actions.len() as u64;
+    // Local exploration: each relearned action in turn, held until a
+    // change, alternating with a random other action held only a few
+    // ticks to move the state a little (so the rover stays near).
+    for k in 0..2 * opts.explore_samples * targets.len() as u64 {
+        let trying = k % 2 == 0;
+        let act = if trying {
+            targets[(k / 2) as usize % targets.len()]
+        } else {
+            ActionId(rng.below(n_actions) as u32)
+        };
+        let hold = if !trying {
+            opts.nudge_ticks
+        } else if matches!(
+            model.action(act).name.as_str(),
+            "pick_up" | "write_obstacle" | "plan_path"
+        ) {
+            opts.hold_ticks_instant
+        } else {
+            opts.hold_ticks
+        };
+        let from = model.encode(&plant.observe());
+        let mut to = from;
+        for _ in 0..hold {
+            if *tick >= max_ticks {
+                break;
+            }
+            plant.apply(act);
+            *tick += 1;
+            to = model.encode(&plant.observe());
+            if to != from {
+                break;
+            }
+        }
+        if let Some(v) = samples.get_mut(&act) {
+            v.push(Sample { action: act, from, to });
+        }
+    }
+    // Few samples: keep every rule, and ask for more evidence before
+    // the data may refute a generalisation.
+    let tuning = Tuning {
+        min_support: 1,
+        min_evidence: 6.0,
+        ..Tuning::default()
+    };
+    let mut new_model = model.clone();
+    let mut n_samples = 0;
+    for &t in targets {
+        let data = &samples[&t];
+        n_samples += data.len() as u64;
+        let designer: Vec<_> = model
+            .action(t)
+            .rules
+            .iter()
+            .filter(|r| r.origin != Origin::Action)
+            .cloned()
+            .collect();
+        let la = learn::learn_action(&model, t, data, &designer, &tuning);
+        let old_rules: Vec<_> = model
+            .action(t)
+            .rules
+            .iter()
+            .filter(|r| r.origin == Origin::Action)
+            .cloned()
+            .collect();
+        let kept = unrefuted(&model, &old_rules, data, tuning.min_evidence);
+        new_model = learn::with_rules(&new_model, std::slice::from_ref(&la));
+        // Old rules the data does not refute stay, after the learned ones.
+        let rules = &mut new_model.actions[t.idx()].rules;
+        let n_learned = rules.iter().filter(|r| r.origin == Origin::Action).count();
+        for (k, r) in kept.into_iter().enumerate() {
+            rules.insert(n_learned + k, r);
+        }
+    }
+    (new_model, n_samples)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::exec::SpecPlant;
+    use crate::spec::{check_text, CheckOptions};
+
+    const LIFT: &str = "spec lift
+sensor floor: 0..3
+goal floor = 3
+action up {
+  when floor = 0 then floor = 1
+  when floor = 1 then floor = 2
+  when floor = 2 then floor = 3
+}
+action down {
+  when floor = 3 then floor = 2
+  when floor = 2 then floor = 1
+  when floor = 1 then floor = 0
+}
+";
+
+    /// The lift's `up` and `down` swap after the first tick: the network
+    /// (up until floor 3) goes down and then stalls at floor 0; the rover
+    /// relearns `up` exactly (it now does what `down` did), finds no network
+    /// with the old `down`, relearns every action where it stands, and reaches
+    /// the goal with `down`.
+    #[test]
+    fn an_action_that_changes_mid_run_is_relearned_exactly_and_the_goal_is_reached() {
+        let model = check_text("lift.bnet", LIFT, &CheckOptions::default()).model.unwrap();
+        let up = model.action_by_name("up").unwrap();
+        let down = model.action_by_name("down").unwrap();
+        let ran = compile::compile(&model, &CompileOptions::default())
+            .ok()
+            .expect("the lift compiles")
+            .ran;
+        let space = model.space_set();
+        let start = 1;
+        let m = &model;
+        let sp = &space;
+        // After the first tick `up` and `down` swap.
+        let mut plant = SpecPlant::new(&model, start, 3, 0);
+        plant.misbehave = vec![
+            (
+                up,
+                Box::new(move |s: u64| m.action_successors(down, s, |t| sp.get(t)).first().copied()),
+            ),
+            (
+                down,
+                Box::new(move |s: u64| m.action_successors(up, s, |t| sp.get(t)).first().copied()),
+            ),
+        ];
+        plant.misbehave_from = 1;
+        let r = run_adaptive(&model, &ran, &mut plant, 20_000, &AdaptOptions::default(), false);
+        assert_eq!(r.run.outcome, Outcome::Success, "{:?}", r.adaptations);
+        assert!(!r.adaptations.is_empty());
+        // `up` is learned exactly: in every state it now does what `down` does.
+        for s in space.ones() {
+            assert_eq!(
+                r.model.action_successors(up, s, |t| space.get(t)),
+                model.action_successors(down, s, |t| space.get(t)),
+                "up in {}",
+                model.state_text(s)
+            );
+        }
+    }
+
+    #[test]
+    fn one_odd_reading_does_not_raise_the_alarm() {
+        let model = check_text("lift.bnet", LIFT, &CheckOptions::default()).model.unwrap();
+        let up = model.action_by_name("up").unwrap();
+        let ran = compile::compile(&model, &CompileOptions::default())
+            .ok()
+            .expect("the lift compiles")
+            .ran;
+        let m = &model;
+        let mut plant = SpecPlant::new(&model, 0, 3, 0);
+        // A single wrong transition: from floor 1, `up` once lands on 3.
+        let once = std::cell::Cell::new(true);
+        plant.misbehave = vec![(
+            up,
+            Box::new(move |s: u64| {
+                let mut d = Vec::new();
+                m.decode(s, &mut d);
+                if d[0] == 1 && once.replace(false) {
+                    Some(m.encode(&[3]))
+                } else {
+                    m.action_successors(up, s, |_| true).first().copied()
+                }
+            }),
+        )];
+        let r = run_adaptive(&model, &ran, &mut plant, 100, &AdaptOptions::default(), false);
+        assert_eq!(r.run.outcome, Outcome::Success);
+        assert_eq!(r.run.monitor.unpredicted.len(), 1);
+        assert!(r.adaptations.is_empty());
+    }
+
+    #[test]
+    fn a_fault_that_leaves_no_policy_stops_the_rover_with_the_reason() {
+        let model = check_text("lift.bnet", LIFT, &CheckOptions::default()).model.unwrap();
+        let up = model.action_by_name("up").unwrap();
+        let ran = compile::compile(&model, &CompileOptions::default())
+            .ok()
+            .expect("the lift compiles")
+            .ran;
+        let mut plant = SpecPlant::new(&model, 0, 3, 0);
+        // `up` now always falls back to floor 0.
+        plant.misbehave = vec![(up, Box::new(|s: u64| (s != 0).then_some(0)))];
+        plant.misbehave_from = 1;
+        let r = run_adaptive(&model, &ran, &mut plant, 2_000, &AdaptOptions::default(), false);
+        assert_eq!(r.run.outcome, Outcome::GaveUp, "{:?}", r.adaptations);
+        assert!(r.gave_up.unwrap().contains("no network exists"));
+    }
 }

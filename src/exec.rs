@@ -191,7 +191,10 @@ pub struct SpecPlant<'a> {
     rng: crate::gen::Rng,
     pub delay: u32,
     progress: u32,
-    pub misbehave: Option<(ActionId, Misbehaviour<'a>)>,
+    pub misbehave: Vec<(ActionId, Misbehaviour<'a>)>,
+    /// The misbehaviour starts at this many applied ticks (default 0).
+    pub misbehave_from: u64,
+    ticks: u64,
 }
 
 impl<'a> SpecPlant<'a> {
@@ -203,7 +206,9 @@ impl<'a> SpecPlant<'a> {
             rng: crate::gen::Rng::new(seed),
             delay,
             progress: 0,
-            misbehave: None,
+            misbehave: Vec::new(),
+            misbehave_from: 0,
+            ticks: 0,
         }
     }
 }
@@ -216,13 +221,14 @@ impl Plant for SpecPlant<'_> {
     }
 
     fn apply(&mut self, action: ActionId) {
+        self.ticks += 1;
         self.progress += 1;
         if self.progress <= self.delay {
             return;
         }
         self.progress = 0;
-        if let Some((a, f)) = &self.misbehave {
-            if *a == action {
+        for (a, f) in &self.misbehave {
+            if *a == action && self.ticks > self.misbehave_from {
                 if let Some(t) = f(self.state) {
                     self.state = t;
                 }
@@ -282,7 +288,7 @@ mod tests {
             model.encode(&d)
         };
         let mut plant = SpecPlant::new(&model, start, 1, 0);
-        plant.misbehave = Some((
+        plant.misbehave = vec![(
             mb,
             Box::new(move |s: u64| {
                 let mut d = Vec::new();
@@ -290,7 +296,7 @@ mod tests {
                 d[touch.idx()] = 6;
                 Some(m.encode(&d))
             }),
-        ));
+        )];
         let r = run(&model, &ran, &mut plant, 50, false);
         assert!(!r.monitor.unpredicted.is_empty());
         assert!(r.monitor.per_action.get("move_backward").is_some_and(|&n| n >= 1));

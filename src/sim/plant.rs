@@ -231,7 +231,8 @@ impl<'a> RoverPlant<'a> {
             object: world.object,
             fault: None,
             ticks: 0,
-            fault_rng: crate::gen::Rng::new(0xfa17),
+            // Each world its own flaky gripper, the same one every time.
+            fault_rng: crate::gen::Rng::new(world.object.x.to_bits() ^ world.object.y.to_bits().rotate_left(29)),
             sensors,
             actions,
             pos: world.start,
@@ -585,5 +586,31 @@ impl Plant for RoverPlant<'_> {
             }
         }
         self.log.trajectory.push((self.pos, None));
+    }
+}
+
+#[cfg(test)]
+mod fault_tests {
+    use super::*;
+
+    #[test]
+    fn faults_parse_as_kind_at_tick() {
+        assert_eq!(
+            "reverse-turn@300".parse::<Fault>(),
+            Ok(Fault {
+                kind: FaultKind::ReverseTurn,
+                tick: 300
+            })
+        );
+        let e = "wobble@3".parse::<Fault>().unwrap_err();
+        assert!(
+            e.contains("unknown fault `wobble`") && e.contains("flaky-pickup"),
+            "{e}"
+        );
+        assert!("slow-drive".parse::<Fault>().unwrap_err().contains("KIND@TICK"));
+        assert!("slow-drive@soon"
+            .parse::<Fault>()
+            .unwrap_err()
+            .contains("not a tick number"));
     }
 }
