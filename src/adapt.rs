@@ -41,8 +41,15 @@ pub struct AdaptOptions {
     /// longest a turn or a drive to a threshold takes in the simulator).
     pub stall_ticks: u64,
     /// Ticks each other action is held between two tries of the action
-    /// being relearned. Default 6.
+    /// being relearned (or until it changes the state). Default 20.
     pub nudge_ticks: u32,
+    /// The designer's higher-level actions: never relearned, and their
+    /// contradictions (a plan that cannot be made) raise no alarm. Default
+    /// `write_obstacle`, `plan_path`, as in the paper.
+    pub designer_actions: Vec<String>,
+    /// Actions that act at once, held `hold_ticks_instant` in exploration.
+    /// Default `pick_up`, `write_obstacle`, `plan_path`.
+    pub instant_actions: Vec<String>,
     /// Adaptations per run at most. Default 4.
     pub max_adaptations: u32,
     pub seed: u64,
@@ -57,8 +64,10 @@ impl Default for AdaptOptions {
             history: 400,
             hold_ticks: 300,
             hold_ticks_instant: 5,
-            nudge_ticks: 6,
+            nudge_ticks: 20,
             stall_ticks: 600,
+            designer_actions: vec!["write_obstacle".into(), "plan_path".into()],
+            instant_actions: vec!["pick_up".into(), "write_obstacle".into(), "plan_path".into()],
             max_adaptations: 4,
             seed: 1,
             compile: adapt_compile_options(),
@@ -244,7 +253,8 @@ pub fn run_adaptive(
             if from != state {
                 let before = monitor.unpredicted.len();
                 monitor.observe(&model, &space, tick, a, from, state);
-                let contradicted = monitor.unpredicted.len() > before;
+                let contradicted =
+                    monitor.unpredicted.len() > before && !opts.designer_actions.contains(&model.action(a).name);
                 let h = history.entry(a).or_default();
                 // What the action did before its first contradiction is
                 // what may have changed: relearning starts from there.
@@ -268,6 +278,7 @@ pub fn run_adaptive(
                 }
                 started = None;
             } else if tick - started_tick >= opts.stall_ticks
+                && !opts.designer_actions.contains(&model.action(a).name)
                 && !model.action_successors(a, from, |t| space.get(t)).is_empty()
             {
                 // The action runs and runs, and nothing changes, where the
@@ -338,7 +349,10 @@ pub fn run_adaptive(
             // where the rover stands: the ones the network never used may
             // have changed too.
             if matches!(result, Err(Failure::NoPolicy { .. })) {
-                targets = (0..model.actions.len()).map(|i| ActionId(i as u32)).collect();
+                targets = (0..model.actions.len())
+                    .map(|i| ActionId(i as u32))
+                    .filter(|&b| !opts.designer_actions.contains(&model.action(b).name))
+                    .collect();
                 let (m, n) = relearn(&model, plant, &targets, &history, opts, &mut rng, &mut tick, max_ticks);
                 new_model = m;
                 n_samples += n;

@@ -174,3 +174,91 @@ fn the_compiled_network_fetches_and_carries_on_a_fixed_world() {
     let b = ranc::sim::simulate(&model, &baseline, &w, 5_000, false).unwrap();
     assert_ne!(b.summary.outcome, ranc::exec::Outcome::Success);
 }
+
+fn adapt_runs(fault: Option<ranc::sim::plant::Fault>, n: u64) -> Vec<ranc::sim::SimRun> {
+    use rayon::prelude::*;
+    let model = rover_model();
+    let ran = ranc::compile::compile(&model, &Default::default())
+        .ok()
+        .expect("compiles")
+        .ran;
+    (1..=n)
+        .into_par_iter()
+        .map(|seed| {
+            let world = World::generate(seed, &Default::default());
+            let opts = ranc::sim::SimOptions {
+                max_ticks: ranc::sim::DEFAULT_MAX_TICKS,
+                keep_trace: false,
+                fault,
+                adapt: Some(ranc::adapt::AdaptOptions {
+                    seed,
+                    ..Default::default()
+                }),
+            };
+            ranc::sim::simulate_with(&model, &ran, &world, &opts).unwrap()
+        })
+        .collect()
+}
+
+/// The monitor's tolerance: one unpredicted transition is noise, so 1000
+/// fault-free missions raise no alarm (the simulator shows about one odd
+/// transition per thousand missions).
+#[test]
+fn no_alarm_over_1000_fault_free_runs() {
+    let runs = adapt_runs(None, 1000);
+    let alarms: Vec<String> = runs
+        .iter()
+        .flat_map(|r| {
+            r.adaptations
+                .iter()
+                .map(|a| format!("{} at {}: {}", a.action, a.tick, a.contradiction))
+        })
+        .collect();
+    assert!(alarms.is_empty(), "{alarms:#?}");
+    let ok = runs
+        .iter()
+        .filter(|r| r.summary.outcome == ranc::exec::Outcome::Success)
+        .count();
+    assert!(ok >= 980, "{ok}");
+}
+
+/// Driving at half speed changes no abstract transition: no alarm.
+#[test]
+fn no_alarm_when_only_the_speed_changes() {
+    let fault = "slow-drive@100".parse().ok();
+    let runs = adapt_runs(fault, 200);
+    assert_eq!(runs.iter().map(|r| r.adaptations.len()).sum::<usize>(), 0);
+}
+
+/// Reversed turns defeat the fixed network; with adaptation the rover
+/// relearns both turns, recompiles and gets there.
+#[test]
+fn reversed_turns_are_relearned_and_the_mission_completes() {
+    let model = rover_model();
+    let ran = ranc::compile::compile(&model, &Default::default())
+        .ok()
+        .expect("compiles")
+        .ran;
+    let fault = "reverse-turn@200".parse().ok();
+    let world = World::generate(2, &Default::default());
+    let mut opts = ranc::sim::SimOptions {
+        max_ticks: ranc::sim::DEFAULT_MAX_TICKS,
+        keep_trace: false,
+        fault,
+        adapt: None,
+    };
+    let fixed = ranc::sim::simulate_with(&model, &ran, &world, &opts).unwrap();
+    assert_ne!(fixed.summary.outcome, ranc::exec::Outcome::Success);
+    opts.adapt = Some(Default::default());
+    let adapted = ranc::sim::simulate_with(&model, &ran, &world, &opts).unwrap();
+    assert_eq!(
+        adapted.summary.outcome,
+        ranc::exec::Outcome::Success,
+        "{:?}",
+        adapted.adaptations
+    );
+    let a = &adapted.adaptations[0];
+    assert!(a.action.contains("turn_"), "{}", a.action);
+    assert!(!a.rules_before.is_empty() && !a.rules_after.is_empty());
+    assert!(!adapted.log.adapted.is_empty(), "the picture marks where it adapted");
+}
