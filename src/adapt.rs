@@ -548,7 +548,7 @@ fn relearn(
             .filter(|r| r.origin != Origin::Action)
             .cloned()
             .collect();
-        let la = learn::learn_action(&model, t, data, &designer, &tuning);
+        let la = learn::learn_action(model, t, data, &designer, &tuning);
         let old_rules: Vec<_> = model
             .action(t)
             .rules
@@ -556,7 +556,7 @@ fn relearn(
             .filter(|r| r.origin == Origin::Action)
             .cloned()
             .collect();
-        let kept = unrefuted(&model, &old_rules, data, tuning.min_evidence);
+        let kept = unrefuted(model, &old_rules, data, tuning.min_evidence);
         new_model = learn::with_rules(&new_model, std::slice::from_ref(&la));
         // Old rules the data does not refute stay, after the learned ones.
         let rules = &mut new_model.actions[t.idx()].rules;

@@ -419,3 +419,26 @@ fn learn_rejects_a_sensor_the_simulator_lacks() {
         "{err}"
     );
 }
+
+#[test]
+fn simulate_faults_are_checked_and_adaptation_is_logged() {
+    let (code, _, err) = ranc(&["simulate", "specs/rover.bnet", "--fault", "wobble@3"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("unknown fault `wobble`"), "{err}");
+    let (code, out, _) = ranc(&[
+        "simulate",
+        "specs/rover.bnet",
+        "--seed",
+        "1",
+        "--fault",
+        "flaky-pickup@0",
+        "--adapt",
+        "--json",
+    ]);
+    assert!(code == 0 || code == 1);
+    let v: serde_json::Value = serde_json::from_str(&out).expect("json");
+    assert!(
+        v["adaptations"].is_array() && v["summary"]["adaptations"].is_u64(),
+        "{out}"
+    );
+}
