@@ -104,76 +104,16 @@ pub struct Run {
     pub trace: Vec<Tick>,
 }
 
-/// Runs `ran` on `plant` until the goal, a stuck state, or `max_ticks`.
+/// Runs `ran` on `plant` until the goal, a stuck state, or `max_ticks`:
+/// the adaptive executor with adaptation and stall detection off, so that
+/// there is one executor loop.
 pub fn run(model: &Model, ran: &Ran, plant: &mut dyn Plant, max_ticks: u64, keep_trace: bool) -> Run {
-    let space = model.space_set();
-    let mut monitor = Monitor::default();
-    let mut trace = Vec::new();
-    let mut switches = 0;
-    let mut last_behaviour: Option<usize> = None;
-    // The state where the current action started, and the action.
-    let mut started: Option<(u64, ActionId)> = None;
-    for tick in 0..max_ticks {
-        let digits = plant.observe();
-        let state = model.encode(&digits);
-        if let Some((from, a)) = started {
-            if from != state {
-                monitor.observe(model, &space, tick, a, from, state);
-                started = None;
-            }
-        }
-        if model.goal.eval(&digits) {
-            if keep_trace {
-                trace.push(Tick {
-                    tick,
-                    state,
-                    behaviour: None,
-                });
-            }
-            return Run {
-                outcome: Outcome::Success,
-                ticks: tick,
-                switches,
-                monitor,
-                trace,
-            };
-        }
-        let Some(b) = ran.firing(&digits) else {
-            return Run {
-                outcome: Outcome::Stuck,
-                ticks: tick,
-                switches,
-                monitor,
-                trace,
-            };
-        };
-        if keep_trace {
-            trace.push(Tick {
-                tick,
-                state,
-                behaviour: Some(b),
-            });
-        }
-        if last_behaviour.is_some_and(|l| l != b) {
-            switches += 1;
-        }
-        last_behaviour = Some(b);
-        let action = ran.behaviours[b].action;
-        // A new action (or the first tick after a change) starts a new
-        // transition to monitor.
-        match started {
-            Some((_, a)) if a == action => {}
-            _ => started = Some((state, action)),
-        }
-        plant.apply(action);
-    }
-    Run {
-        outcome: Outcome::Timeout,
-        ticks: max_ticks,
-        switches,
-        monitor,
-        trace,
-    }
+    let opts = crate::adapt::AdaptOptions {
+        max_adaptations: 0,
+        stall_ticks: u64::MAX,
+        ..Default::default()
+    };
+    crate::adapt::run_adaptive(model, ran, plant, max_ticks, &opts, keep_trace).run
 }
 
 /// A replacement outcome for one action: the next state, or none to stay.
