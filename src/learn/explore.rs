@@ -215,34 +215,3 @@ pub fn explore_rover(
     samples.truncate(opts.samples as usize);
     Ok(samples)
 }
-
-/// Explores any plant made by `make(episode)`, sequentially.
-pub fn explore_plant<'p>(
-    model: &Model,
-    opts: &ExploreOptions,
-    make: &mut dyn FnMut(u64) -> Box<dyn Plant + 'p>,
-) -> Vec<Sample> {
-    let actions: Vec<ActionId> = opts
-        .actions
-        .clone()
-        .unwrap_or_else(|| (0..model.actions.len()).map(|i| ActionId(i as u32)).collect());
-    let len = opts.episode_len.max(1);
-    let mut rng = Rng::new(opts.seed);
-    let mut out = Vec::new();
-    let mut ep = 0;
-    while (out.len() as u64) < opts.samples && !actions.is_empty() {
-        let mut plant = make(ep);
-        episode(
-            model,
-            plant.as_mut(),
-            &actions,
-            len,
-            &|_| opts.hold_ticks,
-            &mut rng,
-            &mut out,
-        );
-        ep += 1;
-    }
-    out.truncate(opts.samples as usize);
-    out
-}

@@ -57,7 +57,8 @@ pub struct Tuning {
     /// samples where they apply are dropped: outcomes that rare depend on
     /// something the abstract state does not show (a wall behind the
     /// rover), and a network that waits for them can wait for ever.
-    /// Default 0.1; range 0 (keep everything) to 1.
+    /// Default 0 (off: on the rover, distance-closing rules have rates of
+    /// a few percent and are the ones that matter); range 0 to 1.
     pub min_rate: f64,
 }
 
