@@ -504,29 +504,17 @@ fn relearn(
         };
         let hold = if !trying {
             opts.nudge_ticks
-        } else if matches!(
-            model.action(act).name.as_str(),
-            "pick_up" | "write_obstacle" | "plan_path"
-        ) {
+        } else if opts.instant_actions.contains(&model.action(act).name) {
             opts.hold_ticks_instant
         } else {
             opts.hold_ticks
         };
-        let from = model.encode(&plant.observe());
-        let mut to = from;
-        for _ in 0..hold {
-            if *tick >= max_ticks {
-                break;
-            }
-            plant.apply(act);
-            *tick += 1;
-            to = model.encode(&plant.observe());
-            if to != from {
-                break;
-            }
-        }
+        // Never past the run's tick budget.
+        let hold = hold.min(max_ticks.saturating_sub(*tick).min(u64::from(u32::MAX)) as u32);
+        let (sample, used) = learn::explore::sample_once(model, plant, act, hold);
+        *tick += u64::from(used);
         if let Some(v) = samples.get_mut(&act) {
-            v.push(Sample { action: act, from, to });
+            v.push(sample);
         }
     }
     // Few samples: keep every rule, and ask for more evidence before

@@ -47,18 +47,20 @@ impl Default for ExploreOptions {
 pub const DEFAULT_SAMPLES: u64 = 40_000;
 
 /// One action, continued until the abstract state changes or `hold` ticks
-/// pass. Returns the sample.
-pub fn sample_once(model: &Model, plant: &mut dyn Plant, action: ActionId, hold: u32) -> Sample {
+/// pass. Returns the sample and the ticks it took.
+pub fn sample_once(model: &Model, plant: &mut dyn Plant, action: ActionId, hold: u32) -> (Sample, u32) {
     let from = model.encode(&plant.observe());
     let mut to = from;
-    for _ in 0..hold {
+    let mut ticks = 0;
+    while ticks < hold {
         plant.apply(action);
+        ticks += 1;
         to = model.encode(&plant.observe());
         if to != from {
             break;
         }
     }
-    Sample { action, from, to }
+    (Sample { action, from, to }, ticks)
 }
 
 /// A random walk of `len` actions on any plant.
@@ -73,7 +75,7 @@ pub fn episode(
 ) {
     for _ in 0..len {
         let a = actions[rng.below(actions.len() as u64) as usize];
-        out.push(sample_once(model, plant, a, hold(a)));
+        out.push(sample_once(model, plant, a, hold(a)).0);
     }
 }
 

@@ -320,7 +320,7 @@ action leave
         for a in 0..3 {
             for k in 0..12 {
                 let mut plant = SpecPlant::new(&truth, s, rng.next_u64() ^ k, 0);
-                samples.push(explore::sample_once(&truth, &mut plant, ActionId(a), 3));
+                samples.push(explore::sample_once(&truth, &mut plant, ActionId(a), 3).0);
             }
         }
     }
