@@ -28,7 +28,7 @@ fn bench(c: &mut Criterion) {
         .expect("checks");
     for (label, bound) in [("bound", true), ("no-bound", false)] {
         g.bench_with_input(BenchmarkId::new(format!("rover/{label}"), 2592), &bound, |b, &bound| {
-            b.iter(|| compile(&model, &options(bound)).ok().expect("compiles"))
+            b.iter(|| compile(&model, &options(bound)).expect("compiles"))
         });
     }
     // The fair chain is left out: from 6 sensors on, no network of the
@@ -42,7 +42,7 @@ fn bench(c: &mut Criterion) {
             for (label, bound) in [("bound", true), ("no-bound", false)] {
                 let id = BenchmarkId::new(format!("chain-{variant:?}/{label}").to_lowercase(), 1u64 << n);
                 g.bench_with_input(id, &bound, |b, &bound| {
-                    b.iter(|| compile(&model, &options(bound)).ok().expect("compiles"))
+                    b.iter(|| compile(&model, &options(bound)).expect("compiles"))
                 });
             }
         }

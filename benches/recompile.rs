@@ -22,7 +22,7 @@ fn bench(c: &mut Criterion) {
         .warm_up_time(Duration::from_secs(1));
     let rover = std::fs::read_to_string("specs/rover.bnet").expect("rover spec");
     let base = model(&rover);
-    let old = compile(&base, &CompileOptions::default()).ok().expect("compiles").ran;
+    let old = compile(&base, &CompileOptions::default()).expect("compiles").ran;
     // pick_up relearned under flaky-pickup: it may knock the object away.
     let flaky = model(&rover.replace(
         "action pick_up {",
@@ -36,10 +36,10 @@ fn bench(c: &mut Criterion) {
     let reversed = model(&format!("{}{}{}", &rover[..tr], left_rules, &rover[tl..]));
     for (label, m) in [("pick_up-relearned", &flaky), ("turn_right-relearned", &reversed)] {
         g.bench_with_input(BenchmarkId::new("incremental", label), m, |b, m| {
-            b.iter(|| recompile(m, &old, &CompileOptions::default()).ok().expect("compiles"))
+            b.iter(|| recompile(m, &old, &CompileOptions::default()).expect("compiles"))
         });
         g.bench_with_input(BenchmarkId::new("scratch", label), m, |b, m| {
-            b.iter(|| compile(m, &CompileOptions::default()).ok().expect("compiles"))
+            b.iter(|| compile(m, &CompileOptions::default()).expect("compiles"))
         });
     }
     g.finish();

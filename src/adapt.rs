@@ -11,12 +11,12 @@
 //! uses.
 
 use crate::compile::{self, CompileOptions, Failure};
-use crate::exec::{Monitor, Outcome, Plant, Run, Tick};
-use crate::gen::Rng;
+use crate::exec::{self, Context, Decision, Event, Plant, Run, Supervisor};
 use crate::learn::{self, Sample, Tuning};
 use crate::model::{ActionId, Model, Origin};
 use crate::ran::Ran;
-use crate::verify::{self, VerifyOptions};
+use crate::rng::Rng;
+use crate::verify::{self, Verdict, VerifyOptions};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::time::Instant;
@@ -45,11 +45,10 @@ pub struct AdaptOptions {
     pub nudge_ticks: u32,
     /// The designer's higher-level actions: never relearned, and their
     /// contradictions (a plan that cannot be made) raise no alarm. Default
-    /// `write_obstacle`, `plan_path`, as in the paper.
+    /// none; the rover's are `sim::DESIGNER_ACTIONS` (`write_obstacle`,
+    /// `plan_path`, as in the paper). Which actions act at once (held
+    /// `hold_ticks_instant`) the plant says ([`Plant::is_instant`]).
     pub designer_actions: Vec<String>,
-    /// Actions that act at once, held `hold_ticks_instant` in exploration.
-    /// Default `pick_up`, `write_obstacle`, `plan_path`.
-    pub instant_actions: Vec<String>,
     /// Adaptations per run at most. Default 4.
     pub max_adaptations: u32,
     pub seed: u64,
@@ -66,8 +65,7 @@ impl Default for AdaptOptions {
             hold_ticks_instant: 5,
             nudge_ticks: 20,
             stall_ticks: 600,
-            designer_actions: vec!["write_obstacle".into(), "plan_path".into()],
-            instant_actions: vec!["pick_up".into(), "write_obstacle".into(), "plan_path".into()],
+            designer_actions: Vec::new(),
             max_adaptations: 4,
             seed: 1,
             compile: adapt_compile_options(),
@@ -137,15 +135,27 @@ pub struct Adaptation {
     pub compile_ms: f64,
     /// The old network still verified against the new rules and was kept.
     pub reused_network: bool,
-    /// The new network's verdict, or why there is none.
-    pub verdict: String,
+    /// The new network's verdict, when there is one.
+    pub verdict: Option<Verdict>,
+    /// Why there is no new network (the old one was kept, or the robot
+    /// stopped), in the compiler's words.
+    pub note: Option<String>,
+}
+
+impl Adaptation {
+    /// The verdict, or why there is none.
+    pub fn outcome_text(&self) -> String {
+        match (&self.verdict, &self.note) {
+            (Some(v), _) => v.as_str().to_string(),
+            (None, Some(n)) => n.clone(),
+            (None, None) => "none".to_string(),
+        }
+    }
 }
 
 pub struct AdaptiveRun {
     pub run: Run,
     pub adaptations: Vec<Adaptation>,
-    /// Why the rover stopped, when no network exists any more.
-    pub gave_up: Option<String>,
     /// The model and network in use at the end.
     pub model: Model,
     pub ran: Ran,
@@ -155,7 +165,7 @@ pub struct AdaptiveRun {
 pub struct Recompiled {
     pub ran: Ran,
     pub reused: bool,
-    pub verdict: String,
+    pub verdict: Verdict,
 }
 
 /// Recompiles after rules changed, reusing the old network when it still
@@ -167,30 +177,16 @@ pub fn recompile(model: &Model, old: &Ran, opts: &CompileOptions) -> Result<Reco
             return Ok(Recompiled {
                 ran: old.clone(),
                 reused: true,
-                verdict: report.verdict.as_str().to_string(),
+                verdict: report.verdict,
             });
         }
     }
     let c = compile::compile(model, opts)?;
     Ok(Recompiled {
-        verdict: c.report.verdict.as_str().to_string(),
+        verdict: c.report.verdict,
         ran: c.ran,
         reused: false,
     })
-}
-
-/// The compiler's explanation of a failure, in one line.
-pub fn failure_text(f: &Failure) -> String {
-    match f {
-        Failure::NoPolicy { n_states, region } => format!(
-            "no network exists: from {n_states} states no policy keeps the goal reachable (from: {})",
-            region.join("; ")
-        ),
-        Failure::NoNetworkInSpace { detail, .. } => format!("no network found in the search space: {detail}"),
-        Failure::Stopped { reason, .. } => format!("the search stopped ({reason:?}) before any network was found"),
-        Failure::Verify(r) => format!("the verifier stopped: {r:?}"),
-        Failure::Unsupported(m) => m.clone(),
-    }
 }
 
 fn rules_text(model: &Model, a: ActionId) -> Vec<String> {
@@ -209,7 +205,181 @@ fn rules_text(model: &Model, a: ActionId) -> Vec<String> {
         .collect()
 }
 
-/// Runs `ran` on `plant` like [`crate::exec::run`], adapting on alarms.
+/// The rules of each target, as `action: when ... then ...` lines.
+fn rules_of(model: &Model, targets: &[ActionId]) -> Vec<String> {
+    targets
+        .iter()
+        .flat_map(|&t| rules_text(model, t).into_iter().map(move |r| (t, r)))
+        .map(|(t, r)| format!("{}: {r}", model.action(t).name))
+        .collect()
+}
+
+/// Run-time adaptation as a supervisor of the executor's one loop
+/// ([`exec::run_supervised`]): it counts contradictions per action, keeps
+/// each action's transitions since its first contradiction, and on an alarm
+/// relearns, recompiles and switches the network, or stops the robot.
+pub struct Adapter {
+    opts: AdaptOptions,
+    contradictions: BTreeMap<ActionId, u32>,
+    history: BTreeMap<ActionId, Vec<Sample>>,
+    rng: Rng,
+    /// The adaptations so far.
+    pub log: Vec<Adaptation>,
+    /// The model the last adaptation produced (also when it gave up).
+    pub model: Option<Model>,
+}
+
+impl Adapter {
+    pub fn new(opts: &AdaptOptions) -> Adapter {
+        Adapter {
+            opts: opts.clone(),
+            contradictions: BTreeMap::new(),
+            history: BTreeMap::new(),
+            rng: Rng::new(opts.seed ^ 0xada9),
+            log: Vec::new(),
+            model: None,
+        }
+    }
+
+    fn is_designer(&self, model: &Model, a: ActionId) -> bool {
+        self.opts.designer_actions.contains(&model.action(a).name)
+    }
+
+    /// Counts a contradiction of `a`; whether it raises the alarm.
+    fn contradicted(&mut self, a: ActionId) -> bool {
+        let n = self.contradictions.entry(a).or_insert(0);
+        *n += 1;
+        *n >= self.opts.alarm_after && (self.log.len() as u32) < self.opts.max_adaptations
+    }
+
+    /// Stops, relearns where the robot stands, recompiles, and says what
+    /// to run next.
+    fn adapt(&mut self, cx: &mut Context<'_>, a: ActionId, ev: &Event) -> Decision {
+        let model = cx.model;
+        // The alarmed action, and every other action contradicted since the
+        // last adaptation (a fault seldom touches one action alone: a
+        // reversed drive reverses both turns).
+        let mut targets = vec![a];
+        targets.extend(
+            self.contradictions
+                .iter()
+                .filter(|(b, n)| **b != a && **n > 0)
+                .map(|(b, _)| *b),
+        );
+        let rules_before = rules_of(model, &targets);
+        let t0 = cx.tick;
+        let (mut new_model, mut n_samples) = self.relearn(cx, &targets);
+        let started_compile = Instant::now();
+        let mut result = recompile(&new_model, cx.ran, &self.opts.compile);
+        let mut compile_ms = started_compile.elapsed().as_secs_f64() * 1000.0;
+        // Before concluding that no network exists, relearn every action
+        // where the robot stands: the ones the network never used may have
+        // changed too.
+        if matches!(result, Err(Failure::NoPolicy { .. })) {
+            targets = (0..model.actions.len())
+                .map(|i| ActionId(i as u32))
+                .filter(|&b| !self.is_designer(model, b))
+                .collect();
+            let (m, n) = self.relearn(cx, &targets);
+            new_model = m;
+            n_samples += n;
+            let started_compile = Instant::now();
+            result = recompile(&new_model, cx.ran, &self.opts.compile);
+            compile_ms += started_compile.elapsed().as_secs_f64() * 1000.0;
+        }
+        let mut event = Adaptation {
+            tick: t0,
+            action: targets
+                .iter()
+                .map(|&t| model.action(t).name.clone())
+                .collect::<Vec<_>>()
+                .join(", "),
+            contradiction: format!("{} -> {}", model.state_text(ev.from), model.state_text(ev.to)),
+            rules_before,
+            rules_after: rules_of(&new_model, &targets),
+            samples: n_samples,
+            exploration_ticks: cx.tick - t0,
+            compile_ms,
+            reused_network: false,
+            verdict: None,
+            note: None,
+        };
+        self.contradictions.clear();
+        self.history.clear();
+        let decision = match result {
+            Ok(r) => {
+                event.reused_network = r.reused;
+                event.verdict = Some(r.verdict);
+                Decision::Switch {
+                    model: Box::new(new_model.clone()),
+                    ran: Some(r.ran),
+                }
+            }
+            // A budget, not the world: keep the old network, with the new
+            // rules, and let more data try again later.
+            Err(f) if !matches!(f, Failure::NoPolicy { .. }) => {
+                event.note = Some(format!("kept the old network: {}", f.one_line()));
+                Decision::Switch {
+                    model: Box::new(new_model.clone()),
+                    ran: None,
+                }
+            }
+            Err(f) => {
+                let why = f.one_line();
+                event.note = Some(why.clone());
+                Decision::Stop(why)
+            }
+        };
+        self.log.push(event);
+        self.model = Some(new_model);
+        decision
+    }
+}
+
+impl Supervisor for Adapter {
+    fn stall_ticks(&self, model: &Model, action: ActionId) -> Option<u64> {
+        (!self.is_designer(model, action)).then_some(self.opts.stall_ticks)
+    }
+
+    fn on_transition(&mut self, cx: &mut Context<'_>, ev: &Event) -> Decision {
+        let a = ev.action;
+        let contradicted = ev.unpredicted && !self.is_designer(cx.model, a);
+        let first = self.contradictions.get(&a).copied().unwrap_or(0) == 0;
+        let h = self.history.entry(a).or_default();
+        // What the action did before its first contradiction is what may
+        // have changed: relearning starts from there.
+        if contradicted && first {
+            h.clear();
+        }
+        h.push(Sample {
+            action: a,
+            from: ev.from,
+            to: ev.to,
+        });
+        if h.len() > self.opts.history {
+            h.remove(0);
+        }
+        if contradicted && self.contradicted(a) {
+            return self.adapt(cx, a, ev);
+        }
+        Decision::Continue
+    }
+
+    /// The action runs and runs, and nothing changes, where the rules say
+    /// something must: that contradicts them too.
+    fn on_stall(&mut self, cx: &mut Context<'_>, ev: &Event) -> Decision {
+        let a = ev.action;
+        if self.contradictions.get(&a).copied().unwrap_or(0) == 0 {
+            self.history.entry(a).or_default().clear();
+        }
+        if self.contradicted(a) {
+            return self.adapt(cx, a, ev);
+        }
+        Decision::Continue
+    }
+}
+
+/// Runs `ran` on `plant` like [`exec::run`], adapting on alarms.
 pub fn run_adaptive(
     model: &Model,
     ran: &Ran,
@@ -218,348 +388,97 @@ pub fn run_adaptive(
     opts: &AdaptOptions,
     keep_trace: bool,
 ) -> AdaptiveRun {
-    let mut model = model.clone();
-    let mut ran = ran.clone();
-    let mut space = model.space_set();
-    let mut monitor = Monitor::default();
-    let mut trace = Vec::new();
-    let mut adaptations = Vec::new();
-    let mut switches = 0;
-    let mut last_behaviour: Option<usize> = None;
-    let mut started: Option<(u64, ActionId)> = None;
-    let mut started_tick = 0u64;
-    let mut contradictions: BTreeMap<ActionId, u32> = BTreeMap::new();
-    let mut history: BTreeMap<ActionId, Vec<Sample>> = BTreeMap::new();
-    let mut rng = Rng::new(opts.seed ^ 0xada9);
-    let mut tick = 0u64;
-    let finish = |outcome, tick, switches, monitor, trace, adaptations, gave_up, model, ran| AdaptiveRun {
-        run: Run {
-            outcome,
-            ticks: tick,
-            switches,
-            monitor,
-            trace,
-        },
-        adaptations,
-        gave_up,
-        model,
-        ran,
-    };
-    while tick < max_ticks {
-        let digits = plant.observe();
-        let state = model.encode(&digits);
-        let mut alarm: Option<(ActionId, u64)> = None;
-        if let Some((from, a)) = started {
-            if from != state {
-                let before = monitor.unpredicted.len();
-                monitor.observe(&model, &space, tick, a, from, state);
-                let contradicted =
-                    monitor.unpredicted.len() > before && !opts.designer_actions.contains(&model.action(a).name);
-                let h = history.entry(a).or_default();
-                // What the action did before its first contradiction is
-                // what may have changed: relearning starts from there.
-                if contradicted && contradictions.get(&a).copied().unwrap_or(0) == 0 {
-                    h.clear();
-                }
-                h.push(Sample {
-                    action: a,
-                    from,
-                    to: state,
-                });
-                if h.len() > opts.history {
-                    h.remove(0);
-                }
-                if contradicted {
-                    let n = contradictions.entry(a).or_insert(0);
-                    *n += 1;
-                    if *n >= opts.alarm_after && (adaptations.len() as u32) < opts.max_adaptations {
-                        alarm = Some((a, from));
-                    }
-                }
-                started = None;
-            } else if tick - started_tick >= opts.stall_ticks
-                && !opts.designer_actions.contains(&model.action(a).name)
-                && !model.action_successors(a, from, |t| space.get(t)).is_empty()
-            {
-                // The action runs and runs, and nothing changes, where the
-                // rules say something must: that contradicts them too.
-                let name = model.action(a).name.clone();
-                *monitor.per_action.entry(name.clone()).or_insert(0) += 1;
-                monitor.unpredicted.push(crate::exec::Unpredicted {
-                    tick,
-                    action: name,
-                    from,
-                    to: from,
-                });
-                if contradictions.get(&a).copied().unwrap_or(0) == 0 {
-                    history.entry(a).or_default().clear();
-                }
-                let n = contradictions.entry(a).or_insert(0);
-                *n += 1;
-                if *n >= opts.alarm_after && (adaptations.len() as u32) < opts.max_adaptations {
-                    alarm = Some((a, from));
-                }
-                started_tick = tick;
-            }
-        }
-        if model.goal.eval(&digits) {
-            if keep_trace {
-                trace.push(Tick {
-                    tick,
-                    state,
-                    behaviour: None,
-                });
-            }
-            return finish(
-                Outcome::Success,
-                tick,
-                switches,
-                monitor,
-                trace,
-                adaptations,
-                None,
-                model,
-                ran,
-            );
-        }
-        if let Some((a, from)) = alarm {
-            // Stop, relearn `a` where the rover stands, recompile.
-            // The alarmed action, and every other action contradicted since
-            // the last adaptation (a fault seldom touches one action alone:
-            // a reversed drive reverses both turns).
-            let mut targets = vec![a];
-            targets.extend(
-                contradictions
-                    .iter()
-                    .filter(|(b, n)| **b != a && **n > 0)
-                    .map(|(b, _)| *b),
-            );
-            let rules_before: Vec<String> = targets
-                .iter()
-                .flat_map(|&t| rules_text(&model, t).into_iter().map(move |r| (t, r)))
-                .map(|(t, r)| format!("{}: {r}", model.action(t).name))
-                .collect();
-            let t0 = tick;
-            let (mut new_model, mut n_samples) =
-                relearn(&model, plant, &targets, &history, opts, &mut rng, &mut tick, max_ticks);
-            let started_compile = Instant::now();
-            let mut result = recompile(&new_model, &ran, &opts.compile);
-            let mut compile_ms = started_compile.elapsed().as_secs_f64() * 1000.0;
-            // Before concluding that no network exists, relearn every action
-            // where the rover stands: the ones the network never used may
-            // have changed too.
-            if matches!(result, Err(Failure::NoPolicy { .. })) {
-                targets = (0..model.actions.len())
-                    .map(|i| ActionId(i as u32))
-                    .filter(|&b| !opts.designer_actions.contains(&model.action(b).name))
-                    .collect();
-                let (m, n) = relearn(&model, plant, &targets, &history, opts, &mut rng, &mut tick, max_ticks);
-                new_model = m;
-                n_samples += n;
-                let started_compile = Instant::now();
-                result = recompile(&new_model, &ran, &opts.compile);
-                compile_ms += started_compile.elapsed().as_secs_f64() * 1000.0;
-            }
-            let mut event = Adaptation {
-                tick: t0,
-                action: targets
-                    .iter()
-                    .map(|&t| model.action(t).name.clone())
-                    .collect::<Vec<_>>()
-                    .join(", "),
-                contradiction: format!("{} -> {}", model.state_text(from), model.state_text(state)),
-                rules_before,
-                rules_after: targets
-                    .iter()
-                    .flat_map(|&t| rules_text(&new_model, t).into_iter().map(move |r| (t, r)))
-                    .map(|(t, r)| format!("{}: {r}", new_model.action(t).name))
-                    .collect(),
-                samples: n_samples,
-                exploration_ticks: tick - t0,
-                compile_ms,
-                reused_network: false,
-                verdict: String::new(),
-            };
-            match result {
-                Ok(r) => {
-                    event.reused_network = r.reused;
-                    event.verdict = r.verdict;
-                    adaptations.push(event);
-                    model = new_model;
-                    space = model.space_set();
-                    ran = r.ran;
-                    contradictions.clear();
-                    history.clear();
-                    started = None;
-                    last_behaviour = None;
-                    continue;
-                }
-                Err(f) if !matches!(f, Failure::NoPolicy { .. }) => {
-                    // A budget, not the world: keep the old network, with
-                    // the new rules, and let more data try again later.
-                    event.verdict = format!("kept the old network: {}", failure_text(&f));
-                    adaptations.push(event);
-                    model = new_model;
-                    space = model.space_set();
-                    contradictions.clear();
-                    history.clear();
-                    started = None;
-                    continue;
-                }
-                Err(f) => {
-                    let why = failure_text(&f);
-                    event.verdict = why.clone();
-                    adaptations.push(event);
-                    return finish(
-                        Outcome::GaveUp,
-                        tick,
-                        switches,
-                        monitor,
-                        trace,
-                        adaptations,
-                        Some(why),
-                        new_model,
-                        ran,
-                    );
-                }
-            }
-        }
-        let Some(b) = ran.firing(&digits) else {
-            return finish(
-                Outcome::Stuck,
-                tick,
-                switches,
-                monitor,
-                trace,
-                adaptations,
-                None,
-                model,
-                ran,
-            );
-        };
-        if keep_trace {
-            trace.push(Tick {
-                tick,
-                state,
-                behaviour: Some(b),
-            });
-        }
-        if last_behaviour.is_some_and(|l| l != b) {
-            switches += 1;
-        }
-        last_behaviour = Some(b);
-        let action = ran.behaviours[b].action;
-        match started {
-            Some((_, a)) if a == action => {}
-            _ => {
-                started = Some((state, action));
-                started_tick = tick;
-            }
-        }
-        plant.apply(action);
-        tick += 1;
+    let mut adapter = Adapter::new(opts);
+    let s = exec::run_supervised(model, ran, plant, max_ticks, keep_trace, Some(&mut adapter));
+    AdaptiveRun {
+        model: adapter.model.unwrap_or(s.model),
+        run: s.run,
+        adaptations: adapter.log,
+        ran: s.ran,
     }
-    finish(
-        Outcome::Timeout,
-        max_ticks,
-        switches,
-        monitor,
-        trace,
-        adaptations,
-        None,
-        model,
-        ran,
-    )
 }
 
 /// Relearns `targets` by local exploration on `plant` (the mission's
 /// transitions of each since its first contradiction, in `history`, come
 /// first), and returns the model with their new rules and the number of
 /// samples used. `tick` counts the exploration's ticks.
-#[allow(clippy::too_many_arguments)]
-fn relearn(
-    model: &Model,
-    plant: &mut dyn Plant,
-    targets: &[ActionId],
-    history: &BTreeMap<ActionId, Vec<Sample>>,
-    opts: &AdaptOptions,
-    rng: &mut Rng,
-    tick: &mut u64,
-    max_ticks: u64,
-) -> (Model, u64) {
-    let mut samples: BTreeMap<ActionId, Vec<Sample>> = targets
-        .iter()
-        .map(|&t| (t, history.get(&t).cloned().unwrap_or_default()))
-        .collect();
-    let n_actions = model.actions.len() as u64;
-    // Local exploration: each relearned action in turn, held until a
-    // change, alternating with a random other action held only a few
-    // ticks to move the state a little (so the rover stays near).
-    for k in 0..2 * opts.explore_samples * targets.len() as u64 {
-        let trying = k % 2 == 0;
-        let act = if trying {
-            targets[(k / 2) as usize % targets.len()]
-        } else {
-            ActionId(rng.below(n_actions) as u32)
-        };
-        let hold = if !trying {
-            opts.nudge_ticks
-        } else if opts.instant_actions.contains(&model.action(act).name) {
-            opts.hold_ticks_instant
-        } else {
-            opts.hold_ticks
-        };
-        // Never past the run's tick budget.
-        let hold = hold.min(max_ticks.saturating_sub(*tick).min(u64::from(u32::MAX)) as u32);
-        let (sample, used) = learn::explore::sample_once(model, plant, act, hold);
-        *tick += u64::from(used);
-        if let Some(v) = samples.get_mut(&act) {
-            v.push(sample);
-        }
-    }
-    // Few samples: keep every rule, and ask for more evidence before
-    // the data may refute a generalisation.
-    let tuning = Tuning {
-        min_support: 1,
-        min_evidence: 6.0,
-        ..Tuning::default()
-    };
-    let mut new_model = model.clone();
-    let mut n_samples = 0;
-    for &t in targets {
-        let data = &samples[&t];
-        n_samples += data.len() as u64;
-        let designer: Vec<_> = model
-            .action(t)
-            .rules
+impl Adapter {
+    fn relearn(&mut self, cx: &mut Context<'_>, targets: &[ActionId]) -> (Model, u64) {
+        let (model, opts, history) = (cx.model, &self.opts, &self.history);
+        let mut samples: BTreeMap<ActionId, Vec<Sample>> = targets
             .iter()
-            .filter(|r| r.origin != Origin::Action)
-            .cloned()
+            .map(|&t| (t, history.get(&t).cloned().unwrap_or_default()))
             .collect();
-        let la = learn::learn_action(model, t, data, &designer, &tuning);
-        let old_rules: Vec<_> = model
-            .action(t)
-            .rules
-            .iter()
-            .filter(|r| r.origin == Origin::Action)
-            .cloned()
-            .collect();
-        let kept = unrefuted(model, &old_rules, data, tuning.min_evidence);
-        new_model = learn::with_rules(&new_model, std::slice::from_ref(&la));
-        // Old rules the data does not refute stay, after the learned ones.
-        let rules = &mut new_model.actions[t.idx()].rules;
-        let n_learned = rules.iter().filter(|r| r.origin == Origin::Action).count();
-        for (k, r) in kept.into_iter().enumerate() {
-            rules.insert(n_learned + k, r);
+        let n_actions = model.actions.len() as u64;
+        // Local exploration: each relearned action in turn, held until a
+        // change, alternating with a random other action held only a few
+        // ticks to move the state a little (so the rover stays near).
+        for k in 0..2 * opts.explore_samples * targets.len() as u64 {
+            let trying = k % 2 == 0;
+            let act = if trying {
+                targets[(k / 2) as usize % targets.len()]
+            } else {
+                ActionId(self.rng.below(n_actions) as u32)
+            };
+            let hold = if !trying {
+                opts.nudge_ticks
+            } else if cx.plant.is_instant(act) {
+                opts.hold_ticks_instant
+            } else {
+                opts.hold_ticks
+            };
+            // Never past the run's tick budget.
+            let hold = hold.min(cx.max_ticks.saturating_sub(cx.tick).min(u64::from(u32::MAX)) as u32);
+            let (sample, used) = learn::explore::sample_once(model, &mut *cx.plant, act, hold);
+            cx.tick += u64::from(used);
+            if let Some(v) = samples.get_mut(&act) {
+                v.push(sample);
+            }
         }
+        // Few samples: keep every rule, and ask for more evidence before
+        // the data may refute a generalisation.
+        let tuning = Tuning {
+            min_support: 1,
+            min_evidence: 6.0,
+            ..Tuning::default()
+        };
+        let mut new_model = model.clone();
+        let mut n_samples = 0;
+        for &t in targets {
+            let data = &samples[&t];
+            n_samples += data.len() as u64;
+            let designer: Vec<_> = model
+                .action(t)
+                .rules
+                .iter()
+                .filter(|r| r.origin != Origin::Action)
+                .cloned()
+                .collect();
+            let la = learn::learn_action(model, t, data, &designer, &tuning);
+            let old_rules: Vec<_> = model
+                .action(t)
+                .rules
+                .iter()
+                .filter(|r| r.origin == Origin::Action)
+                .cloned()
+                .collect();
+            let kept = unrefuted(model, &old_rules, data, tuning.min_evidence);
+            new_model = learn::with_rules(&new_model, std::slice::from_ref(&la));
+            // Old rules the data does not refute stay, after the learned ones.
+            let rules = &mut new_model.actions[t.idx()].rules;
+            let n_learned = rules.iter().filter(|r| r.origin == Origin::Action).count();
+            for (k, r) in kept.into_iter().enumerate() {
+                rules.insert(n_learned + k, r);
+            }
+        }
+        (new_model, n_samples)
     }
-    (new_model, n_samples)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::exec::SpecPlant;
+    use crate::exec::{Outcome, SpecPlant};
     use crate::spec::{check_text, CheckOptions};
 
     const LIFT: &str = "spec lift
@@ -588,7 +507,6 @@ action down {
         let up = model.action_by_name("up").unwrap();
         let down = model.action_by_name("down").unwrap();
         let ran = compile::compile(&model, &CompileOptions::default())
-            .ok()
             .expect("the lift compiles")
             .ran;
         let space = model.space_set();
@@ -627,7 +545,6 @@ action down {
         let model = check_text("lift.bnet", LIFT, &CheckOptions::default()).model.unwrap();
         let up = model.action_by_name("up").unwrap();
         let ran = compile::compile(&model, &CompileOptions::default())
-            .ok()
             .expect("the lift compiles")
             .ran;
         let m = &model;
@@ -657,7 +574,6 @@ action down {
         let model = check_text("lift.bnet", LIFT, &CheckOptions::default()).model.unwrap();
         let up = model.action_by_name("up").unwrap();
         let ran = compile::compile(&model, &CompileOptions::default())
-            .ok()
             .expect("the lift compiles")
             .ran;
         let mut plant = SpecPlant::new(&model, 0, 3, 0);
@@ -666,6 +582,6 @@ action down {
         plant.misbehave_from = 1;
         let r = run_adaptive(&model, &ran, &mut plant, 2_000, &AdaptOptions::default(), false);
         assert_eq!(r.run.outcome, Outcome::GaveUp, "{:?}", r.adaptations);
-        assert!(r.gave_up.unwrap().contains("no network exists"));
+        assert!(r.run.stopped.unwrap().contains("no network exists"));
     }
 }

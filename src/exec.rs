@@ -7,8 +7,10 @@
 //! toy plants. Which behaviour fires is decided by [`Ran::firing`], the same
 //! definition the verifier's certificate checker uses.
 
+use crate::bitset::Bitset;
 use crate::model::{ActionId, Model};
 use crate::ran::Ran;
+use crate::rng::Rng;
 use serde::Serialize;
 use std::collections::BTreeMap;
 
@@ -19,9 +21,27 @@ pub trait Plant {
     fn observe(&mut self) -> Vec<u32>;
     /// Runs the action for one tick.
     fn apply(&mut self, action: ActionId);
+    /// Whether the action acts at once (a computation, a grip) rather than
+    /// over many ticks (a motion): exploration holds such an action only a
+    /// few ticks. Default: no action is instant.
+    fn is_instant(&self, action: ActionId) -> bool {
+        let _ = action;
+        false
+    }
 }
 
-/// An observed transition that no rule of the action predicted.
+/// A source of exploration episodes: a plant placed in a start state that
+/// the plant itself draws (for the rover, a generated world and a pose), so
+/// that the learner can explore any robot the same way.
+pub trait Explorable: Sync {
+    /// Starts the episode `episode_seed`, drawing its start state from
+    /// `rng`, and hands the plant to `explore` with the same generator.
+    fn episode(&self, episode_seed: u64, rng: &mut Rng, explore: &mut dyn FnMut(&mut dyn Plant, &mut Rng));
+}
+
+/// An observed transition that no rule of the action predicted. A stall
+/// (the action ran without any change where its rules predict one) has
+/// `to == from`.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize)]
 pub struct Unpredicted {
     pub tick: u64,
@@ -43,31 +63,36 @@ pub struct Monitor {
 }
 
 impl Monitor {
-    /// Records the transition `from -> to` under `action` at `tick`.
-    pub fn observe(
-        &mut self,
-        model: &Model,
-        space: &crate::bitset::Bitset,
-        tick: u64,
-        action: ActionId,
-        from: u64,
-        to: u64,
-    ) {
+    /// Records the transition `from -> to` under `action` at `tick`, and
+    /// says whether it was unpredicted.
+    pub fn observe(&mut self, model: &Model, space: &Bitset, tick: u64, action: ActionId, from: u64, to: u64) -> bool {
         if from == to {
-            return;
+            return false;
         }
         self.checked += 1;
         let predicted = model.action_successors(action, from, |t| space.get(t));
-        if predicted.binary_search(&to).is_err() {
-            let name = model.action(action).name.clone();
-            *self.per_action.entry(name.clone()).or_insert(0) += 1;
-            self.unpredicted.push(Unpredicted {
-                tick,
-                action: name,
-                from,
-                to,
-            });
+        let unpredicted = predicted.binary_search(&to).is_err();
+        if unpredicted {
+            self.record(model, tick, action, from, to);
         }
+        unpredicted
+    }
+
+    /// Records a stall of `action` in `state`: it ran without a change
+    /// where its rules predict one.
+    pub fn stall(&mut self, model: &Model, tick: u64, action: ActionId, state: u64) {
+        self.record(model, tick, action, state, state);
+    }
+
+    fn record(&mut self, model: &Model, tick: u64, action: ActionId, from: u64, to: u64) {
+        let name = model.action(action).name.clone();
+        *self.per_action.entry(name.clone()).or_insert(0) += 1;
+        self.unpredicted.push(Unpredicted {
+            tick,
+            action: name,
+            from,
+            to,
+        });
     }
 }
 
@@ -80,7 +105,8 @@ pub enum Outcome {
     Timeout,
     /// No behaviour was active in a non-goal state.
     Stuck,
-    /// Adaptation found that no network exists any more: the rover stopped.
+    /// The supervisor stopped the run (adaptation found that no network
+    /// exists any more): the robot stopped.
     #[serde(rename = "gave_up")]
     GaveUp,
 }
@@ -100,20 +126,212 @@ pub struct Run {
     /// Times the firing behaviour changed.
     pub switches: u64,
     pub monitor: Monitor,
+    /// The ticks at which the supervisor intervened (switched the model or
+    /// the network, or stopped the run).
+    pub interventions: Vec<u64>,
+    /// Why the supervisor stopped the run, with [`Outcome::GaveUp`].
+    pub stopped: Option<String>,
     #[serde(skip)]
     pub trace: Vec<Tick>,
 }
 
-/// Runs `ran` on `plant` until the goal, a stuck state, or `max_ticks`:
-/// the adaptive executor with adaptation and stall detection off, so that
-/// there is one executor loop.
+/// What the executor tells a supervisor: an action's run ended in a new
+/// state, or it stalled.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Event {
+    pub tick: u64,
+    pub action: ActionId,
+    /// The state where the action started.
+    pub from: u64,
+    /// The first different state (`from` for a stall).
+    pub to: u64,
+    /// The monitor found the transition unpredicted (always, for a stall).
+    pub unpredicted: bool,
+}
+
+/// What a supervisor has the executor do next.
+#[derive(Debug)]
+pub enum Decision {
+    /// Go on with the current model and network.
+    Continue,
+    /// Go on with a new model, and a new network (`None`: keep the network).
+    Switch { model: Box<Model>, ran: Option<Ran> },
+    /// Stop the run: the robot stops, for this reason.
+    Stop(String),
+}
+
+/// The executor's state a supervisor may use: the plant (to explore it),
+/// the model and network in use, and the clock, which the supervisor
+/// advances by the ticks it spends on the plant.
+pub struct Context<'a> {
+    pub plant: &'a mut dyn Plant,
+    pub model: &'a Model,
+    pub ran: &'a Ran,
+    pub tick: u64,
+    pub max_ticks: u64,
+}
+
+/// Watches a run and may change the model and network it runs, or stop it:
+/// run-time adaptation is one. The plain run has none.
+pub trait Supervisor {
+    /// Ticks `action` may run without any change, where its rules predict
+    /// one, before [`Supervisor::on_stall`] is called; `None`: never.
+    fn stall_ticks(&self, model: &Model, action: ActionId) -> Option<u64>;
+    /// An action's run ended in a different state (not the goal).
+    fn on_transition(&mut self, cx: &mut Context<'_>, event: &Event) -> Decision;
+    /// An action stalled (the monitor has recorded it).
+    fn on_stall(&mut self, cx: &mut Context<'_>, event: &Event) -> Decision;
+}
+
+/// Runs `ran` on `plant` until the goal, a stuck state, or `max_ticks`.
 pub fn run(model: &Model, ran: &Ran, plant: &mut dyn Plant, max_ticks: u64, keep_trace: bool) -> Run {
-    let opts = crate::adapt::AdaptOptions {
-        max_adaptations: 0,
-        stall_ticks: u64::MAX,
-        ..Default::default()
+    run_supervised(model, ran, plant, max_ticks, keep_trace, None).run
+}
+
+/// A supervised run, and the model and network in use at its end.
+pub struct Supervised {
+    pub run: Run,
+    pub model: Model,
+    pub ran: Ran,
+}
+
+/// The one executor loop. Each tick: observe; when the running action has
+/// changed the state, the monitor checks the transition (or, past the
+/// supervisor's stall limit, records a stall); the goal ends the run; the
+/// supervisor, if any, hears of the event and decides; then the first
+/// active behaviour fires for one tick.
+pub fn run_supervised(
+    model: &Model,
+    ran: &Ran,
+    plant: &mut dyn Plant,
+    max_ticks: u64,
+    keep_trace: bool,
+    mut supervisor: Option<&mut dyn Supervisor>,
+) -> Supervised {
+    let mut model = model.clone();
+    let mut ran = ran.clone();
+    let mut space = model.space_set();
+    let mut run = Run {
+        outcome: Outcome::Timeout,
+        ticks: max_ticks,
+        switches: 0,
+        monitor: Monitor::default(),
+        interventions: Vec::new(),
+        stopped: None,
+        trace: Vec::new(),
     };
-    crate::adapt::run_adaptive(model, ran, plant, max_ticks, &opts, keep_trace).run
+    let mut last_behaviour: Option<usize> = None;
+    // The running action, the state where it started, and the tick.
+    let mut started: Option<(u64, ActionId, u64)> = None;
+    let mut tick = 0u64;
+    while tick < max_ticks {
+        let digits = plant.observe();
+        let state = model.encode(&digits);
+        let mut event: Option<(Event, bool)> = None;
+        if let Some((from, action, since)) = started {
+            if from != state {
+                let unpredicted = run.monitor.observe(&model, &space, tick, action, from, state);
+                event = Some((
+                    Event {
+                        tick,
+                        action,
+                        from,
+                        to: state,
+                        unpredicted,
+                    },
+                    false,
+                ));
+                started = None;
+            } else if let Some(limit) = supervisor.as_ref().and_then(|s| s.stall_ticks(&model, action)) {
+                if tick - since >= limit && !model.action_successors(action, from, |t| space.get(t)).is_empty() {
+                    run.monitor.stall(&model, tick, action, from);
+                    event = Some((
+                        Event {
+                            tick,
+                            action,
+                            from,
+                            to: from,
+                            unpredicted: true,
+                        },
+                        true,
+                    ));
+                    started = Some((from, action, tick));
+                }
+            }
+        }
+        if model.goal.eval(&digits) {
+            if keep_trace {
+                run.trace.push(Tick {
+                    tick,
+                    state,
+                    behaviour: None,
+                });
+            }
+            run.outcome = Outcome::Success;
+            run.ticks = tick;
+            return Supervised { run, model, ran };
+        }
+        if let (Some((ev, stalled)), Some(sup)) = (event, supervisor.as_deref_mut()) {
+            let mut cx = Context {
+                plant: &mut *plant,
+                model: &model,
+                ran: &ran,
+                tick,
+                max_ticks,
+            };
+            let decision = if stalled {
+                sup.on_stall(&mut cx, &ev)
+            } else {
+                sup.on_transition(&mut cx, &ev)
+            };
+            let after = cx.tick;
+            match decision {
+                Decision::Continue => {}
+                Decision::Switch { model: m, ran: r } => {
+                    run.interventions.push(tick);
+                    model = *m;
+                    space = model.space_set();
+                    if let Some(r) = r {
+                        ran = r;
+                        last_behaviour = None;
+                    }
+                    started = None;
+                    tick = after;
+                    continue;
+                }
+                Decision::Stop(why) => {
+                    run.interventions.push(tick);
+                    run.outcome = Outcome::GaveUp;
+                    run.ticks = after;
+                    run.stopped = Some(why);
+                    return Supervised { run, model, ran };
+                }
+            }
+        }
+        let Some(b) = ran.firing(&digits) else {
+            run.outcome = Outcome::Stuck;
+            run.ticks = tick;
+            return Supervised { run, model, ran };
+        };
+        if keep_trace {
+            run.trace.push(Tick {
+                tick,
+                state,
+                behaviour: Some(b),
+            });
+        }
+        if last_behaviour.is_some_and(|l| l != b) {
+            run.switches += 1;
+        }
+        last_behaviour = Some(b);
+        let action = ran.behaviours[b].action;
+        if !matches!(started, Some((_, a, _)) if a == action) {
+            started = Some((state, action, tick));
+        }
+        plant.apply(action);
+        tick += 1;
+    }
+    Supervised { run, model, ran }
 }
 
 /// A replacement outcome for one action: the next state, or none to stay.
@@ -126,9 +344,9 @@ pub type Misbehaviour<'a> = Box<dyn Fn(u64) -> Option<u64> + 'a>;
 /// the monitor): its successors are then replaced by the given function.
 pub struct SpecPlant<'a> {
     pub model: &'a Model,
-    space: crate::bitset::Bitset,
+    space: Bitset,
     state: u64,
-    rng: crate::gen::Rng,
+    rng: Rng,
     pub delay: u32,
     progress: u32,
     pub misbehave: Vec<(ActionId, Misbehaviour<'a>)>,
@@ -143,7 +361,7 @@ impl<'a> SpecPlant<'a> {
             model,
             space: model.space_set(),
             state: start,
-            rng: crate::gen::Rng::new(seed),
+            rng: Rng::new(seed),
             delay,
             progress: 0,
             misbehave: Vec::new(),

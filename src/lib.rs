@@ -14,6 +14,7 @@ pub mod gen;
 pub mod learn;
 pub mod model;
 pub mod ran;
+pub mod rng;
 pub mod sim;
 pub mod spec;
 pub mod verify;

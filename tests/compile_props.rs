@@ -199,9 +199,7 @@ fn the_rover_compiles_to_the_papers_network() {
     let model = check_text("specs/rover.bnet", &text, &CheckOptions::default())
         .model
         .unwrap();
-    let c = compile(&model, &CompileOptions::default())
-        .ok()
-        .expect("the rover compiles");
+    let c = compile(&model, &CompileOptions::default()).expect("the rover compiles");
     assert_eq!(c.report.verdict, Verdict::Fair);
     assert_eq!(c.class, Class::Fair);
     let names: Vec<String> = c.ran.behaviours.iter().map(|b| b.name.clone()).collect();

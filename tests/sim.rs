@@ -124,12 +124,19 @@ fn world_files_round_trip_and_bad_ones_are_refused() {
     let base =
         "size = [10.0, 10.0]\nobject = [2.0, 8.0]\ngoal = [8.0, 2.0]\n[start]\nx = 2.0\ny = 2.0\nheading = 0.0\n";
     assert!(World::from_toml(base).is_ok());
-    let e = World::from_toml(&base.replace("heading = 0.0", "heading = 0.0\ncolour = 1")).unwrap_err();
+    let e = World::from_toml(&base.replace("heading = 0.0", "heading = 0.0\ncolour = 1"))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("unknown field"), "{e}");
-    let e = World::from_toml(&format!("{base}[[rocks]]\nx = 8.0\ny = 2.0\nr = 1.0\n")).unwrap_err();
+    let e = World::from_toml(&format!("{base}[[rocks]]\nx = 8.0\ny = 2.0\nr = 1.0\n"))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("covers the goal"), "{e}");
     let walled = format!("{base}[[rocks]]\nx = 2.0\ny = 8.0\nr = 0.01\n");
-    assert!(World::from_toml(&walled).unwrap_err().contains("covers the object"));
+    assert!(World::from_toml(&walled)
+        .unwrap_err()
+        .to_string()
+        .contains("covers the object"));
     let mut ring = base.to_string();
     for k in 0..16 {
         let a = k as f64 * PI / 8.0;
@@ -139,7 +146,7 @@ fn world_files_round_trip_and_bad_ones_are_refused() {
             8.0 + 1.6 * a.sin()
         ));
     }
-    let e = World::from_toml(&ring).unwrap_err();
+    let e = World::from_toml(&ring).unwrap_err().to_string();
     assert!(e.contains("cannot be reached"), "{e}");
     assert!(World::from_toml("size = [").is_err());
 }
@@ -149,7 +156,7 @@ fn a_spec_with_a_sensor_the_rover_lacks_is_refused() {
     let text = "spec x\nsensor sonar: bool\ngoal sonar\naction turn_right { when !sonar then sonar }\n";
     let model = check_text("x.bnet", text, &CheckOptions::default()).model.unwrap();
     let w = World::generate(1, &Default::default());
-    let e = RoverPlant::new(&w, &model).err().unwrap();
+    let e = RoverPlant::new(&w, &model).err().unwrap().to_string();
     assert!(e.contains("no sensor `sonar`"), "{e}");
 }
 
@@ -170,33 +177,46 @@ fn the_compiled_network_fetches_and_carries_on_a_fixed_world() {
     let mut baseline = c.ran.clone();
     baseline
         .behaviours
-        .retain(|b| !matches!(model.action(b.action).name.as_str(), "write_obstacle" | "plan_path"));
+        .retain(|b| !ranc::sim::DESIGNER_ACTIONS.contains(&model.action(b.action).name.as_str()));
     let b = ranc::sim::simulate(&model, &baseline, &w, 5_000, false).unwrap();
     assert_ne!(b.summary.outcome, ranc::exec::Outcome::Success);
 }
 
-fn adapt_runs(fault: Option<ranc::sim::plant::Fault>, n: u64) -> Vec<ranc::sim::SimRun> {
+/// A run of the rover in `world` with adaptation as `ranc simulate --adapt`
+/// sets it up, and the adaptations it made.
+fn adaptive_run(
+    model: &ranc::Model,
+    ran: &ranc::ran::Ran,
+    world: &World,
+    fault: Option<ranc::sim::plant::Fault>,
+    seed: u64,
+) -> (ranc::sim::SimRun, Vec<ranc::adapt::Adaptation>) {
+    let opts = ranc::sim::SimOptions {
+        max_ticks: ranc::sim::DEFAULT_MAX_TICKS,
+        keep_trace: false,
+        fault,
+    };
+    let mut adapter = ranc::adapt::Adapter::new(&ranc::adapt::AdaptOptions {
+        seed,
+        designer_actions: ranc::sim::DESIGNER_ACTIONS.iter().map(|s| s.to_string()).collect(),
+        ..Default::default()
+    });
+    let r = ranc::sim::simulate_with(model, ran, world, &opts, Some(&mut adapter)).unwrap();
+    (r, adapter.log)
+}
+
+fn adapt_runs(
+    fault: Option<ranc::sim::plant::Fault>,
+    n: u64,
+) -> Vec<(ranc::sim::SimRun, Vec<ranc::adapt::Adaptation>)> {
     use rayon::prelude::*;
     let model = rover_model();
     let ran = ranc::compile::compile(&model, &Default::default())
-        .ok()
         .expect("compiles")
         .ran;
     (1..=n)
         .into_par_iter()
-        .map(|seed| {
-            let world = World::generate(seed, &Default::default());
-            let opts = ranc::sim::SimOptions {
-                max_ticks: ranc::sim::DEFAULT_MAX_TICKS,
-                keep_trace: false,
-                fault,
-                adapt: Some(ranc::adapt::AdaptOptions {
-                    seed,
-                    ..Default::default()
-                }),
-            };
-            ranc::sim::simulate_with(&model, &ran, &world, &opts).unwrap()
-        })
+        .map(|seed| adaptive_run(&model, &ran, &World::generate(seed, &Default::default()), fault, seed))
         .collect()
 }
 
@@ -208,8 +228,8 @@ fn no_alarm_over_1000_fault_free_runs() {
     let runs = adapt_runs(None, 1000);
     let alarms: Vec<String> = runs
         .iter()
-        .flat_map(|r| {
-            r.adaptations
+        .flat_map(|(_, adaptations)| {
+            adaptations
                 .iter()
                 .map(|a| format!("{} at {}: {}", a.action, a.tick, a.contradiction))
         })
@@ -217,7 +237,7 @@ fn no_alarm_over_1000_fault_free_runs() {
     assert!(alarms.is_empty(), "{alarms:#?}");
     let ok = runs
         .iter()
-        .filter(|r| r.summary.outcome == ranc::exec::Outcome::Success)
+        .filter(|(r, _)| r.summary.outcome == ranc::exec::Outcome::Success)
         .count();
     assert!(ok >= 980, "{ok}");
 }
@@ -227,7 +247,7 @@ fn no_alarm_over_1000_fault_free_runs() {
 fn no_alarm_when_only_the_speed_changes() {
     let fault = "slow-drive@100".parse().ok();
     let runs = adapt_runs(fault, 200);
-    assert_eq!(runs.iter().map(|r| r.adaptations.len()).sum::<usize>(), 0);
+    assert_eq!(runs.iter().map(|(_, a)| a.len()).sum::<usize>(), 0);
 }
 
 /// Reversed turns defeat the fixed network; with adaptation the rover
@@ -238,34 +258,32 @@ fn reversed_turns_are_relearned_and_the_mission_completes() {
     use rayon::prelude::*;
     let model = rover_model();
     let ran = ranc::compile::compile(&model, &Default::default())
-        .ok()
         .expect("compiles")
         .ran;
     let fault = "reverse-turn@200".parse().ok();
-    let runs: Vec<(ranc::sim::SimRun, ranc::sim::SimRun)> = (1..=6u64)
+    type Adapted = (ranc::sim::SimRun, Vec<ranc::adapt::Adaptation>);
+    let runs: Vec<(ranc::sim::SimRun, Adapted)> = (1..=6u64)
         .into_par_iter()
         .map(|seed| {
             let world = World::generate(seed, &Default::default());
-            let mut opts = ranc::sim::SimOptions {
+            let opts = ranc::sim::SimOptions {
                 max_ticks: ranc::sim::DEFAULT_MAX_TICKS,
                 keep_trace: false,
                 fault,
-                adapt: None,
             };
-            let fixed = ranc::sim::simulate_with(&model, &ran, &world, &opts).unwrap();
-            opts.adapt = Some(ranc::adapt::AdaptOptions {
-                seed,
-                ..Default::default()
-            });
-            (fixed, ranc::sim::simulate_with(&model, &ran, &world, &opts).unwrap())
+            let fixed = ranc::sim::simulate_with(&model, &ran, &world, &opts, None).unwrap();
+            (fixed, adaptive_run(&model, &ran, &world, fault, seed))
         })
         .collect();
     let ok = |r: &ranc::sim::SimRun| r.summary.outcome == ranc::exec::Outcome::Success;
     assert_eq!(runs.iter().filter(|(f, _)| ok(f)).count(), 0, "the fixed network fails");
-    let adapted: Vec<&ranc::sim::SimRun> = runs.iter().map(|(_, a)| a).filter(|a| ok(a)).collect();
+    let adapted: Vec<&Adapted> = runs.iter().map(|(_, a)| a).filter(|a| ok(&a.0)).collect();
     assert!(adapted.len() >= 3, "{} of 6", adapted.len());
-    let a = &adapted[0].adaptations[0];
+    let a = &adapted[0].1[0];
     assert!(a.action.contains("turn_"), "{}", a.action);
     assert!(!a.rules_before.is_empty() && !a.rules_after.is_empty());
-    assert!(!adapted[0].log.adapted.is_empty(), "the picture marks where it adapted");
+    assert!(
+        !adapted[0].0.log.adapted.is_empty(),
+        "the picture marks where it adapted"
+    );
 }

@@ -48,7 +48,7 @@ proptest! {
         match cert::Certificate::from_report(&model, &ran, &report) {
             Some(c) => {
                 prop_assert!(report.verdict.is_pass());
-                prop_assert_eq!(cert::check(&model, &ran, &c), Ok(report.verdict.as_str()));
+                prop_assert_eq!(cert::check(&model, &ran, &c), Ok(report.verdict));
             }
             None => prop_assert!(!report.verdict.is_pass()),
         }
@@ -89,7 +89,7 @@ fn the_hand_written_rover_network_is_fair_and_agrees_with_the_reference() {
     assert_eq!(reference(&model, &ran), Verdict::Fair);
     assert_eq!(report.n_states, 1512);
     let c = cert::Certificate::from_report(&model, &ran, &report).unwrap();
-    assert_eq!(cert::check(&model, &ran, &c), Ok("fair"));
+    assert_eq!(cert::check(&model, &ran, &c), Ok(ranc::verify::Verdict::Fair));
 }
 
 #[test]

@@ -133,23 +133,63 @@ pub struct Stats {
     pub timings_ms: Vec<(String, f64)>,
 }
 
-/// Why no network came out.
+/// Why no network came out. `Display` is the one wording of each failure
+/// (the CLI and adaptation both print it); [`Failure::details`] gives the
+/// evidence and hints, one line each.
+#[derive(Debug, thiserror::Error)]
 pub enum Failure {
     /// From these states no policy over the spec's actions keeps the goal
     /// reachable: no network of any shape can work there.
+    #[error("no network exists: from {n_states} states no policy over these actions keeps the goal reachable")]
     NoPolicy { n_states: u64, region: Vec<String> },
     /// A policy exists, but no network of the search space realises an
     /// optimal one; `uncovered` lists states no candidate handles.
+    #[error("no network found in the search space: {detail}")]
     NoNetworkInSpace { uncovered: Vec<String>, detail: String },
     /// A limit stopped the search before any network was found.
+    #[error("stopped by the {reason:?} before any network was found (at least {lower_bound} behaviours are needed)")]
     Stopped {
         reason: search::SearchStop,
         lower_bound: usize,
     },
     /// The verifier could not run (a limit of its own).
+    #[error("the verifier stopped: {0}")]
     Verify(verify::StopReason),
     /// The spec is outside what the compiler handles.
+    #[error("{0}")]
     Unsupported(String),
+}
+
+impl Failure {
+    /// The evidence and the hint, as indented lines.
+    pub fn details(&self) -> Vec<String> {
+        match self {
+            Failure::NoPolicy { region, .. } => region
+                .iter()
+                .map(|r| format!("  from: {r}"))
+                .chain(std::iter::once(
+                    "  help: --partial compiles a network for the other states".to_string(),
+                ))
+                .collect(),
+            Failure::NoNetworkInSpace { uncovered, .. } => uncovered
+                .iter()
+                .map(|r| format!("  no candidate handles: {r}"))
+                .chain(std::iter::once(
+                    "  help: allow longer stimuli with --max-literals".to_string(),
+                ))
+                .collect(),
+            Failure::Stopped { .. } => vec!["  help: raise --max-nodes or --timeout".to_string()],
+            Failure::Verify(_) | Failure::Unsupported(_) => Vec::new(),
+        }
+    }
+
+    /// The failure in one line, with the states it concerns: for logs.
+    pub fn one_line(&self) -> String {
+        match self {
+            Failure::NoPolicy { region, .. } if !region.is_empty() => format!("{self} (from: {})", region.join("; ")),
+            _ => self.to_string(),
+        }
+    }
 }
 
 pub fn compile(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failure> {

@@ -21,13 +21,19 @@ use good_lp::{variable, Expression, ProblemVariables, Solution, SolverModel, Var
 use std::collections::HashMap;
 use std::time::{Duration, Instant};
 
+/// The default node budget of the first phase: 200 000.
+pub const DEFAULT_MAX_NODES: u64 = 200_000;
+/// The default node budget of the second phase: 20 000.
+pub const DEFAULT_MAX_SECOND_PHASE_NODES: u64 = 20_000;
+
 /// Search budgets; each has a default and a range.
 #[derive(Clone, Debug)]
 pub struct SearchOptions {
     /// Use the covering bounds (counting and LP). Default on; off with
     /// `--no-bound` to show what they prune (same optimum, more nodes).
     pub use_bound: bool,
-    /// Stop after this many nodes. Default 2 000 000; range 1 to any.
+    /// Stop after this many nodes ([`SearchStop`] says so). Default
+    /// [`DEFAULT_MAX_NODES`] (200 000); range 1 to any.
     pub max_nodes: u64,
     /// Stop after this long. Default: none.
     pub time_limit: Option<Duration>,
@@ -35,7 +41,8 @@ pub struct SearchOptions {
     pub max_behaviours: usize,
     /// Node budget of the second phase (networks with more steps than the
     /// optimum, searched only when no network of the space realises an
-    /// optimal policy), whose nodes cost far more. Default 20 000.
+    /// optimal policy), whose nodes cost far more. Default
+    /// [`DEFAULT_MAX_SECOND_PHASE_NODES`] (20 000); range 1 to any.
     pub max_second_phase_nodes: u64,
 }
 
@@ -43,10 +50,10 @@ impl Default for SearchOptions {
     fn default() -> Self {
         SearchOptions {
             use_bound: true,
-            max_nodes: 200_000,
+            max_nodes: DEFAULT_MAX_NODES,
             time_limit: None,
             max_behaviours: 64,
-            max_second_phase_nodes: 20_000,
+            max_second_phase_nodes: DEFAULT_MAX_SECOND_PHASE_NODES,
         }
     }
 }

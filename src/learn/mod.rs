@@ -22,11 +22,31 @@
 
 pub mod explore;
 pub mod render;
+pub mod session;
 
 use crate::bitset::Bitset;
 use crate::model::{ActionId, Effect, Formula, Model, Origin, Rule, RuleKernel, SensorId, ValueSet};
 use serde::Serialize;
 use std::collections::BTreeMap;
+
+/// Why learning cannot run.
+#[derive(Debug, thiserror::Error)]
+pub enum LearnError {
+    #[error("no action to explore")]
+    NoActionToExplore,
+    #[error("the spec declares no action to learn")]
+    NothingToLearn,
+    #[error("--samples must be at least 1")]
+    NoSamples,
+    /// The learned spec does not check: a bug of the learner.
+    #[error("internal error: the learned spec does not check; please report this")]
+    LearnedSpecInvalid {
+        text: String,
+        errors: Vec<crate::diag::Diagnostic>,
+    },
+    #[error("the two specs must declare the same sensors with the same types, in the same order")]
+    DifferentSensors,
+}
 
 /// One recorded transition: `to == from` when nothing changed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize)]

@@ -315,7 +315,7 @@ action leave
     let space = truth.space_set();
     let states: Vec<u64> = space.ones().collect();
     let mut samples = Vec::new();
-    let mut rng = crate::gen::Rng::new(7);
+    let mut rng = crate::rng::Rng::new(7);
     for &s in &states {
         for a in 0..3 {
             for k in 0..12 {

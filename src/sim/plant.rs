@@ -3,6 +3,7 @@
 
 use super::planner::Grid;
 use super::world::{bearing_right, World, ROVER_RADIUS};
+use super::SimError;
 use crate::exec::Plant;
 use crate::model::{ActionId, Model};
 use nalgebra::{Point2, Vector2};
@@ -54,24 +55,23 @@ const ACTIONS: [(&str, Act); 7] = [
 
 /// Checks that the plant has every sensor and action the spec names, with
 /// the right types, and returns the binding.
-pub fn bind(model: &Model) -> Result<(Vec<usize>, Vec<Act>), String> {
+pub fn bind(model: &Model) -> Result<(Vec<usize>, Vec<Act>), SimError> {
     let mut sensors = Vec::new();
     for s in &model.sensors {
         let Some(k) = SENSORS.iter().position(|(n, _)| *n == s.name) else {
             let names: Vec<&str> = SENSORS.iter().map(|(n, _)| *n).collect();
-            return Err(format!(
-                "the rover simulator has no sensor `{}`; it has: {}",
-                s.name,
-                names.join(", ")
-            ));
+            return Err(SimError::NoSensor {
+                name: s.name.clone(),
+                known: names.join(", "),
+            });
         };
         let want = SENSORS[k].1;
         if s.domain.type_text() != want {
-            return Err(format!(
-                "sensor `{}` is `{}` in the spec, but the simulator reads it as `{want}`",
-                s.name,
-                s.domain.type_text()
-            ));
+            return Err(SimError::SensorType {
+                name: s.name.clone(),
+                found: s.domain.type_text(),
+                want,
+            });
         }
         sensors.push(k);
     }
@@ -79,15 +79,26 @@ pub fn bind(model: &Model) -> Result<(Vec<usize>, Vec<Act>), String> {
     for a in &model.actions {
         let Some(&(_, act)) = ACTIONS.iter().find(|(n, _)| *n == a.name) else {
             let names: Vec<&str> = ACTIONS.iter().map(|(n, _)| *n).collect();
-            return Err(format!(
-                "the rover simulator has no action `{}`; it has: {}",
-                a.name,
-                names.join(", ")
-            ));
+            return Err(SimError::NoAction {
+                name: a.name.clone(),
+                known: names.join(", "),
+            });
         };
         actions.push(act);
     }
     Ok((sensors, actions))
+}
+
+/// The rover's higher-level actions, specified by the designer (the
+/// paper: "hard to learn and easily defined beforehand"): adaptation never
+/// relearns them, and `ranc simulate --baseline` drops their behaviours.
+pub const DESIGNER_ACTIONS: [&str; 2] = ["write_obstacle", "plan_path"];
+
+impl Act {
+    /// Acts at once rather than over many ticks.
+    pub fn is_instant(self) -> bool {
+        matches!(self, Act::PickUp | Act::WriteObstacle | Act::PlanPath)
+    }
 }
 
 /// Where and in which state a rover starts (see [`RoverPlant::with_start`]).
@@ -185,7 +196,7 @@ pub struct RoverPlant<'a> {
     pub fault: Option<Fault>,
     /// Ticks applied so far.
     pub ticks: u64,
-    fault_rng: crate::gen::Rng,
+    fault_rng: crate::rng::Rng,
     sensors: Vec<usize>,
     actions: Vec<Act>,
     pub pos: Point2<f64>,
@@ -203,7 +214,7 @@ pub struct RoverPlant<'a> {
 }
 
 impl<'a> RoverPlant<'a> {
-    pub fn new(world: &'a World, model: &Model) -> Result<RoverPlant<'a>, String> {
+    pub fn new(world: &'a World, model: &Model) -> Result<RoverPlant<'a>, SimError> {
         let mut p = Self::unplanned(world, model)?;
         p.replan();
         p.log.trajectory.push((p.pos, None));
@@ -212,7 +223,7 @@ impl<'a> RoverPlant<'a> {
 
     /// A rover placed anywhere in the world, in any state of its software:
     /// the start states of exploration.
-    pub fn with_start(world: &'a World, model: &Model, start: &Start) -> Result<RoverPlant<'a>, String> {
+    pub fn with_start(world: &'a World, model: &Model, start: &Start) -> Result<RoverPlant<'a>, SimError> {
         let mut p = Self::unplanned(world, model)?;
         p.pos = start.pos;
         p.heading = start.heading;
@@ -224,7 +235,7 @@ impl<'a> RoverPlant<'a> {
         Ok(p)
     }
 
-    fn unplanned(world: &'a World, model: &Model) -> Result<RoverPlant<'a>, String> {
+    fn unplanned(world: &'a World, model: &Model) -> Result<RoverPlant<'a>, SimError> {
         let (sensors, actions) = bind(model)?;
         Ok(RoverPlant {
             world,
@@ -232,7 +243,7 @@ impl<'a> RoverPlant<'a> {
             fault: None,
             ticks: 0,
             // Each world its own flaky gripper, the same one every time.
-            fault_rng: crate::gen::Rng::new(world.object.x.to_bits() ^ world.object.y.to_bits().rotate_left(29)),
+            fault_rng: crate::rng::Rng::new(world.object.x.to_bits() ^ world.object.y.to_bits().rotate_left(29)),
             sensors,
             actions,
             pos: world.start,
@@ -505,6 +516,10 @@ impl RoverPlant<'_> {
 impl Plant for RoverPlant<'_> {
     fn observe(&mut self) -> Vec<u32> {
         self.observe_pure()
+    }
+
+    fn is_instant(&self, action: ActionId) -> bool {
+        self.actions[action.idx()].is_instant()
     }
 
     fn apply(&mut self, action: ActionId) {

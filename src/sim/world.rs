@@ -3,7 +3,8 @@
 //! From TOML files (specs/worlds/*.toml) or generated from a seed.
 
 use super::planner::Grid;
-use crate::gen::Rng;
+use super::SimError;
+use crate::rng::Rng;
 use nalgebra::{Point2, Vector2};
 use serde::{Deserialize, Serialize};
 
@@ -92,8 +93,8 @@ impl Default for GenParams {
 }
 
 impl World {
-    pub fn from_toml(text: &str) -> Result<World, String> {
-        let f: WorldFile = toml::from_str(text).map_err(|e| e.to_string())?;
+    pub fn from_toml(text: &str) -> Result<World, SimError> {
+        let f: WorldFile = toml::from_str(text).map_err(|e| SimError::WorldFile(e.to_string()))?;
         let w = World {
             width: f.size[0],
             height: f.size[1],
@@ -111,7 +112,7 @@ impl World {
             start: Point2::new(f.start.x, f.start.y),
             start_heading: f.start.heading.to_radians(),
         };
-        w.validate()?;
+        w.validate().map_err(SimError::World)?;
         Ok(w)
     }
 
@@ -195,7 +196,7 @@ impl World {
     pub fn generate(seed: u64, p: &GenParams) -> World {
         for attempt in 0.. {
             let mut rng = Rng::new(seed.wrapping_mul(1_000_003).wrapping_add(attempt));
-            let mut uniform = |lo: f64, hi: f64| lo + (hi - lo) * (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
+            let mut uniform = |lo: f64, hi: f64| rng.uniform(lo, hi);
             let margin = 1.0;
             let point = |uniform: &mut dyn FnMut(f64, f64) -> f64| {
                 Point2::new(uniform(margin, p.width - margin), uniform(margin, p.height - margin))

@@ -5,7 +5,7 @@
 //! model's successor function. It evaluates every formula directly on each
 //! state's digits and finds the firing behaviour with [`Ran::firing`].
 
-use super::{Report, NO_RANK};
+use super::{Report, Verdict, NO_RANK};
 use crate::model::Model;
 use crate::ran::Ran;
 use rayon::prelude::*;
@@ -63,7 +63,7 @@ impl std::fmt::Display for Rejection {
 }
 
 /// Checks a certificate; on success returns the verdict it proves.
-pub fn check(model: &Model, ran: &Ran, cert: &Certificate) -> Result<&'static str, Rejection> {
+pub fn check(model: &Model, ran: &Ran, cert: &Certificate) -> Result<Verdict, Rejection> {
     let whole = |reason: String| Rejection { state: None, reason };
     if cert.format != CERT_FORMAT {
         return Err(whole(format!("unsupported certificate format `{}`", cert.format)));
@@ -152,6 +152,6 @@ pub fn check(model: &Model, ran: &Ran, cert: &Certificate) -> Result<&'static st
     });
     match failure {
         Some(r) => Err(r),
-        None => Ok(if strong { "strong" } else { "fair" }),
+        None => Ok(if strong { Verdict::Strong } else { Verdict::Fair }),
     }
 }

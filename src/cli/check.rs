@@ -1,0 +1,89 @@
+//! `ranc check`: parse and check spec files, report every diagnostic.
+
+use super::common::{color, EXIT_FAIL, EXIT_INPUT};
+use clap::ValueEnum;
+use ranc::diag::{self, Diagnostic, Source};
+use ranc::spec::{self, CheckOptions};
+
+#[derive(Clone, Copy, ValueEnum, PartialEq, Eq)]
+pub enum Format {
+    Human,
+    Json,
+}
+
+#[derive(clap::Args)]
+pub struct CheckArgs {
+    #[arg(required = true)]
+    files: Vec<String>,
+    /// How to print diagnostics.
+    #[arg(long, value_enum, default_value = "human")]
+    format: Format,
+    /// Write the checked model as JSON (one spec only).
+    #[arg(long, value_name = "FILE")]
+    emit_model: Option<String>,
+    /// The largest state space (valuations) to build; at most 2^32.
+    #[arg(long, default_value_t = spec::DEFAULT_MAX_STATES)]
+    max_states: u64,
+}
+
+fn print_diags(src: &Source, diags: &[Diagnostic], format: Format) {
+    match format {
+        Format::Human => diag::print_stderr(src, diags, color()),
+        Format::Json => print!("{}", diag::render_json(src, diags)),
+    }
+}
+
+pub fn run(args: &CheckArgs) -> u8 {
+    let (files, format, emit_model, max_states) =
+        (&args.files, args.format, args.emit_model.as_deref(), args.max_states);
+    if emit_model.is_some() && files.len() != 1 {
+        eprintln!("error: --emit-model takes exactly one spec file");
+        return 2;
+    }
+    let mut worst = 0u8;
+    for path in files {
+        let (source, diags) = match spec::read_source(path) {
+            Ok(x) => x,
+            Err(e) => {
+                eprintln!("error: {e}");
+                worst = EXIT_INPUT;
+                continue;
+            }
+        };
+        let checked = spec::check_source(source, diags, &CheckOptions { max_states });
+        print_diags(&checked.source, &checked.diags, format);
+        if checked.has_errors() {
+            worst = worst.max(EXIT_FAIL);
+            continue;
+        }
+        if let Some(model) = &checked.model {
+            if format == Format::Human {
+                let n_states = model.space_set().count();
+                let n_rules: usize = model.actions.iter().map(|a| a.rules.len()).sum();
+                let warnings = checked.diags.len();
+                println!(
+                    "{path}: ok: spec `{}`, {} sensors, {} states ({} valuations), {} actions, {} rules{}",
+                    model.name,
+                    model.sensors.len(),
+                    n_states,
+                    model.n_valuations,
+                    model.actions.len(),
+                    n_rules,
+                    if warnings > 0 {
+                        format!(", {warnings} warnings")
+                    } else {
+                        String::new()
+                    }
+                );
+            }
+            if let Some(out) = emit_model {
+                let json = serde_json::to_string_pretty(model).expect("model serializes");
+                if let Err(e) = std::fs::write(out, json + "\n") {
+                    eprintln!("error: cannot write `{out}`: {e}");
+                    return EXIT_INPUT;
+                }
+            }
+        }
+    }
+    worst
+}

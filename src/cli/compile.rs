@@ -1,0 +1,199 @@
+//! `ranc compile`: the compile-and-verify command.
+
+use super::common::{load_model, timeout, write_file, EXIT_FAIL, EXIT_INPUT};
+use ranc::compile::{self, CompileOptions, Compiled, Optimality};
+use ranc::model::Model;
+use ranc::spec;
+use ranc::verify::{cert, render};
+
+#[derive(clap::Args)]
+pub struct CompileArgs {
+    spec: String,
+    /// Write the network as a RAN file.
+    #[arg(short = 'o', long = "output", value_name = "FILE")]
+    output: Option<String>,
+    /// Write the network as Graphviz.
+    #[arg(long, value_name = "FILE")]
+    dot: Option<String>,
+    /// Write the verifier's certificate.
+    #[arg(long, value_name = "FILE")]
+    certificate: Option<String>,
+    /// Print search statistics: nodes, pruning, LP solves, time per phase.
+    #[arg(long)]
+    stats: bool,
+    /// Turn the covering bounds off (same optimum, more nodes).
+    #[arg(long)]
+    no_bound: bool,
+    /// Literals in a stimulus at most (0 to 6).
+    #[arg(long, default_value_t = 2)]
+    max_literals: usize,
+    /// Stop the search after this many nodes.
+    #[arg(long, default_value_t = ranc::compile::search::DEFAULT_MAX_NODES)]
+    max_nodes: u64,
+    /// Node budget of the second phase (the search for the best network
+    /// with more steps than the optimum, when no optimal one exists).
+    #[arg(long, default_value_t = ranc::compile::search::DEFAULT_MAX_SECOND_PHASE_NODES)]
+    max_second_phase_nodes: u64,
+    /// Stop the search after this many seconds.
+    #[arg(long, value_name = "SECONDS")]
+    timeout: Option<f64>,
+    /// Print the result as JSON.
+    #[arg(long)]
+    json: bool,
+    /// When no network can work from some states, compile one for the
+    /// others; the RAN file records its domain.
+    #[arg(long)]
+    partial: bool,
+    #[arg(long, default_value_t = spec::DEFAULT_MAX_STATES)]
+    max_states: u64,
+}
+
+pub fn run(args: &CompileArgs) -> u8 {
+    let model = match load_model(&args.spec, args.max_states) {
+        Ok(m) => m,
+        Err(c) => return c,
+    };
+    if args.max_literals > 6 {
+        eprintln!("error: --max-literals takes 0 to 6");
+        return EXIT_INPUT;
+    }
+    let time_limit = match timeout(args.timeout) {
+        Ok(t) => t,
+        Err(c) => return c,
+    };
+    let opts = CompileOptions {
+        max_literals: args.max_literals,
+        search: compile::search::SearchOptions {
+            use_bound: !args.no_bound,
+            max_nodes: args.max_nodes.max(1),
+            max_second_phase_nodes: args.max_second_phase_nodes.max(1),
+            time_limit,
+            ..Default::default()
+        },
+        partial: args.partial,
+        ..Default::default()
+    };
+    let c = match compile::compile(&model, &opts) {
+        Ok(c) => c,
+        Err(f) => {
+            let lines = f.details();
+            if args.json {
+                println!(
+                    "{}",
+                    serde_json::json!({ "compiled": false, "error": f.to_string(), "detail": lines })
+                );
+            } else {
+                println!("{f}");
+                for l in lines {
+                    println!("{l}");
+                }
+            }
+            return EXIT_FAIL;
+        }
+    };
+    let file = c.ran.to_file(&model);
+    if args.json {
+        let j = serde_json::json!({
+            "compiled": true,
+            "class": compile::class_name(c.class),
+            "optimality": c.optimality,
+            "optimal_steps": c.optimal_steps,
+            "steps": c.steps,
+            "behaviours": c.n_behaviours,
+            "literals": c.n_literals,
+            "verdict": c.report.verdict,
+            "network": file,
+            "stats": c.stats,
+        });
+        println!("{}", serde_json::to_string_pretty(&j).expect("serializes"));
+    } else {
+        print_network(&model, &c, args.stats);
+    }
+    let ran_text = serde_json::to_string_pretty(&file).expect("RAN serializes") + "\n";
+    if let Some(p) = &args.output {
+        if let Err(code) = write_file(p, &ran_text) {
+            return code;
+        }
+    }
+    if let Some(p) = &args.dot {
+        if let Err(code) = write_file(p, &compile::emit::dot(&model, &c.ran)) {
+            return code;
+        }
+    }
+    if let Some(p) = &args.certificate {
+        if let Some(cert) = cert::Certificate::from_report(&model, &c.ran, &c.report) {
+            if let Err(code) = write_file(p, &(serde_json::to_string(&cert).expect("serializes") + "\n")) {
+                return code;
+            }
+        }
+    }
+    if c.report.verdict.is_pass() {
+        0
+    } else {
+        eprintln!(
+            "internal error: the verifier rejects the compiled network ({}); please report this",
+            c.report.verdict.as_str()
+        );
+        EXIT_FAIL
+    }
+}
+
+/// The network table, what is proven of it, the verifier's summary and the
+/// statistics.
+fn print_network(model: &Model, c: &Compiled, stats: bool) {
+    println!(
+        "network for spec `{}`: {} behaviours, {} stimulus literals (highest priority first)",
+        model.name, c.n_behaviours, c.n_literals
+    );
+    if let Some(d) = &c.ran.domain {
+        println!(
+            "partial: for the states where some policy works: {}",
+            model.formula_text(d)
+        );
+    }
+    print!("{}", compile::emit::table(model, &c.ran));
+    if (c.steps - c.optimal_steps).abs() > 1e-6 {
+        println!(
+            "no network of the search space realises an optimal policy: this network takes {:.3} steps summed over all states, the least any policy takes is {:.3}",
+            c.steps, c.optimal_steps
+        );
+    }
+    match &c.optimality {
+        Optimality::Proven if (c.steps - c.optimal_steps).abs() > 1e-6 => println!(
+            "optimal within the search space: {} network; no network of the space has fewer steps, or as many with fewer behaviours or literals",
+            compile::class_name(c.class)
+        ),
+        Optimality::Proven => println!(
+            "optimal: {} network; {} steps to the goal summed over all states = {:.3} (the least any policy achieves); no network of the search space has fewer behaviours, or as many with fewer literals",
+            compile::class_name(c.class),
+            if c.class == compile::policy::Class::Strong { "worst-case" } else { "expected (outcomes equally likely)" },
+            c.optimal_steps
+        ),
+        Optimality::Relaxed { slack, proven } => println!(
+            "no network realises an optimal policy: this is the {} network whose every decision gets closer to the goal{}",
+            if *proven { "smallest" } else { "smallest found (NOT PROVEN)" },
+            match slack {
+                Some(k) => format!(" at most {k} expected steps worse than the best decision"),
+                None => String::new(),
+            }
+        ),
+        Optimality::Unproven { lower_bound, reason } => println!(
+            "NOT PROVEN OPTIMAL: stopped by {reason:?}; best found has {} behaviours, at least {lower_bound} are needed (gap {})",
+            c.n_behaviours,
+            c.n_behaviours.saturating_sub(*lower_bound)
+        ),
+    }
+    if let Some(n) = &c.strong_note {
+        println!("{n}");
+    }
+    println!("verified independently:");
+    print!("{}", render::summary(model, &c.report));
+    if stats {
+        let s = &c.stats;
+        println!("stats: {} variants, {} candidates; {} nodes, {} pruned by bound, {} pruned by dominance, {} LP solves, {} incumbents; root lower bound {}; second phase: {} nodes",
+            s.n_variants, s.n_candidates, s.search.nodes, s.search.pruned_by_bound, s.search.pruned_by_dominance, s.search.lp_solves, s.search.incumbents, s.root_lower_bound, s.search.second_phase_nodes);
+        for (phase, ms) in &s.timings_ms {
+            println!("  {phase}: {ms:.1} ms");
+        }
+    }
+}

@@ -1,0 +1,69 @@
+//! `ranc gen`: generated specs, networks and worlds.
+
+use super::common::EXIT_INPUT;
+use clap::{Subcommand, ValueEnum};
+
+#[derive(Clone, Copy, ValueEnum)]
+pub enum ChainVariant {
+    Strong,
+    Fair,
+    Stuck,
+}
+
+#[derive(Subcommand)]
+pub enum GenFamily {
+    /// N bool sensors, N actions: 2^N states; writes chainN.bnet and chainN.ran.json.
+    Chain {
+        n: usize,
+        #[arg(long, value_enum, default_value = "strong")]
+        variant: ChainVariant,
+        #[arg(long, default_value = ".")]
+        out_dir: String,
+    },
+    /// A random small spec from a seed, printed to standard output.
+    Random { seed: u64 },
+    /// A generated rover world (TOML), printed to standard output.
+    World { seed: u64 },
+}
+
+pub fn run(family: GenFamily) -> u8 {
+    match family {
+        GenFamily::Chain { n, variant, out_dir } => {
+            if !(2..=32).contains(&n) {
+                eprintln!("error: the chain family takes 2 to 32 sensors");
+                return EXIT_INPUT;
+            }
+            let v = match variant {
+                ChainVariant::Strong => ranc::gen::Chain::Strong,
+                ChainVariant::Fair => ranc::gen::Chain::Fair,
+                ChainVariant::Stuck => ranc::gen::Chain::Stuck,
+            };
+            let (spec, ran) = ranc::gen::chain(n, v);
+            let dir = std::path::Path::new(&out_dir);
+            for (name, text) in [(format!("chain{n}.bnet"), spec), (format!("chain{n}.ran.json"), ran)] {
+                let path = dir.join(&name);
+                if path.exists() {
+                    eprintln!("error: `{}` exists; not overwriting it", path.display());
+                    return EXIT_INPUT;
+                }
+                if let Err(e) = std::fs::write(&path, text) {
+                    eprintln!("error: cannot write `{}`: {e}", path.display());
+                    return EXIT_INPUT;
+                }
+                println!("wrote {}", path.display());
+            }
+            0
+        }
+        GenFamily::World { seed } => {
+            print!(
+                "{}",
+                ranc::sim::world::World::generate(seed, &Default::default()).to_toml()
+            );
+            0
+        }
+        GenFamily::Random { seed } => {
+            print!("{}", ranc::gen::random_spec(seed, ranc::gen::RandomSize::default()));
+            0
+        }
+    }
+}

@@ -1,0 +1,257 @@
+//! `ranc learn`: learn the actions declared without rules by exploring the
+//! rover simulator, write the completed spec, and score it.
+
+use super::common::{load_model, progress, read_file, write_file, EXIT_INPUT};
+use ranc::diag;
+use ranc::learn::session::{self, LearnOptions, Session};
+use ranc::learn::{render, LearnError};
+use ranc::model::Model;
+use ranc::sim::RoverExplorer;
+use ranc::spec;
+
+#[derive(clap::Args)]
+pub struct LearnArgs {
+    spec: String,
+    /// Transitions to record in exploration, over all actions.
+    #[arg(long, default_value_t = ranc::learn::explore::DEFAULT_SAMPLES)]
+    samples: u64,
+    /// Seeds the worlds, the start states and the choice of actions.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Write the learned spec here (default: standard output).
+    #[arg(short = 'o', long, value_name = "FILE")]
+    output: Option<String>,
+    /// Overwrite the output file if it exists.
+    #[arg(long)]
+    force: bool,
+    /// Score the learned rules on held-out transitions (a quarter of
+    /// --samples, from another seed): precision and recall per action.
+    #[arg(long)]
+    eval: bool,
+    /// With --eval: score this spec (say, the hand-written one) on the same
+    /// held-out transitions.
+    #[arg(long, value_name = "SPEC", requires = "eval")]
+    compare: Option<String>,
+    /// With --eval: write the learning curve (samples against recall and
+    /// precision) as an SVG plot.
+    #[arg(long, value_name = "FILE", requires = "eval")]
+    curve: Option<String>,
+    /// Print the report as JSON (to standard error when the spec goes to
+    /// standard output).
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(args: &LearnArgs) -> u8 {
+    let model = match load_model(&args.spec, spec::DEFAULT_MAX_STATES) {
+        Ok(m) => m,
+        Err(c) => return c,
+    };
+    let text = match read_file(&args.spec) {
+        Ok(t) => t,
+        Err(c) => return c,
+    };
+    let rover = match RoverExplorer::new(&model) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("error: `{}`: {e}", args.spec);
+            eprintln!(
+                "hint: `ranc learn` explores the bundled rover simulator; the spec must use its sensor and action names"
+            );
+            return EXIT_INPUT;
+        }
+    };
+    if session::targets(&model).is_empty() {
+        eprintln!(
+            "error: `{}` declares no action to learn\nhint: declare an action without rules, as `action turn_right`, to have it learned",
+            args.spec
+        );
+        return EXIT_INPUT;
+    }
+    if let Some(out) = &args.output {
+        if std::fs::canonicalize(out).ok() == std::fs::canonicalize(&args.spec).ok() {
+            eprintln!("error: `{out}` is the input spec; write the learned spec to another file");
+            return EXIT_INPUT;
+        }
+        if std::path::Path::new(out).exists() && !args.force {
+            eprintln!("error: `{out}` exists\nhint: pass --force to overwrite it");
+            return EXIT_INPUT;
+        }
+    }
+    let opts = LearnOptions {
+        samples: args.samples,
+        seed: args.seed,
+        command: format!(
+            "ranc learn {} --samples {} --seed {}",
+            args.spec, args.samples, args.seed
+        ),
+        file_name: args.output.clone().unwrap_or("learned.bnet".into()),
+        plant_name: "rover simulator".into(),
+        ..Default::default()
+    };
+    let s = match session::learn_spec(&model, &text, &rover, &opts, &progress("exploring", args.samples)) {
+        Ok(s) => s,
+        Err(LearnError::LearnedSpecInvalid { text, errors }) => {
+            let src = diag::Source::new(&opts.file_name, text);
+            diag::print_stderr(&src, &errors, super::common::color());
+            eprintln!("internal error: the learned spec does not check; please report this");
+            return EXIT_INPUT;
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            return EXIT_INPUT;
+        }
+    };
+    let mut report = serde_json::json!({
+        "samples": s.samples.len(),
+        "seed": args.seed,
+        "explore_seconds": s.explore_seconds,
+        "learn_seconds": s.learn_seconds,
+    });
+    let mut lines: Vec<String> = vec![format!(
+        "explored: {} transitions in {:.1} s; learned in {:.2} s",
+        s.samples.len(),
+        s.explore_seconds,
+        s.learn_seconds
+    )];
+    let mut actions_json = Vec::new();
+    for la in &s.learned {
+        let name = &model.action(la.action).name;
+        lines.push(format!(
+            "{name}: {} rules from {} samples ({} without change, {} by the designer's events, {} unexplained)",
+            la.rules.len(),
+            la.samples,
+            la.no_change,
+            la.by_designer,
+            la.unexplained
+        ));
+        actions_json.push(serde_json::json!({
+            "action": name, "rules": la.rules.len(), "samples": la.samples, "no_change": la.no_change,
+            "by_designer": la.by_designer, "unexplained": la.unexplained,
+        }));
+    }
+    report["actions"] = serde_json::json!(actions_json);
+    if args.eval {
+        if let Err(c) = evaluate(&model, &rover, &opts, &s, args, &mut lines, &mut report) {
+            return c;
+        }
+    }
+    match &args.output {
+        Some(p) => {
+            if let Err(c) = write_file(p, &s.text) {
+                return c;
+            }
+            lines.push(format!("wrote {p}"));
+        }
+        None => print!("{}", s.text),
+    }
+    let to_stdout = args.output.is_some();
+    let out = if args.json {
+        serde_json::to_string_pretty(&report).expect("serializes")
+    } else {
+        lines.join("\n")
+    };
+    if to_stdout {
+        println!("{out}");
+    } else {
+        eprintln!("{out}");
+    }
+    0
+}
+
+/// `--eval`, `--compare`, `--curve`: held-out scores and the learning curve.
+fn evaluate(
+    model: &Model,
+    rover: &RoverExplorer<'_>,
+    opts: &LearnOptions,
+    s: &Session,
+    args: &LearnArgs,
+    lines: &mut Vec<String>,
+    report: &mut serde_json::Value,
+) -> Result<(), u8> {
+    let held_n = (args.samples / 4).max(1);
+    let (held, held_seed) = session::held_out(model, rover, opts, &progress("held-out", held_n)).map_err(|e| {
+        eprintln!("error: {e}");
+        EXIT_INPUT
+    })?;
+    let compare = match &args.compare {
+        Some(p) => {
+            let m = load_model(p, spec::DEFAULT_MAX_STATES)?;
+            session::same_sensors(model, &m).map_err(|e| {
+                eprintln!("error: `{p}` cannot be compared: {e}");
+                EXIT_INPUT
+            })?;
+            Some(m)
+        }
+        None => None,
+    };
+    let (per, total) = session::score(model, &s.targets, &s.model, &held);
+    let reference = compare.as_ref().map(|m| session::score(model, &s.targets, m, &held));
+    lines.push(format!(
+        "held-out: {} transitions (seed {held_seed:#x}); recall = share of observed changes predicted, precision = share of predicted successors observed (a lower bound)",
+        held.len()
+    ));
+    let mut eval_json = Vec::new();
+    for (k, (name, acc)) in per.iter().enumerate() {
+        let mut line = format!(
+            "  {name:<14} recall {:.3}  precision {:.3}  ({} changes)",
+            acc.recall(),
+            acc.precision(),
+            acc.transitions
+        );
+        let mut j = serde_json::json!({"action": name, "recall": acc.recall(), "precision": acc.precision(), "transitions": acc.transitions});
+        if let Some((_, r)) = reference.as_ref().and_then(|(rp, _)| rp.get(k)) {
+            line.push_str(&format!(
+                "   hand-written: recall {:.3}  precision {:.3}",
+                r.recall(),
+                r.precision()
+            ));
+            j["hand_recall"] = r.recall().into();
+            j["hand_precision"] = r.precision().into();
+        }
+        lines.push(line);
+        eval_json.push(j);
+    }
+    let mut line = format!(
+        "  {:<14} recall {:.3}  precision {:.3}  ({} changes)",
+        "all",
+        total.recall(),
+        total.precision(),
+        total.transitions
+    );
+    if let Some((_, r)) = &reference {
+        line.push_str(&format!(
+            "   hand-written: recall {:.3}  precision {:.3}",
+            r.recall(),
+            r.precision()
+        ));
+    }
+    lines.push(line);
+    report["eval"] = serde_json::json!({
+        "held_out": held.len(), "per_action": eval_json, "recall": total.recall(), "precision": total.precision(),
+        "hand_recall": reference.as_ref().map(|r| r.1.recall()),
+        "hand_precision": reference.as_ref().map(|r| r.1.precision()),
+    });
+    if let Some(path) = &args.curve {
+        let points = session::curve(model, s, &held, &opts.tuning);
+        for p in &points {
+            lines.push(format!(
+                "  curve: {:>7} samples: recall {:.3}  precision {:.3}",
+                p.samples, p.recall, p.precision
+            ));
+        }
+        report["curve"] = serde_json::json!(points);
+        let svg = render::curve_svg(
+            &points,
+            reference.as_ref().map(|r| (r.1.recall(), r.1.precision())),
+            &format!(
+                "{}: learning curve (seed {}, {} held-out transitions)",
+                model.name,
+                args.seed,
+                held.len()
+            ),
+        );
+        write_file(path, &svg)?;
+    }
+    Ok(())
+}

@@ -1,0 +1,283 @@
+//! `ranc simulate`: one run with its picture and trace, or many runs with
+//! their statistics, optionally under faults and adaptation.
+
+use super::common::{load_model, load_ran, progress, read_file, write_file, EXIT_FAIL, EXIT_INPUT};
+use ranc::adapt::{AdaptOptions, Adapter};
+use ranc::exec::{Outcome, Supervisor};
+use ranc::model::Model;
+use ranc::ran::Ran;
+use ranc::sim::{self, world::GenParams, world::World, Batch, SimOptions};
+use ranc::spec;
+
+#[derive(clap::Args)]
+pub struct SimArgs {
+    spec: String,
+    /// The network to run (default: compile the spec).
+    #[arg(long, value_name = "RAN")]
+    ran: Option<String>,
+    /// A world file (TOML).
+    #[arg(long, value_name = "FILE", conflicts_with = "seed")]
+    world: Option<String>,
+    /// Generate the world from this seed (default 1).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Write a picture of the run.
+    #[arg(long, value_name = "FILE")]
+    svg: Option<String>,
+    /// Write the run tick by tick as JSON lines.
+    #[arg(long, value_name = "FILE")]
+    trace: Option<String>,
+    /// Run this many generated worlds (seeds SEED, SEED+1, ...) in parallel.
+    #[arg(long)]
+    runs: Option<u64>,
+    /// The network without the behaviours of the designer's actions
+    /// (write_obstacle and plan_path).
+    #[arg(long)]
+    baseline: bool,
+    #[arg(long, default_value_t = ranc::sim::DEFAULT_MAX_TICKS)]
+    max_ticks: u64,
+    /// Inject a fault from a tick on: reverse-turn, dead-touch, slow-drive or
+    /// flaky-pickup, as `reverse-turn@300`.
+    #[arg(long, value_name = "KIND@TICK")]
+    fault: Option<ranc::sim::plant::Fault>,
+    /// Adapt at run time: on repeated contradictions of an action, relearn
+    /// it by local exploration, recompile, verify, and resume.
+    #[arg(long)]
+    adapt: bool,
+    /// With --adapt: contradictions of one action that raise the alarm.
+    #[arg(long, default_value_t = 2)]
+    alarm_after: u32,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+impl SimArgs {
+    fn sim_options(&self, keep_trace: bool) -> SimOptions {
+        SimOptions {
+            max_ticks: self.max_ticks,
+            keep_trace,
+            fault: self.fault,
+        }
+    }
+
+    /// The adaptation supervisor of the run with this seed, with `--adapt`.
+    fn adapt_options(&self, seed: u64) -> Option<AdaptOptions> {
+        self.adapt.then(|| AdaptOptions {
+            alarm_after: self.alarm_after.max(1),
+            seed,
+            designer_actions: sim::DESIGNER_ACTIONS.iter().map(|s| s.to_string()).collect(),
+            ..Default::default()
+        })
+    }
+}
+
+pub fn run(args: &SimArgs) -> u8 {
+    let model = match load_model(&args.spec, spec::DEFAULT_MAX_STATES) {
+        Ok(m) => m,
+        Err(c) => return c,
+    };
+    if let Err(e) = sim::plant::bind(&model) {
+        eprintln!("error: {e}");
+        return EXIT_INPUT;
+    }
+    let mut ran = match &args.ran {
+        Some(p) => match load_ran(&model, p) {
+            Ok(r) => r,
+            Err(c) => return c,
+        },
+        None => match ranc::compile::compile(&model, &Default::default()) {
+            Ok(c) => c.ran,
+            Err(_) => {
+                eprintln!(
+                    "error: the spec does not compile; run `ranc compile {}` for the reason",
+                    args.spec
+                );
+                return EXIT_FAIL;
+            }
+        },
+    };
+    if args.baseline {
+        ran.behaviours
+            .retain(|b| !sim::DESIGNER_ACTIONS.contains(&model.action(b.action).name.as_str()));
+    }
+    let seed = args.seed.unwrap_or(1);
+    if let Some(n) = args.runs {
+        if args.world.is_some() || args.svg.is_some() || args.trace.is_some() {
+            eprintln!("error: --runs takes generated worlds and writes no picture or trace");
+            return EXIT_INPUT;
+        }
+        return simulate_many(&model, &ran, seed, n, args);
+    }
+    let world = match &args.world {
+        Some(p) => {
+            let text = match read_file(p) {
+                Ok(t) => t,
+                Err(c) => return c,
+            };
+            match World::from_toml(&text) {
+                Ok(w) => w,
+                Err(e) => {
+                    eprintln!("error: `{p}`: {e}");
+                    return EXIT_INPUT;
+                }
+            }
+        }
+        None => World::generate(seed, &GenParams::default()),
+    };
+    let mut adapter = args.adapt_options(seed).map(|o| Adapter::new(&o));
+    let supervisor = adapter.as_mut().map(|a| a as &mut dyn Supervisor);
+    let r = match sim::simulate_with(&model, &ran, &world, &args.sim_options(true), supervisor) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return EXIT_INPUT;
+        }
+    };
+    let adaptations = adapter.map(|a| a.log).unwrap_or_default();
+    print_run(&model, &r, &adaptations, args);
+    if let Some(p) = &args.svg {
+        let title = format!(
+            "{} on {}",
+            model.name,
+            args.world.clone().unwrap_or(format!("seed {seed}"))
+        );
+        if let Err(c) = write_file(p, &sim::render::svg(&model, &ran, &world, &r.log, &title)) {
+            return c;
+        }
+    }
+    if let Some(p) = &args.trace {
+        if let Err(c) = write_file(p, &trace_text(&model, &ran, &world, &r)) {
+            return c;
+        }
+    }
+    u8::from(r.summary.outcome != Outcome::Success)
+}
+
+fn print_run(model: &Model, r: &sim::SimRun, adaptations: &[ranc::adapt::Adaptation], args: &SimArgs) {
+    let s = &r.summary;
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&serde_json::json!({
+                "summary": s, "monitor": r.run.monitor, "adaptations": adaptations, "gave_up": r.run.stopped,
+            }))
+            .expect("serializes")
+        );
+        return;
+    }
+    println!(
+        "outcome: {:?}; ticks: {}; distance: {:.1} m; collisions: {}; re-plans: {}; behaviour switches: {}; unpredicted transitions: {}",
+        s.outcome, s.ticks, s.distance, s.collisions, s.replans, s.switches, s.unpredicted
+    );
+    for u in r.run.monitor.unpredicted.iter().take(5) {
+        println!(
+            "  unpredicted at tick {}: {} from {} to {}",
+            u.tick,
+            u.action,
+            model.state_text(u.from),
+            model.state_text(u.to)
+        );
+    }
+    for (k, a) in adaptations.iter().enumerate() {
+        println!(
+            "adaptation {} at tick {}: `{}` contradicted its rules {} times; last: {}",
+            k + 1,
+            a.tick,
+            a.action,
+            args.alarm_after.max(1),
+            a.contradiction
+        );
+        println!(
+            "  relearned from {} transitions ({} ticks exploring); recompiled in {:.0} ms{}; verdict: {}",
+            a.samples,
+            a.exploration_ticks,
+            a.compile_ms,
+            if a.reused_network {
+                " (the old network still verifies: kept)"
+            } else {
+                ""
+            },
+            a.outcome_text()
+        );
+        for r in &a.rules_before {
+            println!("  - {r}");
+        }
+        for r in &a.rules_after {
+            println!("  + {r}");
+        }
+    }
+    if let Some(why) = &r.run.stopped {
+        println!("stopped: {why}");
+    }
+}
+
+/// The run tick by tick as JSON lines.
+fn trace_text(model: &Model, ran: &Ran, world: &World, r: &sim::SimRun) -> String {
+    let mut text = String::new();
+    for (i, t) in r.run.trace.iter().enumerate() {
+        let pos = r.log.trajectory.get(i).map(|p| p.0).unwrap_or(world.start);
+        let line = serde_json::json!({
+            "tick": t.tick,
+            "x": (pos.x * 1000.0).round() / 1000.0,
+            "y": (pos.y * 1000.0).round() / 1000.0,
+            "state": model.state_text(t.state),
+            "behaviour": t.behaviour.map(|b| ran.behaviours[b].name.clone()),
+        });
+        text.push_str(&line.to_string());
+        text.push('\n');
+    }
+    text
+}
+
+fn simulate_many(model: &Model, ran: &Ran, seed: u64, n: u64, args: &SimArgs) -> u8 {
+    let factory = |run_seed: u64| {
+        args.adapt_options(run_seed)
+            .map(|o| Box::new(Adapter::new(&o)) as Box<dyn Supervisor>)
+    };
+    let results = match sim::run_batch(
+        model,
+        ran,
+        seed,
+        n,
+        &args.sim_options(false),
+        &factory,
+        &progress("runs", n),
+    ) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return EXIT_INPUT;
+        }
+    };
+    let b = Batch::of(&results);
+    if args.json {
+        println!("{}", serde_json::to_value(&b).expect("serializes"));
+        return 0;
+    }
+    println!(
+        "runs: {}; successes: {} ({:.1}%); timeouts: {}; stuck: {}; ticks (successful runs): mean {:.0}, median {}; collisions per run: {:.2}; unpredicted transitions: {}",
+        b.runs, b.successes, b.success_rate * 100.0, b.timeouts, b.stuck, b.mean_ticks, b.median_ticks, b.collisions_per_run, b.unpredicted
+    );
+    if args.adapt || b.gave_up > 0 {
+        println!(
+            "adaptations: {} in {} runs; gave up (no network any more): {}",
+            b.adaptations, b.adapted_runs, b.gave_up
+        );
+        for why in &b.gave_up_reasons {
+            println!("  e.g. {why}");
+        }
+    }
+    if b.unpredicted > 0 {
+        let parts: Vec<String> = b
+            .unpredicted_by_action
+            .iter()
+            .map(|(a, k)| format!("{a}: {k}"))
+            .collect();
+        println!("unpredicted by action: {}", parts.join(", "));
+        for e in &b.examples {
+            println!("  e.g. {e}");
+        }
+    }
+    0
+}

@@ -1,0 +1,151 @@
+//! `ranc verify` and `ranc check-cert`: the independent verifier and the
+//! certificate checker.
+
+use super::common::{load_model, load_ran, read_file, timeout, write_file, EXIT_FAIL, EXIT_INPUT, EXIT_STOPPED};
+use clap::ValueEnum;
+use ranc::spec;
+use ranc::verify::{self, cert, render, Verdict, VerifyOptions};
+
+#[derive(Clone, Copy, ValueEnum, PartialEq, Eq)]
+pub enum Require {
+    Strong,
+    Fair,
+}
+
+#[derive(clap::Args)]
+pub struct VerifyArgs {
+    spec: String,
+    ran: String,
+    /// Write the certificate (a rank per state) as JSON.
+    #[arg(long, value_name = "FILE")]
+    certificate: Option<String>,
+    /// The verdict needed to pass: `strong` fails a fair network.
+    #[arg(long, value_enum, default_value = "fair")]
+    require: Require,
+    /// One counterexample per failing region, not just the shortest.
+    #[arg(long)]
+    all: bool,
+    /// Print the report as JSON.
+    #[arg(long)]
+    json: bool,
+    #[arg(long, default_value_t = spec::DEFAULT_MAX_STATES)]
+    max_states: u64,
+    /// Stop after this many seconds, with the stop reason.
+    #[arg(long, value_name = "SECONDS")]
+    timeout: Option<f64>,
+}
+
+#[derive(clap::Args)]
+pub struct CheckCertArgs {
+    spec: String,
+    ran: String,
+    cert: String,
+}
+
+pub fn run(args: &VerifyArgs) -> u8 {
+    let model = match load_model(&args.spec, args.max_states) {
+        Ok(m) => m,
+        Err(c) => return c,
+    };
+    let ran = match load_ran(&model, &args.ran) {
+        Ok(r) => r,
+        Err(c) => return c,
+    };
+    let time_limit = match timeout(args.timeout) {
+        Ok(t) => t,
+        Err(c) => return c,
+    };
+    let (require, all, json) = (args.require, args.all, args.json);
+    let opts = VerifyOptions {
+        max_states: args.max_states,
+        time_limit,
+        max_counterexamples: if all { 64 } else { 1 },
+    };
+    let report = match verify::verify(&model, &ran, &opts) {
+        Ok(r) => r,
+        Err(stop) => {
+            if json {
+                println!("{}", serde_json::json!({ "verdict": null, "stopped": stop }));
+            }
+            eprintln!("stopped without a verdict: {stop}");
+            return EXIT_STOPPED;
+        }
+    };
+    let pass = match require {
+        Require::Fair => report.verdict.is_pass(),
+        Require::Strong => report.verdict == Verdict::Strong,
+    };
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&serde_json::json!({ "pass": pass, "report": report }))
+                .expect("report serializes")
+        );
+    } else {
+        print!("{}", render::summary(&model, &report));
+        let show = !pass || all;
+        if show {
+            for (i, c) in report.counterexamples.iter().enumerate() {
+                print!("{}", render::counterexample(&model, &ran, i + 1, c));
+            }
+        }
+        if !pass && report.verdict == Verdict::Fair {
+            println!("fail: --require strong, and the network is only fair");
+        }
+    }
+    if let Some(path) = &args.certificate {
+        match cert::Certificate::from_report(&model, &ran, &report) {
+            Some(c) => {
+                let text = serde_json::to_string(&c).expect("certificate serializes");
+                if let Err(c) = write_file(path, &(text + "\n")) {
+                    return c;
+                }
+                if !json {
+                    println!("certificate written to {path}");
+                }
+            }
+            None => eprintln!("no certificate: the network fails"),
+        }
+    }
+    if pass {
+        0
+    } else {
+        EXIT_FAIL
+    }
+}
+
+pub fn check_cert(args: &CheckCertArgs) -> u8 {
+    let model = match load_model(&args.spec, spec::HARD_MAX_STATES) {
+        Ok(m) => m,
+        Err(c) => return c,
+    };
+    let ran = match load_ran(&model, &args.ran) {
+        Ok(r) => r,
+        Err(c) => return c,
+    };
+    let text = match read_file(&args.cert) {
+        Ok(t) => t,
+        Err(c) => return c,
+    };
+    let c: cert::Certificate = match serde_json::from_str(&text) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("error: `{}` is not a certificate: {e}", args.cert);
+            return EXIT_INPUT;
+        }
+    };
+    match cert::check(&model, &ran, &c) {
+        Ok(v) => {
+            println!(
+                "certificate accepted: the network is {} ({} valuations checked)",
+                v.as_str(),
+                model.n_valuations
+            );
+            0
+        }
+        Err(r) => {
+            println!("certificate rejected: {r}");
+            EXIT_FAIL
+        }
+    }
+}
