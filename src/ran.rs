@@ -7,6 +7,7 @@
 
 use crate::diag::{Code, Diagnostic, Source, Span};
 use crate::model::{fnv1a, ActionId, Formula, Model};
+use petgraph::graphmap::DiGraphMap;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -49,6 +50,46 @@ pub struct Behaviour {
     pub stimulus: Formula,
 }
 
+/// The suppression hierarchy of a network (see [`Ran::suppression_graph`]).
+pub struct Suppressions {
+    pub graph: DiGraphMap<usize, ()>,
+}
+
+impl Suppressions {
+    /// The edges (higher, lower), in the order they were found.
+    pub fn edges(&self) -> impl Iterator<Item = (usize, usize)> + '_ {
+        self.graph.all_edges().map(|(h, l, _)| (h, l))
+    }
+
+    /// The behaviours `b` suppresses, lowest index first.
+    pub fn suppressed_by(&self, b: usize) -> Vec<usize> {
+        let mut v: Vec<usize> = self.graph.neighbors(b).collect();
+        v.sort_unstable();
+        v
+    }
+
+    pub fn suppresses(&self, higher: usize, lower: usize) -> bool {
+        self.graph.contains_edge(higher, lower)
+    }
+
+    /// The paper's first criterion for a plan network, "no loops": the
+    /// hierarchy is acyclic. A priority list makes it so by construction
+    /// (edges only run from higher to lower priority); this checks it, and
+    /// returns an order in which every suppressor comes before what it
+    /// suppresses.
+    pub fn topological_order(&self) -> Option<Vec<usize>> {
+        petgraph::algo::toposort(&self.graph, None).ok()
+    }
+
+    /// The edges that no two-step path (higher -> k -> lower) implies:
+    /// what a picture needs to draw.
+    pub fn without_two_step_paths(&self) -> Vec<(usize, usize)> {
+        self.edges()
+            .filter(|&(h, l)| !(h + 1..l).any(|k| self.suppresses(h, k) && self.suppresses(k, l)))
+            .collect()
+    }
+}
+
 /// A network resolved against a model.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Ran {
@@ -72,9 +113,11 @@ impl Ran {
         (0..self.behaviours.len()).find(|&b| self.active(b, digits))
     }
 
-    /// Derived suppression edges: (higher, lower) when some state of the
-    /// space makes both active.
-    pub fn suppressions(&self, model: &Model) -> Vec<(usize, usize)> {
+    /// The suppression hierarchy: behaviours as nodes (by index), an edge
+    /// (higher, lower) when some state of the space makes both active, so
+    /// that the higher one suppresses the lower one there. Edges are added
+    /// in (higher, lower) order.
+    pub fn suppression_graph(&self, model: &Model) -> Suppressions {
         let space = model.space_set();
         let active: Vec<_> = self
             .behaviours
@@ -88,15 +131,18 @@ impl Ran {
                 s
             })
             .collect();
-        let mut edges = Vec::new();
+        let mut graph = DiGraphMap::new();
+        for i in 0..active.len() {
+            graph.add_node(i);
+        }
         for i in 0..active.len() {
             for j in i + 1..active.len() {
                 if active[i].intersects(&active[j]) {
-                    edges.push((i, j));
+                    graph.add_edge(i, j, ());
                 }
             }
         }
-        edges
+        Suppressions { graph }
     }
 
     /// A hash of the network's meaning, tying certificates to it.
@@ -281,4 +327,38 @@ fn next_span(text: &str, s: &str, seen: &mut BTreeMap<String, usize>) -> Option<
     let r = find_span(text, s, *n);
     *n += 1;
     r
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::spec::{check_text, CheckOptions};
+
+    #[test]
+    fn the_rover_hierarchy_has_no_loops_and_its_order_respects_every_suppression() {
+        let model = check_text(
+            "rover.bnet",
+            include_str!("../specs/rover.bnet"),
+            &CheckOptions::default(),
+        )
+        .model
+        .unwrap();
+        let src = crate::Source::new("rover.ran.json", include_str!("../specs/rover.ran.json"));
+        let ran = super::load(&model, &src).unwrap();
+        let sup = ran.suppression_graph(&model);
+        let order = sup.topological_order().expect("a priority list has no loops");
+        assert_eq!(order.len(), ran.behaviours.len());
+        let pos = |b: usize| order.iter().position(|&x| x == b).unwrap();
+        let edges: Vec<_> = sup.edges().collect();
+        assert!(!edges.is_empty());
+        for (h, l) in edges {
+            assert!(h < l, "suppression runs from higher to lower priority");
+            assert!(pos(h) < pos(l));
+        }
+        // The picture's edges are a subset, and drop only implied ones.
+        let drawn = sup.without_two_step_paths();
+        assert!(drawn.len() <= sup.edges().count());
+        for (h, l) in sup.edges().filter(|e| !drawn.contains(e)) {
+            assert!((h + 1..l).any(|k| sup.suppresses(h, k) && sup.suppresses(k, l)));
+        }
+    }
 }

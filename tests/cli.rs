@@ -425,20 +425,25 @@ fn simulate_faults_are_checked_and_adaptation_is_logged() {
     let (code, _, err) = ranc(&["simulate", "specs/rover.bnet", "--fault", "wobble@3"]);
     assert_eq!(code, 2);
     assert!(err.contains("unknown fault `wobble`"), "{err}");
+    // World 6 with a gripper that fails half the time: pick_up contradicts
+    // its rules twice, is relearned, and the mission completes.
     let (code, out, _) = ranc(&[
         "simulate",
         "specs/rover.bnet",
         "--seed",
-        "1",
+        "6",
         "--fault",
         "flaky-pickup@0",
         "--adapt",
         "--json",
     ]);
-    assert!(code == 0 || code == 1);
     let v: serde_json::Value = serde_json::from_str(&out).expect("json");
-    assert!(
-        v["adaptations"].is_array() && v["summary"]["adaptations"].is_u64(),
-        "{out}"
-    );
+    assert_eq!(v["summary"]["outcome"], "success", "{out}");
+    assert_eq!(code, 0);
+    let adaptations = v["adaptations"].as_array().expect("adaptations");
+    assert_eq!(adaptations.len() as u64, v["summary"]["adaptations"].as_u64().unwrap());
+    assert!(!adaptations.is_empty(), "{out}");
+    assert_eq!(adaptations[0]["action"], "pick_up");
+    assert_eq!(adaptations[0]["verdict"], "fair");
+    assert!(!adaptations[0]["rules_after"].as_array().unwrap().is_empty());
 }

@@ -27,6 +27,9 @@ fn model_and_ran(seed: u64, ran_seed: u64) -> Option<(Model, Ran)> {
 proptest! {
     #![proptest_config(ProptestConfig {
         cases: 400,
+        // Cases the generator rules out are rejected (`prop_assume!`), not
+        // passed: 400 cases are really checked.
+        max_global_rejects: 20_000,
         // Failing cases are kept here and committed, so that they run first next time.
         failure_persistence: Some(Box::new(proptest::test_runner::FileFailurePersistence::Direct(
             "tests/proptest-regressions/verify_ref.txt"
@@ -36,14 +39,18 @@ proptest! {
 
     #[test]
     fn verifier_agrees_with_the_reference(seed in any::<u64>(), ran_seed in any::<u64>()) {
-        let Some((model, ran)) = model_and_ran(seed, ran_seed) else { return Ok(()); };
+        let pair = model_and_ran(seed, ran_seed);
+        prop_assume!(pair.is_some(), "the generator gave no spec");
+        let (model, ran) = pair.unwrap();
         let report = verify(&model, &ran, &VerifyOptions::default()).unwrap();
         prop_assert_eq!(report.verdict, reference(&model, &ran));
     }
 
     #[test]
     fn certificates_are_accepted_exactly_when_the_verdict_passes(seed in any::<u64>(), ran_seed in any::<u64>()) {
-        let Some((model, ran)) = model_and_ran(seed, ran_seed) else { return Ok(()); };
+        let pair = model_and_ran(seed, ran_seed);
+        prop_assume!(pair.is_some(), "the generator gave no spec");
+        let (model, ran) = pair.unwrap();
         let report = verify(&model, &ran, &VerifyOptions::default()).unwrap();
         match cert::Certificate::from_report(&model, &ran, &report) {
             Some(c) => {
@@ -56,9 +63,13 @@ proptest! {
 
     #[test]
     fn a_mutated_certificate_is_rejected(seed in any::<u64>(), ran_seed in any::<u64>(), pick in any::<u64>(), delta in 1u32..4) {
-        let Some((model, ran)) = model_and_ran(seed, ran_seed) else { return Ok(()); };
+        let pair = model_and_ran(seed, ran_seed);
+        prop_assume!(pair.is_some(), "the generator gave no spec");
+        let (model, ran) = pair.unwrap();
         let report = verify(&model, &ran, &VerifyOptions::default()).unwrap();
-        let Some(mut c) = cert::Certificate::from_report(&model, &ran, &report) else { return Ok(()); };
+        let c = cert::Certificate::from_report(&model, &ran, &report);
+        prop_assume!(c.is_some(), "a failing network has no certificate");
+        let mut c = c.unwrap();
         // Change one state's rank so that it breaks the proof: raise a goal
         // state's rank, or set a non-goal state's rank to 0 or to more than
         // the ranks of the states that lead into it allow.

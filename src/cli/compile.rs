@@ -186,6 +186,12 @@ fn print_network(model: &Model, c: &Compiled, stats: bool) {
     if let Some(n) = &c.strong_note {
         println!("{n}");
     }
+    if let Some(vi) = c.stats.value_iteration.filter(|vi| !vi.converged()) {
+        println!(
+            "note: the expected steps are lower bounds: value iteration stopped after {} sweeps (the limit) with a last change of {:e}",
+            vi.sweeps, vi.residual
+        );
+    }
     println!("verified independently:");
     print!("{}", render::summary(model, &c.report));
     if stats {

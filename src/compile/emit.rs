@@ -6,7 +6,7 @@ use crate::ran::Ran;
 /// The network as a table, highest priority first, with the derived
 /// suppressions.
 pub fn table(model: &Model, ran: &Ran) -> String {
-    let sup = ran.suppressions(model);
+    let sup = ran.suppression_graph(model);
     let mut rows = vec![vec![
         "#".to_string(),
         "behaviour".to_string(),
@@ -14,11 +14,7 @@ pub fn table(model: &Model, ran: &Ran) -> String {
         "suppresses".to_string(),
     ]];
     for (i, b) in ran.behaviours.iter().enumerate() {
-        let s: Vec<String> = sup
-            .iter()
-            .filter(|(h, _)| *h == i)
-            .map(|(_, l)| (l + 1).to_string())
-            .collect();
+        let s: Vec<String> = sup.suppressed_by(i).iter().map(|l| (l + 1).to_string()).collect();
         rows.push(vec![
             (i + 1).to_string(),
             b.name.clone(),
@@ -66,12 +62,8 @@ pub fn dot(model: &Model, ran: &Ran) -> String {
     // Suppression edges in transitive reduction: an edge is left out when a
     // behaviour in between suppresses the lower one and is suppressed by the
     // higher one, which keeps the picture readable (the table lists all).
-    let sup = ran.suppressions(model);
-    let has = |a: usize, b: usize| sup.contains(&(a, b));
-    for &(h, l) in &sup {
-        if !(h + 1..l).any(|k| has(h, k) && has(k, l)) {
-            out.push_str(&format!("  b{h} -> b{l};\n"));
-        }
+    for (h, l) in ran.suppression_graph(model).without_two_step_paths() {
+        out.push_str(&format!("  b{h} -> b{l};\n"));
     }
     out.push_str("}\n");
     out

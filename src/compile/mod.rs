@@ -131,6 +131,9 @@ pub struct Stats {
     pub search: SearchStats,
     pub root_lower_bound: usize,
     pub timings_ms: Vec<(String, f64)>,
+    /// How the fair policy's value iteration ended (its stop reason, when
+    /// it hit [`policy::MAX_VALUE_SWEEPS`]).
+    pub value_iteration: Option<policy::ValueIteration>,
 }
 
 /// Why no network came out. `Display` is the one wording of each failure
@@ -192,6 +195,31 @@ impl Failure {
     }
 }
 
+/// What every phase after the policy reads: the spec's states and the
+/// candidates.
+struct Problem<'a> {
+    model: &'a Model,
+    opts: &'a CompileOptions,
+    space: Bitset,
+    goal: Bitset,
+    graph: ActionGraph,
+    cands: Vec<Candidate>,
+    /// The states the network must handle (all, or the domain of a partial
+    /// network), and of them the non-goal ones.
+    solvable: Bitset,
+    live: Bitset,
+}
+
+/// Why one class gave no network: the failure to report if no class does,
+/// and, for the strong class, the note to print.
+struct ClassMiss {
+    failure: Failure,
+    strong_note: Option<String>,
+}
+
+/// The pipeline: policy (Bellman fixpoints), candidates, search per class
+/// (strong before fair), then the independent verifier on the emitted
+/// network.
 pub fn compile(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failure> {
     let mut lap = {
         let mut last = Instant::now();
@@ -217,172 +245,57 @@ pub fn compile(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failure
     let strong = policy::strong(model, &graph, &space, &goal);
     let fair = policy::fair(model, &graph, &space, &goal);
     lap(&mut stats, "policy");
-
-    // No policy at all: say from where.
-    let mut hopeless = space.clone();
-    for s in space.ones() {
-        if fair.solvable(s as usize) {
-            hopeless.clear(s);
-        }
-    }
-    let mut domain = None;
-    let mut solvable = space.clone();
-    if !hopeless.is_empty() {
-        if !opts.partial {
-            return Err(Failure::NoPolicy {
-                n_states: hopeless.count(),
-                region: verify::describe(model, &hopeless, &space, 6),
-            });
-        }
-        solvable.and_not_with(&hopeless);
-        let (cubes, rest) = verify::cover(model, &solvable, &space, 32);
-        if rest > 0 || model.n_valuations > 1 << 22 {
-            return Err(Failure::Unsupported(
-                "--partial: the solvable states need more than 32 conjunctions to describe".into(),
-            ));
-        }
-        domain = Some(match cubes.len() {
-            1 => cubes.into_iter().next().unwrap_or(crate::model::Formula::Const(true)),
-            _ => crate::model::Formula::Or(cubes),
-        });
-    }
-
+    let (solvable, domain) = solvable_region(model, opts, &space, &fair)?;
     let cands = candidates::candidates(model, &space, &goal, opts.max_literals, opts.max_pool);
     stats.n_variants = candidates::variants(model).len();
     stats.n_candidates = cands.len();
     lap(&mut stats, "candidates");
     let mut live = solvable.clone();
     live.and_not_with(&goal);
-
-    let strong_everywhere = solvable.ones().all(|s| strong.solvable(s as usize));
-    let mut strong_note = if strong_everywhere {
-        None
-    } else {
-        let mut unsolved = solvable.clone();
-        for s in solvable.ones() {
-            if strong.solvable(s as usize) {
-                unsolved.clear(s);
-            }
-        }
-        Some(format!(
-            "no strong network exists: from {} states every policy can loop without reaching the goal ({})",
-            unsolved.count(),
-            verify::describe(model, &unsolved, &space, 3).join("; ")
-        ))
+    let p = Problem {
+        model,
+        opts,
+        space,
+        goal,
+        graph,
+        cands,
+        solvable,
+        live,
     };
-    let classes: Vec<&Optimum> = if strong_everywhere {
+    let mut strong_note = no_strong_note(&p, &strong);
+    let classes: Vec<&Optimum> = if strong_note.is_none() {
         vec![&strong, &fair]
     } else {
         vec![&fair]
     };
     let mut last_failure = None;
     for opt in classes {
-        let corr: Vec<Bitset> = cands.iter().map(|c| correct_set(c, opt, model)).collect();
-        let (found, sstats, root_lb) = search::search(&cands, &corr, &live, &opts.search);
-        stats.search = sstats;
-        stats.root_lower_bound = root_lb;
-        lap(&mut stats, &format!("search ({})", class_name(opt.class)));
-        // No list realises an optimal policy: look for the smallest one
-        // that realises a near-optimal correct policy before the costlier
-        // second phase.
-        let relaxed_found = match found {
-            Found::None | Found::Stopped { best: None, .. } if opt.class == Class::Fair => {
-                relaxed_list(&cands, &live, opt, &graph, &goal, model, opts)
-            }
-            _ => None,
-        };
-        lap(&mut stats, "relaxed search");
-        let (list, optimality) = match found {
-            _ if relaxed_found.is_some() => relaxed_found.expect("checked in the guard"),
-            Found::Optimal(list) => (list, Optimality::Proven),
-            Found::Stopped {
-                best: Some(list),
-                lower_bound,
-                reason,
-            } => (list, Optimality::Unproven { lower_bound, reason }),
-            Found::Stopped {
-                best: None,
-                lower_bound,
-                reason,
-            } => {
-                last_failure = Some(Failure::Stopped { reason, lower_bound });
+        let (list, optimality) = match search_class(&p, opt, &mut stats, &mut lap) {
+            Ok(found) => found,
+            Err(miss) => {
+                strong_note = miss.strong_note.or(strong_note);
+                last_failure = Some(miss.failure);
                 continue;
             }
-            Found::None => {
-                // Second phase: the best list with more steps than the optimum.
-                let progress: Vec<Bitset> = cands
-                    .iter()
-                    .map(|c| {
-                        let mut p = c.active.clone();
-                        p.and_with(&c.progress);
-                        p
-                    })
-                    .collect();
-                let (qa, v) = policy::lookahead(&graph, opt);
-                let class = opt.class;
-                let evaluate =
-                    |list: &[usize]| policy::evaluate(&graph, class, &actions_of(&cands, list, &live), &live, &goal);
-                let general = search::General {
-                    cands: &cands,
-                    progress: &progress,
-                    qa: &qa,
-                    v: &v,
-                    evaluate: &evaluate,
-                };
-                let mut gstats = stats.search.clone();
-                let (best, stop) = search::search_general(&general, &live, &opts.search, &mut gstats);
-                stats.search = gstats;
-                lap(&mut stats, &format!("second phase ({})", class_name(opt.class)));
-                match (best, stop) {
-                    (Some((_, list)), None) => (list, Optimality::Proven),
-                    (Some((_, list)), Some(reason)) => (
-                        list,
-                        Optimality::Unproven {
-                            lower_bound: root_lb,
-                            reason,
-                        },
-                    ),
-                    (None, stop) => {
-                        let mut uncovered = live.clone();
-                        for c in &corr {
-                            uncovered.and_not_with(c);
-                        }
-                        let detail = match stop {
-                            None => format!(
-                                "no list of the {} candidates (at most {} behaviours) leads to the goal as a {} network",
-                                cands.len(),
-                                opts.search.max_behaviours,
-                                class_name(opt.class)
-                            ),
-                            Some(r) => format!("the search stopped ({r:?}) before finding a {} network", class_name(opt.class)),
-                        };
-                        if opt.class == Class::Strong {
-                            strong_note = Some(format!("no strong network in the search space: {detail}"));
-                        }
-                        last_failure = Some(Failure::NoNetworkInSpace {
-                            uncovered: if uncovered.is_empty() {
-                                Vec::new()
-                            } else {
-                                verify::describe(model, &uncovered, &space, 6)
-                            },
-                            detail,
-                        });
-                        continue;
-                    }
-                }
-            }
         };
-        let mut ran = to_ran(model, &cands, &list);
+        let mut ran = to_ran(model, &p.cands, &list);
         ran.domain = domain.clone();
         let report = verify::verify(model, &ran, &VerifyOptions::default()).map_err(Failure::Verify)?;
         lap(&mut stats, "verify");
-        let (n_behaviours, n_literals) = search::cost(&cands, &list);
+        let (n_behaviours, n_literals) = search::cost(&p.cands, &list);
         let optimal_steps = match opt.class {
-            Class::Strong => solvable.ones().map(|s| f64::from(opt.value[s as usize])).sum(),
-            Class::Fair => solvable.ones().map(|s| opt.expected[s as usize]).sum(),
+            Class::Strong => p.solvable.ones().map(|s| f64::from(opt.value[s as usize])).sum(),
+            Class::Fair => p.solvable.ones().map(|s| opt.expected[s as usize]).sum(),
         };
-        let steps = policy::evaluate(&graph, opt.class, &actions_of(&cands, &list, &live), &live, &goal)
-            .unwrap_or(f64::INFINITY);
+        let steps = policy::evaluate(
+            &p.graph,
+            opt.class,
+            &actions_of(&p.cands, &list, &p.live),
+            &p.live,
+            &p.goal,
+        )
+        .unwrap_or(f64::INFINITY);
+        stats.value_iteration = fair.iteration;
         return Ok(Compiled {
             ran,
             class: opt.class,
@@ -397,6 +310,184 @@ pub fn compile(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failure
         });
     }
     Err(last_failure.unwrap_or(Failure::Unsupported("no class to compile".into())))
+}
+
+/// The states some policy keeps the goal reachable from, and the domain of
+/// a partial network; or, when that is not every state and `--partial` is
+/// off, the failure that says from where no policy works.
+fn solvable_region(
+    model: &Model,
+    opts: &CompileOptions,
+    space: &Bitset,
+    fair: &Optimum,
+) -> Result<(Bitset, Option<crate::model::Formula>), Failure> {
+    let mut hopeless = space.clone();
+    for s in space.ones() {
+        if fair.solvable(s as usize) {
+            hopeless.clear(s);
+        }
+    }
+    let mut solvable = space.clone();
+    if hopeless.is_empty() {
+        return Ok((solvable, None));
+    }
+    if !opts.partial {
+        return Err(Failure::NoPolicy {
+            n_states: hopeless.count(),
+            region: verify::describe(model, &hopeless, space, 6),
+        });
+    }
+    solvable.and_not_with(&hopeless);
+    let (cubes, rest) = verify::cover(model, &solvable, space, 32);
+    if rest > 0 || model.n_valuations > 1 << 22 {
+        return Err(Failure::Unsupported(
+            "--partial: the solvable states need more than 32 conjunctions to describe".into(),
+        ));
+    }
+    let domain = match cubes.len() {
+        1 => cubes.into_iter().next().unwrap_or(crate::model::Formula::Const(true)),
+        _ => crate::model::Formula::Or(cubes),
+    };
+    Ok((solvable, Some(domain)))
+}
+
+/// Why no strong network can exist, when some state has no strong policy.
+fn no_strong_note(p: &Problem<'_>, strong: &Optimum) -> Option<String> {
+    let mut unsolved = p.solvable.clone();
+    for s in p.solvable.ones() {
+        if strong.solvable(s as usize) {
+            unsolved.clear(s);
+        }
+    }
+    if unsolved.is_empty() {
+        return None;
+    }
+    Some(format!(
+        "no strong network exists: from {} states every policy can loop without reaching the goal ({})",
+        unsolved.count(),
+        verify::describe(p.model, &unsolved, &p.space, 3).join("; ")
+    ))
+}
+
+/// The best list of one class: the branch and bound for an optimal
+/// network, then the relaxed search (fair), then the second phase.
+fn search_class(
+    p: &Problem<'_>,
+    opt: &Optimum,
+    stats: &mut Stats,
+    lap: &mut dyn FnMut(&mut Stats, &str),
+) -> Result<(Vec<usize>, Optimality), ClassMiss> {
+    let corr: Vec<Bitset> = p.cands.iter().map(|c| correct_set(c, opt, p.model)).collect();
+    let (found, sstats, root_lb) = search::search(&p.cands, &corr, &p.live, &p.opts.search);
+    stats.search = sstats;
+    stats.root_lower_bound = root_lb;
+    lap(stats, &format!("search ({})", class_name(opt.class)));
+    // No list realises an optimal policy: look for the smallest one that
+    // realises a near-optimal correct policy before the costlier second
+    // phase.
+    let relaxed_found = match found {
+        Found::None | Found::Stopped { best: None, .. } if opt.class == Class::Fair => {
+            relaxed_list(&p.cands, &p.live, opt, &p.graph, &p.goal, p.model, p.opts)
+        }
+        _ => None,
+    };
+    lap(stats, "relaxed search");
+    if let Some(r) = relaxed_found {
+        return Ok(r);
+    }
+    match found {
+        Found::Optimal(list) => Ok((list, Optimality::Proven)),
+        Found::Stopped {
+            best: Some(list),
+            lower_bound,
+            reason,
+        } => Ok((list, Optimality::Unproven { lower_bound, reason })),
+        Found::Stopped {
+            best: None,
+            lower_bound,
+            reason,
+        } => Err(ClassMiss {
+            failure: Failure::Stopped { reason, lower_bound },
+            strong_note: None,
+        }),
+        Found::None => second_phase(p, opt, &corr, root_lb, stats, lap),
+    }
+}
+
+/// Second phase: the best list with more steps than the optimum, when no
+/// list realises an optimal policy.
+fn second_phase(
+    p: &Problem<'_>,
+    opt: &Optimum,
+    corr: &[Bitset],
+    root_lb: usize,
+    stats: &mut Stats,
+    lap: &mut dyn FnMut(&mut Stats, &str),
+) -> Result<(Vec<usize>, Optimality), ClassMiss> {
+    let progress: Vec<Bitset> = p
+        .cands
+        .iter()
+        .map(|c| {
+            let mut pr = c.active.clone();
+            pr.and_with(&c.progress);
+            pr
+        })
+        .collect();
+    let (qa, v) = policy::lookahead(&p.graph, opt);
+    let class = opt.class;
+    let evaluate =
+        |list: &[usize]| policy::evaluate(&p.graph, class, &actions_of(&p.cands, list, &p.live), &p.live, &p.goal);
+    let general = search::General {
+        cands: &p.cands,
+        progress: &progress,
+        qa: &qa,
+        v: &v,
+        evaluate: &evaluate,
+    };
+    let mut gstats = stats.search.clone();
+    let (best, stop) = search::search_general(&general, &p.live, &p.opts.search, &mut gstats);
+    stats.search = gstats;
+    lap(stats, &format!("second phase ({})", class_name(opt.class)));
+    match (best, stop) {
+        (Some((_, list)), None) => Ok((list, Optimality::Proven)),
+        (Some((_, list)), Some(reason)) => Ok((
+            list,
+            Optimality::Unproven {
+                lower_bound: root_lb,
+                reason,
+            },
+        )),
+        (None, stop) => {
+            let mut uncovered = p.live.clone();
+            for c in corr {
+                uncovered.and_not_with(c);
+            }
+            let detail = match stop {
+                None => format!(
+                    "no list of the {} candidates (at most {} behaviours) leads to the goal as a {} network",
+                    p.cands.len(),
+                    p.opts.search.max_behaviours,
+                    class_name(opt.class)
+                ),
+                Some(r) => format!(
+                    "the search stopped ({r:?}) before finding a {} network",
+                    class_name(opt.class)
+                ),
+            };
+            Err(ClassMiss {
+                strong_note: (opt.class == Class::Strong)
+                    .then(|| format!("no strong network in the search space: {detail}")),
+                failure: Failure::NoNetworkInSpace {
+                    uncovered: if uncovered.is_empty() {
+                        Vec::new()
+                    } else {
+                        verify::describe(p.model, &uncovered, &p.space, 6)
+                    },
+                    detail,
+                },
+            })
+        }
+    }
 }
 
 /// The relaxed search: the smallest list whose decisions are all correct

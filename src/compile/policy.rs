@@ -101,6 +101,8 @@ pub struct Optimum {
     /// For fair: the expected steps to the goal with every outcome equally
     /// likely, under the best policy (the fair objective). Empty for strong.
     pub expected: Vec<f64>,
+    /// For fair: how the value iteration of `expected` ended.
+    pub iteration: Option<ValueIteration>,
 }
 
 impl Optimum {
@@ -137,34 +139,18 @@ pub fn strong(model: &Model, g: &ActionGraph, space: &Bitset, goal: &Bitset) -> 
     let na = g.n_actions;
     let rev = g.reverse();
     let mut pending: Vec<u32> = (0..n * na).map(|i| g.off[i + 1] - g.off[i]).collect();
-    let mut value = vec![INF; n];
-    let mut frontier: Vec<u32> = goal.ones().map(|s| s as u32).collect();
-    for &s in &frontier {
-        value[s as usize] = 0;
-    }
-    let mut round = 0;
-    while !frontier.is_empty() {
-        round += 1;
-        let mut next = Vec::new();
-        for &t in &frontier {
-            for &(p, a) in &rev[t as usize] {
-                let i = p as usize * na + a as usize;
-                pending[i] -= 1;
-                if pending[i] == 0 && value[p as usize] == INF {
-                    value[p as usize] = round;
-                    next.push(p);
-                }
-            }
+    let value = backward_rounds(n, goal, &mut pending, |t, visit| {
+        for &(p, a) in &rev[t] {
+            visit(p as usize * na + a as usize, p as usize);
         }
-        next.sort_unstable();
-        frontier = next;
-    }
+    });
     let mut opt = Optimum {
         class: Class::Strong,
         value,
         best: vec![0; n],
         safe: vec![0; n],
         expected: Vec::new(),
+        iteration: None,
     };
     for s in space.ones() {
         let s = s as usize;
@@ -246,7 +232,7 @@ pub fn fair(model: &Model, g: &ActionGraph, space: &Bitset, goal: &Bitset) -> Op
     // The steps objective for fair networks: the expected number of steps
     // when every outcome of an action is equally likely (a stochastic
     // shortest path), by Gauss-Seidel value iteration over the region.
-    let expected = expected_steps(g, &region, goal, &safe);
+    let (expected, iteration) = expected_steps(g, &region, goal, &safe);
     let mut best = vec![0u64; n];
     for s in region.ones() {
         let s = s as usize;
@@ -268,6 +254,7 @@ pub fn fair(model: &Model, g: &ActionGraph, space: &Bitset, goal: &Bitset) -> Op
         best,
         safe,
         expected,
+        iteration: Some(iteration),
     }
 }
 
@@ -277,7 +264,7 @@ fn q_expected(g: &ActionGraph, v: &[f64], s: usize, a: usize) -> f64 {
     1.0 + sum / succ.len() as f64
 }
 
-fn expected_steps(g: &ActionGraph, region: &Bitset, goal: &Bitset, safe: &[u64]) -> Vec<f64> {
+fn expected_steps(g: &ActionGraph, region: &Bitset, goal: &Bitset, safe: &[u64]) -> (Vec<f64>, ValueIteration) {
     let n = safe.len();
     let mut v = vec![f64::INFINITY; n];
     let states: Vec<usize> = region
@@ -290,23 +277,97 @@ fn expected_steps(g: &ActionGraph, region: &Bitset, goal: &Bitset, safe: &[u64])
     for s in region.ones() {
         v[s as usize] = 0.0;
     }
-    for _ in 0..100_000 {
-        let mut delta: f64 = 0.0;
-        for &s in &states {
-            let mut best = f64::INFINITY;
-            for a in 0..g.n_actions {
-                if safe[s] >> a & 1 == 1 {
-                    best = best.min(q_expected(g, &v, s, a));
-                }
+    let iteration = value_iteration(&states, &mut v, |s, v| {
+        let mut best = f64::INFINITY;
+        for a in 0..g.n_actions {
+            if safe[s] >> a & 1 == 1 {
+                best = best.min(q_expected(g, v, s, a));
             }
-            delta = delta.max((best - v[s]).abs());
-            v[s] = best;
         }
-        if delta < 1e-12 {
-            break;
+        best
+    });
+    (v, iteration)
+}
+
+/// Sweeps of value iteration at most (Gauss-Seidel). Default 100 000.
+pub const MAX_VALUE_SWEEPS: u32 = 100_000;
+/// Value iteration has converged when no value changed by more than this
+/// in a sweep. Default 1e-12.
+pub const VALUE_TOLERANCE: f64 = 1e-12;
+
+/// How a value iteration ended: converged, or stopped by
+/// [`MAX_VALUE_SWEEPS`] with the last change (the stop reason).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct ValueIteration {
+    pub sweeps: u32,
+    /// The largest change of the last sweep.
+    pub residual: f64,
+}
+
+impl ValueIteration {
+    pub fn converged(&self) -> bool {
+        self.residual < VALUE_TOLERANCE
+    }
+}
+
+/// The one value iteration: Gauss-Seidel sweeps of `update` over `states`
+/// until no value changes by [`VALUE_TOLERANCE`], or [`MAX_VALUE_SWEEPS`].
+fn value_iteration(states: &[usize], v: &mut [f64], update: impl Fn(usize, &[f64]) -> f64) -> ValueIteration {
+    let mut residual = f64::INFINITY;
+    for sweep in 1..=MAX_VALUE_SWEEPS {
+        residual = 0.0;
+        for &s in states {
+            let new = update(s, v);
+            residual = residual.max((new - v[s]).abs());
+            v[s] = new;
+        }
+        if residual < VALUE_TOLERANCE {
+            return ValueIteration {
+                sweeps: sweep,
+                residual,
+            };
         }
     }
-    v
+    ValueIteration {
+        sweeps: MAX_VALUE_SWEEPS,
+        residual,
+    }
+}
+
+/// The one backward-rounds walk of the strong fixpoints: a state gets rank
+/// k when the last unranked successor of one of its choices got rank k-1.
+/// `preds(t, visit)` calls `visit(choice, state)` for every choice (a
+/// state's action, or its one fixed action) that has `t` among its
+/// successors; `pending[choice]` counts that choice's unranked successors.
+/// Goals have rank 0; states never ranked keep [`INF`].
+fn backward_rounds(
+    n: usize,
+    goal: &Bitset,
+    pending: &mut [u32],
+    preds: impl Fn(usize, &mut dyn FnMut(usize, usize)),
+) -> Vec<u32> {
+    let mut rank = vec![INF; n];
+    let mut frontier: Vec<u32> = goal.ones().map(|s| s as u32).collect();
+    for &s in &frontier {
+        rank[s as usize] = 0;
+    }
+    let mut round = 0;
+    while !frontier.is_empty() {
+        round += 1;
+        let mut next = Vec::new();
+        for &t in &frontier {
+            preds(t as usize, &mut |choice, p| {
+                pending[choice] -= 1;
+                if pending[choice] == 0 && rank[p] == INF {
+                    rank[p] = round;
+                    next.push(p as u32);
+                }
+            });
+        }
+        next.sort_unstable();
+        frontier = next;
+    }
+    rank
 }
 
 /// The steps objective a fixed policy achieves (`action[s]` for every
@@ -329,29 +390,14 @@ pub fn evaluate(g: &ActionGraph, class: Class, action: &[u16], live: &Bitset, go
     }
     match class {
         Class::Strong => {
-            let mut pending: Vec<usize> = (0..n)
-                .map(|s| if live.get(s as u64) { succ(s).len() } else { 0 })
+            let mut pending: Vec<u32> = (0..n)
+                .map(|s| if live.get(s as u64) { succ(s).len() as u32 } else { 0 })
                 .collect();
-            let mut rank = vec![INF; n];
-            let mut frontier: Vec<u32> = goal.ones().map(|s| s as u32).collect();
-            for &s in &frontier {
-                rank[s as usize] = 0;
-            }
-            let mut round = 0;
-            while !frontier.is_empty() {
-                round += 1;
-                let mut next = Vec::new();
-                for &t in &frontier {
-                    for &p in &rev[t as usize] {
-                        pending[p as usize] -= 1;
-                        if pending[p as usize] == 0 {
-                            rank[p as usize] = round;
-                            next.push(p);
-                        }
-                    }
+            let rank = backward_rounds(n, goal, &mut pending, |t, visit| {
+                for &p in &rev[t] {
+                    visit(p as usize, p as usize);
                 }
-                frontier = next;
-            }
+            });
             let mut sum = 0.0;
             for s in live.ones() {
                 let r = rank[s as usize];
@@ -378,18 +424,13 @@ pub fn evaluate(g: &ActionGraph, class: Class, action: &[u16], live: &Bitset, go
             }
             let states: Vec<usize> = live.ones().map(|s| s as usize).collect();
             let mut e = vec![0.0f64; n];
-            for _ in 0..100_000 {
-                let mut delta: f64 = 0.0;
-                for &s in &states {
-                    let ss = succ(s);
-                    let v = 1.0 + ss.iter().map(|&t| e[t as usize]).sum::<f64>() / ss.len() as f64;
-                    delta = delta.max((v - e[s]).abs());
-                    e[s] = v;
-                }
-                if delta < 1e-12 {
-                    break;
-                }
-            }
+            // A fixed policy whose every state reaches the goal converges
+            // geometrically; past the sweep limit the figure is a lower
+            // bound (value iteration rises from below).
+            value_iteration(&states, &mut e, |s, e| {
+                let ss = succ(s);
+                1.0 + ss.iter().map(|&t| e[t as usize]).sum::<f64>() / ss.len() as f64
+            });
             Some(states.iter().map(|&s| e[s]).sum())
         }
     }

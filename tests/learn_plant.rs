@@ -1,0 +1,142 @@
+//! `ranc learn`'s code path on a robot that is not the rover: a lift with a
+//! door, simulated here by its own continuous model. Exploration, learning,
+//! the learned spec's text and its re-check all go through
+//! `learn::session::learn_spec`, as `ranc learn` does for the rover.
+
+use ranc::exec::{self, Explorable, Outcome, Plant};
+use ranc::learn::session::{self, LearnOptions};
+use ranc::model::{ActionId, Model};
+use ranc::rng::Rng;
+use ranc::spec::{check_text, CheckOptions};
+
+const SPEC: &str = "spec lift
+sensor floor: 0..3
+sensor door_open: bool
+goal floor = 3 & door_open
+action up
+action down
+action open
+action close
+";
+
+/// The car moves a tenth of a floor per tick, only with the door closed;
+/// the door opens and closes at once, only when the car is level at a
+/// floor.
+struct Lift {
+    height: f64,
+    door_open: bool,
+    actions: Vec<&'static str>,
+}
+
+impl Lift {
+    fn new(model: &Model, height: f64, door_open: bool) -> Lift {
+        Lift {
+            height,
+            door_open,
+            actions: model
+                .actions
+                .iter()
+                .map(|a| match a.name.as_str() {
+                    "up" => "up",
+                    "down" => "down",
+                    "open" => "open",
+                    _ => "close",
+                })
+                .collect(),
+        }
+    }
+
+    fn level(&self) -> bool {
+        (self.height - self.height.round()).abs() < 1e-9
+    }
+}
+
+impl Plant for Lift {
+    fn observe(&mut self) -> Vec<u32> {
+        vec![self.height.floor().clamp(0.0, 3.0) as u32, u32::from(self.door_open)]
+    }
+
+    fn apply(&mut self, action: ActionId) {
+        match self.actions[action.idx()] {
+            "up" if !self.door_open => self.height = (self.height + 0.1).min(3.0),
+            "down" if !self.door_open => self.height = (self.height - 0.1).max(0.0),
+            "open" if self.level() => self.door_open = true,
+            "close" => self.door_open = false,
+            _ => {}
+        }
+        // Keep the height on the tenths grid, so that `level` is exact.
+        self.height = (self.height * 10.0).round() / 10.0;
+    }
+
+    fn is_instant(&self, action: ActionId) -> bool {
+        matches!(self.actions[action.idx()], "open" | "close")
+    }
+}
+
+struct LiftEpisodes<'m>(&'m Model);
+
+impl Explorable for LiftEpisodes<'_> {
+    fn episode(&self, _seed: u64, rng: &mut Rng, explore: &mut dyn FnMut(&mut dyn Plant, &mut Rng)) {
+        let floor = rng.below(4) as f64;
+        let door = rng.chance(1, 2);
+        let mut lift = Lift::new(self.0, floor, door);
+        explore(&mut lift, rng);
+    }
+}
+
+fn model() -> Model {
+    check_text("lift.bnet", SPEC, &CheckOptions::default()).model.unwrap()
+}
+
+#[test]
+fn a_lift_is_learned_compiled_and_driven_to_its_goal() {
+    let model = model();
+    let opts = LearnOptions {
+        samples: 4000,
+        seed: 3,
+        ..Default::default()
+    };
+    let s = session::learn_spec(&model, SPEC, &LiftEpisodes(&model), &opts, &|_| {}).unwrap();
+    assert_eq!(s.samples.len(), 4000);
+    assert_eq!(s.learned.len(), 4, "every action declared without rules is learned");
+    assert!(s.text.contains("action up {"), "{}", s.text);
+    // The learned rules predict what the lift does: moving needs the door
+    // closed, and `up` from floor 1 reaches floor 2.
+    let up = s.model.action_by_name("up").unwrap();
+    let state = |floor: u32, door: bool| s.model.encode(&[floor, u32::from(door)]);
+    let space = s.model.space_set();
+    assert_eq!(
+        s.model.action_successors(up, state(1, false), |t| space.get(t)),
+        vec![state(2, false)]
+    );
+    assert!(s
+        .model
+        .action_successors(up, state(1, true), |t| space.get(t))
+        .is_empty());
+    // The learned spec compiles into a verified network that drives the
+    // real lift to the goal from every floor, with no unpredicted transition.
+    let ran = ranc::compile::compile(&s.model, &Default::default())
+        .expect("compiles")
+        .ran;
+    for floor in 0..4 {
+        for door in [false, true] {
+            let mut lift = Lift::new(&s.model, floor as f64, door);
+            let r = exec::run(&s.model, &ran, &mut lift, 1000, false);
+            assert_eq!(r.outcome, Outcome::Success, "from floor {floor}, door {door}");
+            assert!(r.monitor.unpredicted.is_empty(), "{:?}", r.monitor.unpredicted);
+        }
+    }
+}
+
+#[test]
+fn the_lift_learns_the_same_spec_on_any_thread_count() {
+    let model = model();
+    let opts = LearnOptions {
+        samples: 1000,
+        ..Default::default()
+    };
+    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let a = one.install(|| session::learn_spec(&model, SPEC, &LiftEpisodes(&model), &opts, &|_| {}).unwrap());
+    let b = session::learn_spec(&model, SPEC, &LiftEpisodes(&model), &opts, &|_| {}).unwrap();
+    assert_eq!(a.text, b.text);
+}
