@@ -307,6 +307,17 @@ pub fn render_json(src: &Source, diags: &[Diagnostic]) -> String {
     out
 }
 
+impl Diagnostic {
+    /// Adds "help: did you mean `X`?" when one of `candidates` is close to
+    /// `name`: the one wording of that hint.
+    pub fn with_suggestion<'a>(self, name: &str, candidates: impl IntoIterator<Item = &'a str>) -> Diagnostic {
+        match suggest(name, candidates) {
+            Some(s) => self.with_note(format!("help: did you mean `{s}`?")),
+            None => self,
+        }
+    }
+}
+
 /// Levenshtein distance, for "did you mean" hints.
 pub fn edit_distance(a: &str, b: &str) -> usize {
     let b: Vec<char> = b.chars().collect();

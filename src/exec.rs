@@ -188,6 +188,44 @@ pub fn run(model: &Model, ran: &Ran, plant: &mut dyn Plant, max_ticks: u64, keep
     run_supervised(model, ran, plant, max_ticks, keep_trace, None).run
 }
 
+/// What the running action `(from, action, since)` did by `tick`: ended in
+/// `state` (checked by the monitor), stalled past the supervisor's limit
+/// (recorded as a stall; `true`), or neither.
+fn ended_or_stalled(
+    model: &Model,
+    space: &Bitset,
+    monitor: &mut Monitor,
+    supervisor: Option<&dyn Supervisor>,
+    tick: u64,
+    state: u64,
+    (from, action, since): (u64, ActionId, u64),
+) -> Option<(Event, bool)> {
+    if from != state {
+        let unpredicted = monitor.observe(model, space, tick, action, from, state);
+        let ev = Event {
+            tick,
+            action,
+            from,
+            to: state,
+            unpredicted,
+        };
+        return Some((ev, false));
+    }
+    let limit = supervisor.and_then(|s| s.stall_ticks(model, action))?;
+    if tick - since < limit || model.action_successors(action, from, |t| space.get(t)).is_empty() {
+        return None;
+    }
+    monitor.stall(model, tick, action, from);
+    let ev = Event {
+        tick,
+        action,
+        from,
+        to: from,
+        unpredicted: true,
+    };
+    Some((ev, true))
+}
+
 /// A supervised run, and the model and network in use at its end.
 pub struct Supervised {
     pub run: Run,
@@ -227,37 +265,24 @@ pub fn run_supervised(
     while tick < max_ticks {
         let digits = plant.observe();
         let state = model.encode(&digits);
-        let mut event: Option<(Event, bool)> = None;
-        if let Some((from, action, since)) = started {
-            if from != state {
-                let unpredicted = run.monitor.observe(&model, &space, tick, action, from, state);
-                event = Some((
-                    Event {
-                        tick,
-                        action,
-                        from,
-                        to: state,
-                        unpredicted,
-                    },
-                    false,
-                ));
-                started = None;
-            } else if let Some(limit) = supervisor.as_ref().and_then(|s| s.stall_ticks(&model, action)) {
-                if tick - since >= limit && !model.action_successors(action, from, |t| space.get(t)).is_empty() {
-                    run.monitor.stall(&model, tick, action, from);
-                    event = Some((
-                        Event {
-                            tick,
-                            action,
-                            from,
-                            to: from,
-                            unpredicted: true,
-                        },
-                        true,
-                    ));
-                    started = Some((from, action, tick));
-                }
-            }
+        let event = match started {
+            Some(run_of) => ended_or_stalled(
+                &model,
+                &space,
+                &mut run.monitor,
+                supervisor.as_deref(),
+                tick,
+                state,
+                run_of,
+            ),
+            None => None,
+        };
+        if let Some((ev, stalled)) = event {
+            started = if stalled {
+                Some((ev.from, ev.action, tick))
+            } else {
+                None
+            };
         }
         if model.goal.eval(&digits) {
             if keep_trace {
@@ -285,10 +310,12 @@ pub fn run_supervised(
                 sup.on_transition(&mut cx, &ev)
             };
             let after = cx.tick;
+            if !matches!(decision, Decision::Continue) {
+                run.interventions.push(tick);
+            }
             match decision {
                 Decision::Continue => {}
                 Decision::Switch { model: m, ran: r } => {
-                    run.interventions.push(tick);
                     model = *m;
                     space = model.space_set();
                     if let Some(r) = r {
@@ -300,7 +327,6 @@ pub fn run_supervised(
                     continue;
                 }
                 Decision::Stop(why) => {
-                    run.interventions.push(tick);
                     run.outcome = Outcome::GaveUp;
                     run.ticks = after;
                     run.stopped = Some(why);

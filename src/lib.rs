@@ -17,6 +17,7 @@ pub mod ran;
 pub mod rng;
 pub mod sim;
 pub mod spec;
+pub mod svg;
 pub mod verify;
 
 pub use diag::{Diagnostic, Severity, Source, Span};

@@ -79,7 +79,7 @@ pub fn curve_svg(points: &[CurvePoint], reference: Option<(f64, f64)>, title: &s
     let mut s = format!(
         "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" viewBox=\"0 0 {w} {h}\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"{w}\" height=\"{h}\" fill=\"white\"/>\n<text x=\"{}\" y=\"22\" font-size=\"14\">{}</text>\n",
         left,
-        escape(title)
+        crate::svg::escape(title)
     );
     // Axes and grid.
     for k in 0..=5 {
@@ -158,8 +158,4 @@ pub fn curve_svg(points: &[CurvePoint], reference: Option<(f64, f64)>, title: &s
         "<rect x=\"{left}\" y=\"{top}\" width=\"{pw}\" height=\"{ph}\" fill=\"none\" stroke=\"#444\"/>\n</svg>\n"
     ));
     s
-}
-
-fn escape(t: &str) -> String {
-    t.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
 }

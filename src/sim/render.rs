@@ -12,11 +12,8 @@ const PALETTE: [&str; 12] = [
     "#393b79", "#637939",
 ];
 
-fn esc(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
-}
-
-pub fn svg(model: &Model, ran: &Ran, world: &World, log: &Log, title: &str) -> String {
+/// The picture of a run. `model` is the spec the network runs on.
+pub fn svg(_model: &Model, ran: &Ran, world: &World, log: &Log, title: &str) -> String {
     let scale = 30.0;
     let legend_w = 260.0;
     let (w, h) = (world.width * scale, world.height * scale);
@@ -107,11 +104,16 @@ pub fn svg(model: &Model, ran: &Ran, world: &World, log: &Log, title: &str) -> S
     out.push_str(&marker(world.start, "#ffffff", "start"));
     out.push_str(&marker(world.object, "#f1c40f", "object"));
     out.push_str(&marker(world.goal, "#27ae60", "goal (lander)"));
-    // Legend.
-    let lx = w + 12.0;
+    legend(&mut out, ran, log, title, w + 12.0);
+    out.push_str("</svg>\n");
+    out
+}
+
+/// The title, the behaviours' colours and the key, right of the terrain.
+fn legend(out: &mut String, ran: &Ran, log: &Log, title: &str, lx: f64) {
     out.push_str(&format!(
         "<text x=\"{lx:.0}\" y=\"18\" font-weight=\"bold\">{}</text>\n",
-        esc(title)
+        crate::svg::escape(title)
     ));
     for (k, b) in ran.behaviours.iter().enumerate() {
         let ly = 40.0 + 16.0 * k as f64;
@@ -121,7 +123,7 @@ pub fn svg(model: &Model, ran: &Ran, world: &World, log: &Log, title: &str) -> S
             PALETTE[k % PALETTE.len()],
             lx + 20.0,
             ly,
-            esc(&b.name)
+            crate::svg::escape(&b.name)
         ));
     }
     let ly = 48.0 + 16.0 * ran.behaviours.len() as f64;
@@ -135,7 +137,4 @@ pub fn svg(model: &Model, ran: &Ran, world: &World, log: &Log, title: &str) -> S
             ly + 32.0
         ));
     }
-    let _ = model;
-    out.push_str("</svg>\n");
-    out
 }

@@ -2,7 +2,7 @@
 //! into the typed [`Model`], reporting every problem it finds.
 
 use super::ast::{self, CmpOp, EffectKind, Expr, Item, Lit, LitS, Test, TypeExpr};
-use crate::diag::{suggest, Code, Diagnostic, Span};
+use crate::diag::{Code, Diagnostic, Span};
 use crate::model::{Action, ActionId, Domain, Effect, Formula, Model, Origin, Rule, Sensor, SensorId, ValueSet};
 use std::collections::BTreeMap;
 
@@ -33,6 +33,48 @@ pub fn check(
     diags: &mut Vec<Diagnostic>,
 ) -> Option<Model> {
     let errors_before = diags.iter().filter(|d| d.is_error()).count();
+    let (sensors, ty_spans) = declare_sensors(file, diags);
+    let limit = opts.max_states.min(HARD_MAX_STATES);
+    let (n_valuations, too_large) = size_check(&sensors, &ty_spans, limit, diags);
+    let mut strides = Vec::with_capacity(sensors.len());
+    let mut acc: u64 = 1;
+    for s in &sensors {
+        strides.push(acc);
+        acc = acc.saturating_mul(s.domain.size());
+    }
+    let mut lower = Lowerer {
+        sensors: &sensors,
+        diags: &mut *diags,
+        used: vec![false; sensors.len()],
+        max_domain: limit,
+    };
+    let (invariants, invariant_spans, goal) = lower_invariants_and_goal(file, &mut lower);
+    // Actions first, then events join the actions they happen during.
+    let (mut actions, mut names) = declare_actions(file, &mut lower);
+    join_events(file, &mut lower, &mut actions, &mut names);
+    let used = std::mem::take(&mut lower.used);
+    drop(lower);
+    usage_warnings(file, goal.is_none(), &actions, &sensors, &used, diags);
+    let errors_now = diags.iter().filter(|d| d.is_error()).count();
+    if errors_now > errors_before || too_large {
+        return None;
+    }
+    let (goal, goal_span) = goal?;
+    let model = Model {
+        name: file.name.as_ref().map(|n| n.name.clone()).unwrap_or_default(),
+        source: source_name.to_string(),
+        sensors,
+        invariants,
+        goal,
+        actions,
+        strides,
+        n_valuations: n_valuations as u64,
+    };
+    space_checks(&model, &invariant_spans, goal_span, diags).then_some(model)
+}
+
+/// The sensor declarations, in order, and the span of each one's type.
+fn declare_sensors(file: &ast::SpecFile, diags: &mut Vec<Diagnostic>) -> (Vec<Sensor>, Vec<Span>) {
     let mut sensors: Vec<Sensor> = Vec::new();
     let mut sensor_decl_spans: BTreeMap<String, Span> = BTreeMap::new();
     let mut ty_spans: Vec<Span> = Vec::new();
@@ -74,11 +116,16 @@ pub fn check(
         }
     }
 
+    (sensors, ty_spans)
+}
+
+/// The number of valuations (saturating), and whether it passes `limit`
+/// (an error, said here).
+fn size_check(sensors: &[Sensor], ty_spans: &[Span], limit: u64, diags: &mut Vec<Diagnostic>) -> (u128, bool) {
     // The size of the state space, computed without overflow.
     let n_valuations: u128 = sensors
         .iter()
         .fold(1u128, |acc, s| acc.saturating_mul(u128::from(s.domain.size())));
-    let limit = opts.max_states.min(HARD_MAX_STATES);
     let too_large = n_valuations > u128::from(limit);
     if too_large {
         let widest = (0..sensors.len()).rev().max_by_key(|&i| sensors[i].domain.size());
@@ -103,20 +150,13 @@ pub fn check(
         diags.push(d);
     }
 
-    let mut strides = Vec::with_capacity(sensors.len());
-    let mut acc: u64 = 1;
-    for s in &sensors {
-        strides.push(acc);
-        acc = acc.saturating_mul(s.domain.size());
-    }
+    (n_valuations, too_large)
+}
 
-    let mut lower = Lowerer {
-        sensors: &sensors,
-        diags: &mut *diags,
-        used: vec![false; sensors.len()],
-        max_domain: limit,
-    };
+type Invariants = (Vec<Formula>, Vec<Span>, Option<(Formula, Span)>);
 
+/// The invariants with their spans, and the goal.
+fn lower_invariants_and_goal(file: &ast::SpecFile, lower: &mut Lowerer<'_>) -> Invariants {
     let mut invariants = Vec::new();
     let mut invariant_spans = Vec::new();
     let mut goal: Option<(Formula, Span)> = None;
@@ -147,7 +187,11 @@ pub fn check(
         }
     }
 
-    // Actions first, then events join the actions they happen during.
+    (invariants, invariant_spans, goal)
+}
+
+/// The actions with their own rules, and the names taken.
+fn declare_actions(file: &ast::SpecFile, lower: &mut Lowerer<'_>) -> (Vec<Action>, BTreeMap<String, Span>) {
     let mut actions: Vec<Action> = Vec::new();
     let mut names: BTreeMap<String, Span> = BTreeMap::new();
     for item in &file.items {
@@ -175,6 +219,16 @@ pub fn check(
             });
         }
     }
+    (actions, names)
+}
+
+/// Each event's rules join the actions it happens during.
+fn join_events(
+    file: &ast::SpecFile,
+    lower: &mut Lowerer<'_>,
+    actions: &mut [Action],
+    names: &mut BTreeMap<String, Span>,
+) {
     for item in &file.items {
         if let Item::Event(ev) = item {
             if let Some(prev) = names.get(&ev.name.name) {
@@ -197,11 +251,9 @@ pub fn check(
             let mut seen: Vec<&str> = Vec::new();
             for target in &ev.during {
                 let Some(ai) = actions.iter().position(|a| a.name == target.name) else {
-                    let mut d = Diagnostic::error(Code::Unknown, format!("unknown action `{}`", target.name))
-                        .with_label(target.span, "no action has this name");
-                    if let Some(s) = suggest(&target.name, actions.iter().map(|a| a.name.as_str())) {
-                        d = d.with_note(format!("help: did you mean `{s}`?"));
-                    }
+                    let d = Diagnostic::error(Code::Unknown, format!("unknown action `{}`", target.name))
+                        .with_label(target.span, "no action has this name")
+                        .with_suggestion(&target.name, actions.iter().map(|a| a.name.as_str()));
                     lower.diags.push(d);
                     continue;
                 };
@@ -217,11 +269,19 @@ pub fn check(
             }
         }
     }
+}
 
-    let used = std::mem::take(&mut lower.used);
-    drop(lower);
-
-    if goal.is_none() {
+/// A missing goal (an error), actions without rules and unused sensors
+/// (warnings).
+fn usage_warnings(
+    file: &ast::SpecFile,
+    no_goal: bool,
+    actions: &[Action],
+    sensors: &[Sensor],
+    used: &[bool],
+    diags: &mut Vec<Diagnostic>,
+) {
+    if no_goal {
         let span = file.name.as_ref().map(|n| n.span).unwrap_or_default();
         diags.push(
             Diagnostic::error(Code::Goal, "the spec has no goal")
@@ -230,7 +290,7 @@ pub fn check(
         );
     }
 
-    for a in &actions {
+    for a in actions {
         if a.to_learn && a.rules.is_empty() {
             diags.push(
                 Diagnostic::warning(Code::NoRules, format!("action `{}` has no rules", a.name))
@@ -248,24 +308,12 @@ pub fn check(
             );
         }
     }
+}
 
-    let errors_now = diags.iter().filter(|d| d.is_error()).count();
-    if errors_now > errors_before || too_large {
-        return None;
-    }
-    let (goal, goal_span) = goal?;
-    let model = Model {
-        name: file.name.as_ref().map(|n| n.name.clone()).unwrap_or_default(),
-        source: source_name.to_string(),
-        sensors,
-        invariants,
-        goal,
-        actions,
-        strides,
-        n_valuations: n_valuations as u64,
-    };
-
-    // Checks that need the state space.
+/// The checks that need the state space: an empty space or an
+/// unsatisfiable goal (errors, and `false`), dead rules and rules that
+/// never change the state (warnings).
+fn space_checks(model: &Model, invariant_spans: &[Span], goal_span: Span, diags: &mut Vec<Diagnostic>) -> bool {
     let space = model.space_set();
     if space.is_empty() {
         let mut d = Diagnostic::error(Code::EmptySpace, "the invariants exclude every state");
@@ -277,7 +325,7 @@ pub fn check(
             };
         }
         diags.push(d);
-        return None;
+        return false;
     }
     let mut goal_set = model.eval_set(&model.goal);
     goal_set.and_with(&space);
@@ -286,7 +334,7 @@ pub fn check(
             Diagnostic::error(Code::GoalUnsatisfiable, "no state satisfies the goal")
                 .with_label(goal_span, "unsatisfiable within the invariants"),
         );
-        return None;
+        return false;
     }
     for a in &model.actions {
         for r in &a.rules {
@@ -320,7 +368,7 @@ pub fn check(
             }
         }
     }
-    Some(model)
+    true
 }
 
 /// Lowers formulas and effects against a sensor table.
@@ -350,11 +398,9 @@ impl<'a> Lowerer<'a> {
                 Some(SensorId(i as u32))
             }
             None => {
-                let mut d = Diagnostic::error(Code::Unknown, format!("unknown sensor `{}`", id.name))
-                    .with_label(id.span, "not declared");
-                if let Some(s) = suggest(&id.name, self.sensors.iter().map(|s| s.name.as_str())) {
-                    d = d.with_note(format!("help: did you mean `{s}`?"));
-                }
+                let d = Diagnostic::error(Code::Unknown, format!("unknown sensor `{}`", id.name))
+                    .with_label(id.span, "not declared")
+                    .with_suggestion(&id.name, self.sensors.iter().map(|s| s.name.as_str()));
                 self.diags.push(d);
                 None
             }
@@ -662,11 +708,9 @@ pub fn resolve_action(model: &Model, id: &str, span: Span, diags: &mut Vec<Diagn
     match model.action_by_name(id) {
         Some(a) => Some(a),
         None => {
-            let mut d = Diagnostic::error(Code::Unknown, format!("unknown action `{id}`"))
-                .with_label(span, "not an action of the spec");
-            if let Some(s) = suggest(id, model.actions.iter().map(|a| a.name.as_str())) {
-                d = d.with_note(format!("help: did you mean `{s}`?"));
-            }
+            let d = Diagnostic::error(Code::Unknown, format!("unknown action `{id}`"))
+                .with_label(span, "not an action of the spec")
+                .with_suggestion(id, model.actions.iter().map(|a| a.name.as_str()));
             diags.push(d);
             None
         }

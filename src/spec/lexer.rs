@@ -42,6 +42,24 @@ pub enum Tok {
     Eof,
 }
 
+/// The keywords, the one list: the lexer, the parser's hints and the
+/// token names all read it.
+pub const KEYWORDS: [(&str, Tok); 13] = [
+    ("spec", Tok::Spec),
+    ("sensor", Tok::Sensor),
+    ("virtual", Tok::Virtual),
+    ("invariant", Tok::Invariant),
+    ("goal", Tok::Goal),
+    ("action", Tok::Action),
+    ("event", Tok::Event),
+    ("during", Tok::During),
+    ("when", Tok::When),
+    ("then", Tok::Then),
+    ("in", Tok::In),
+    ("true", Tok::True),
+    ("false", Tok::False),
+];
+
 impl Tok {
     /// How the token is named in "expected X, found Y" messages.
     pub fn describe(&self) -> String {
@@ -54,22 +72,26 @@ impl Tok {
     }
 
     pub fn text(&self) -> &'static str {
+        if let Some((word, _)) = KEYWORDS.iter().find(|(_, t)| t == self) {
+            return word;
+        }
         match self {
             Tok::Ident(_) => "identifier",
             Tok::Int(_) => "integer",
-            Tok::Spec => "spec",
-            Tok::Sensor => "sensor",
-            Tok::Virtual => "virtual",
-            Tok::Invariant => "invariant",
-            Tok::Goal => "goal",
-            Tok::Action => "action",
-            Tok::Event => "event",
-            Tok::During => "during",
-            Tok::When => "when",
-            Tok::Then => "then",
-            Tok::In => "in",
-            Tok::True => "true",
-            Tok::False => "false",
+            // Found in KEYWORDS above.
+            Tok::Spec
+            | Tok::Sensor
+            | Tok::Virtual
+            | Tok::Invariant
+            | Tok::Goal
+            | Tok::Action
+            | Tok::Event
+            | Tok::During
+            | Tok::When
+            | Tok::Then
+            | Tok::In
+            | Tok::True
+            | Tok::False => "keyword",
             Tok::Colon => ":",
             Tok::DotDot => "..",
             Tok::LBrace => "{",
@@ -152,22 +174,11 @@ pub fn lex(text: &str, diags: &mut Vec<Diagnostic>) -> Lexed {
                 i += 1;
             }
             let word = &text[start..i];
-            let tok = match word {
-                "spec" => Tok::Spec,
-                "sensor" => Tok::Sensor,
-                "virtual" => Tok::Virtual,
-                "invariant" => Tok::Invariant,
-                "goal" => Tok::Goal,
-                "action" => Tok::Action,
-                "event" => Tok::Event,
-                "during" => Tok::During,
-                "when" => Tok::When,
-                "then" => Tok::Then,
-                "in" => Tok::In,
-                "true" => Tok::True,
-                "false" => Tok::False,
-                _ => Tok::Ident(word.to_string()),
-            };
+            let tok = KEYWORDS
+                .iter()
+                .find(|(k, _)| *k == word)
+                .map(|(_, t)| t.clone())
+                .unwrap_or_else(|| Tok::Ident(word.to_string()));
             tokens.push(Token {
                 tok,
                 span: Span::new(start, i),
@@ -175,33 +186,7 @@ pub fn lex(text: &str, diags: &mut Vec<Diagnostic>) -> Lexed {
             continue;
         }
         if c.is_ascii_digit() || (c == b'-' && bytes.get(i + 1).is_some_and(|d| d.is_ascii_digit())) {
-            let negative = c == b'-';
-            if negative {
-                i += 1;
-            }
-            let digits_start = i;
-            while i < bytes.len() && bytes[i].is_ascii_digit() {
-                i += 1;
-            }
-            let span = Span::new(start, i);
-            let mut value: Option<i64> = Some(0);
-            for &d in &bytes[digits_start..i] {
-                value = value
-                    .and_then(|v| v.checked_mul(10))
-                    .and_then(|v| v.checked_add(i64::from(d - b'0')));
-            }
-            let value = value.map(|v| if negative { -v } else { v });
-            match value {
-                Some(v) => tokens.push(Token { tok: Tok::Int(v), span }),
-                None => {
-                    diags.push(
-                        Diagnostic::error(Code::IntTooLarge, "integer literal does not fit in 64 bits")
-                            .with_label(span, "too large")
-                            .with_note(format!("integers range from {} to {}", i64::MIN, i64::MAX)),
-                    );
-                    tokens.push(Token { tok: Tok::Int(0), span });
-                }
-            }
+            i = integer(bytes, start, &mut tokens, diags);
             continue;
         }
         let two = bytes.get(i + 1).copied();
@@ -239,23 +224,7 @@ pub fn lex(text: &str, diags: &mut Vec<Diagnostic>) -> Lexed {
                 let ch = text[start..].chars().next().unwrap_or('\u{FFFD}');
                 i += ch.len_utf8().max(1);
                 errors += 1;
-                if errors <= MAX_LEX_ERRORS {
-                    let shown = if ch.is_control() || ch == '\u{FFFD}' {
-                        format!("{:?}", ch)
-                    } else {
-                        format!("`{ch}`")
-                    };
-                    diags.push(
-                        Diagnostic::error(Code::BadText, format!("unexpected character {shown}"))
-                            .with_label(Span::new(start, i), "not part of the language")
-                            .with_note("a spec holds names, integers, the operators `! & | => = != < <= > >= * ..`, braces, parentheses, commas and `//` comments"),
-                    );
-                } else if errors == MAX_LEX_ERRORS + 1 {
-                    diags.push(Diagnostic::error(
-                        Code::TooMany,
-                        "too many unexpected characters; is this a binary file? the rest are not reported",
-                    ));
-                }
+                bad_character(ch, Span::new(start, i), errors, diags);
             }
         }
     }
@@ -264,6 +233,63 @@ pub fn lex(text: &str, diags: &mut Vec<Diagnostic>) -> Lexed {
         span: Span::new(bytes.len(), bytes.len()),
     });
     Lexed { tokens, comments }
+}
+
+/// Lexes the integer at `start` (a digit, or `-` and a digit) and returns
+/// the position after it; one that does not fit in 64 bits is an error
+/// (and a 0 token, so that parsing goes on).
+fn integer(bytes: &[u8], start: usize, tokens: &mut Vec<Token>, diags: &mut Vec<Diagnostic>) -> usize {
+    let mut i = start;
+    let negative = bytes[i] == b'-';
+    if negative {
+        i += 1;
+    }
+    let digits_start = i;
+    while i < bytes.len() && bytes[i].is_ascii_digit() {
+        i += 1;
+    }
+    let span = Span::new(start, i);
+    let mut value: Option<i64> = Some(0);
+    for &d in &bytes[digits_start..i] {
+        value = value
+            .and_then(|v| v.checked_mul(10))
+            .and_then(|v| v.checked_add(i64::from(d - b'0')));
+    }
+    let value = value.map(|v| if negative { -v } else { v });
+    match value {
+        Some(v) => tokens.push(Token { tok: Tok::Int(v), span }),
+        None => {
+            diags.push(
+                Diagnostic::error(Code::IntTooLarge, "integer literal does not fit in 64 bits")
+                    .with_label(span, "too large")
+                    .with_note(format!("integers range from {} to {}", i64::MIN, i64::MAX)),
+            );
+            tokens.push(Token { tok: Tok::Int(0), span });
+        }
+    }
+    i
+}
+
+/// The `errors`-th character that is not part of the language: reported
+/// up to [`MAX_LEX_ERRORS`], then once "too many".
+fn bad_character(ch: char, span: Span, errors: usize, diags: &mut Vec<Diagnostic>) {
+    if errors <= MAX_LEX_ERRORS {
+        let shown = if ch.is_control() || ch == '\u{FFFD}' {
+            format!("{:?}", ch)
+        } else {
+            format!("`{ch}`")
+        };
+        diags.push(
+            Diagnostic::error(Code::BadText, format!("unexpected character {shown}"))
+                .with_label(span, "not part of the language")
+                .with_note("a spec holds names, integers, the operators `! & | => = != < <= > >= * ..`, braces, parentheses, commas and `//` comments"),
+        );
+    } else if errors == MAX_LEX_ERRORS + 1 {
+        diags.push(Diagnostic::error(
+            Code::TooMany,
+            "too many unexpected characters; is this a binary file? the rest are not reported",
+        ));
+    }
 }
 
 #[cfg(test)]

@@ -489,20 +489,5 @@ impl<'a> Parser<'a> {
 }
 
 fn keyword_hint(w: &str) -> Option<&'static str> {
-    const KW: [&str; 13] = [
-        "spec",
-        "sensor",
-        "virtual",
-        "invariant",
-        "goal",
-        "action",
-        "event",
-        "during",
-        "when",
-        "then",
-        "in",
-        "true",
-        "false",
-    ];
-    crate::diag::suggest(w, KW).filter(|k| *k != w)
+    crate::diag::suggest(w, crate::spec::lexer::KEYWORDS.iter().map(|(k, _)| *k)).filter(|k| *k != w)
 }

@@ -178,6 +178,24 @@ struct Clock {
 }
 
 impl Clock {
+    /// The clock of one verification, once the state space is known to be
+    /// within `opts.max_states`.
+    fn start(model: &Model, opts: &VerifyOptions) -> Result<Clock, StopReason> {
+        let limit = opts.max_states.min(crate::spec::HARD_MAX_STATES);
+        if model.n_valuations > limit {
+            return Err(StopReason::StateLimit {
+                n_valuations: model.n_valuations,
+                limit,
+            });
+        }
+        Ok(Clock {
+            start: Instant::now(),
+            limit: opts.time_limit,
+            phase_start: Instant::now(),
+            timings: Vec::new(),
+        })
+    }
+
     fn check(&self, phase: &str) -> Result<(), StopReason> {
         match self.limit {
             Some(l) if self.start.elapsed() > l => Err(StopReason::TimeLimit {
@@ -201,19 +219,7 @@ impl Clock {
 
 /// Verifies a network against a spec over every abstract state.
 pub fn verify(model: &Model, ran: &Ran, opts: &VerifyOptions) -> Result<Report, StopReason> {
-    let limit = opts.max_states.min(crate::spec::HARD_MAX_STATES);
-    if model.n_valuations > limit {
-        return Err(StopReason::StateLimit {
-            n_valuations: model.n_valuations,
-            limit,
-        });
-    }
-    let mut clock = Clock {
-        start: Instant::now(),
-        limit: opts.time_limit,
-        phase_start: Instant::now(),
-        timings: Vec::new(),
-    };
+    let mut clock = Clock::start(model, opts)?;
     let n = model.n_valuations as usize;
 
     // Phase 1: the state space, the goal and the firing behaviour of every
@@ -239,15 +245,11 @@ pub fn verify(model: &Model, ran: &Ran, opts: &VerifyOptions) -> Result<Report, 
         }
     };
     let n_domain = ran.domain.as_ref().map(|_| scope.count());
+    let count = |f: &dyn Fn(usize) -> bool| scope.ones().filter(|&s| f(s as usize)).count() as u64;
     let n_states = scope.count();
-    let n_goal = {
-        let mut g = goal.clone();
-        g.and_with(&scope);
-        g.count()
-    };
-    let n_uncovered = scope.ones().filter(|&s| firing[s as usize] == UNCOVERED).count() as u64;
-    let stuck = |s: usize| firing[s] < UNCOVERED && graph.off[s] == graph.off[s + 1];
-    let n_stuck = scope.ones().filter(|&s| stuck(s as usize)).count() as u64;
+    let n_goal = count(&|s| goal.get(s as u64));
+    let n_uncovered = count(&|s| firing[s] == UNCOVERED);
+    let n_stuck = count(&|s| firing[s] < UNCOVERED && graph.off[s] == graph.off[s + 1]);
 
     // Phase 3: reverse edges, for the backward fixpoints.
     let rev = reverse(&graph, n);
@@ -318,19 +320,9 @@ pub fn verify(model: &Model, ran: &Ran, opts: &VerifyOptions) -> Result<Report, 
         }
     }
     if report.verdict.is_pass() {
-        report.max_rank = report
-            .ranks
-            .iter()
-            .filter(|&&r| r != NO_RANK)
-            .max()
-            .copied()
-            .unwrap_or(0);
-        report.sum_rank = report
-            .ranks
-            .iter()
-            .filter(|&&r| r != NO_RANK)
-            .map(|&r| u64::from(r))
-            .sum();
+        let ranked = || report.ranks.iter().filter(|&&r| r != NO_RANK);
+        report.max_rank = ranked().max().copied().unwrap_or(0);
+        report.sum_rank = ranked().map(|&r| u64::from(r)).sum();
     }
     report.timings_ms = clock.timings;
     Ok(report)
