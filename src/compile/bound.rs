@@ -1,6 +1,7 @@
 //! Lower bounds for the search: the linear relaxation of covering the
-//! undecided states (clarabel), and the exact covering integer program on
-//! small instances (microlp).
+//! undecided states (clarabel). The exact covering integer program
+//! (microlp) is not used by the search; the tests use it to check that the
+//! relaxation never exceeds the exact minimum.
 
 use crate::bitset::Bitset;
 use good_lp::{variable, Expression, ProblemVariables, Solution, SolverModel, Variable};
@@ -83,7 +84,8 @@ impl Cover {
         Some((v - 1e-6).ceil().max(0.0) as usize)
     }
 
-    /// The exact minimum cover, by integer programming.
+    /// The exact minimum cover, by integer programming: the reference the
+    /// LP bound is tested against.
     pub fn ilp_optimum(&self) -> Option<usize> {
         let (vars, x, objective) = self.program(true);
         let mut model = vars.minimise(objective.clone()).using(good_lp::microlp);
@@ -93,5 +95,47 @@ impl Cover {
         }
         let sol = model.solve().ok()?;
         Some(sol.eval(&objective).round() as usize)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Cover;
+    use crate::bitset::Bitset;
+    use crate::rng::Rng;
+
+    /// On random covering instances the rounded-up relaxation is a lower
+    /// bound of the exact minimum, and reaches it on some.
+    #[test]
+    fn the_lp_bound_never_exceeds_the_exact_cover() {
+        let mut rng = Rng::new(11);
+        let (mut checked, mut tight) = (0, 0);
+        for _ in 0..60 {
+            let n = 6 + rng.below(10);
+            let mut u = Bitset::new(n);
+            for s in 0..n {
+                u.set(s);
+            }
+            let sets: Vec<Bitset> = (0..3 + rng.below(6))
+                .map(|_| {
+                    let mut b = Bitset::new(n);
+                    for s in 0..n {
+                        if rng.chance(1, 3) {
+                            b.set(s);
+                        }
+                    }
+                    b
+                })
+                .collect();
+            let refs: Vec<&Bitset> = sets.iter().collect();
+            let Some(cover) = Cover::new(&u, &refs) else { continue };
+            let lp = cover.lp_bound().expect("the LP solves");
+            let exact = cover.ilp_optimum().expect("the ILP solves");
+            assert!(lp <= exact, "LP bound {lp} above the exact cover {exact}");
+            checked += 1;
+            tight += usize::from(lp == exact);
+        }
+        assert!(checked >= 10, "only {checked} coverable instances");
+        assert!(tight >= 1);
     }
 }

@@ -60,7 +60,7 @@ pub struct Sample {
 #[derive(Clone, Debug)]
 pub struct Tuning {
     /// A step must keep the rate at which the newly predicted outcomes are
-    /// observed at least this share of the rule's rate so far. Default 0.5;
+    /// observed at least this share of the rule's rate so far. Default 0.2;
     /// range 0 (anything goes) to 1 (never lose rate).
     pub min_rate_share: f64,
     /// Evidence (samples times the rule's rate) below which the data cannot
@@ -68,7 +68,7 @@ pub struct Tuning {
     pub min_evidence: f64,
     /// A single state refutes a step when its samples times the rule's
     /// rate reach this and it never showed a newly predicted outcome.
-    /// Default 4; range 1 to 100.
+    /// Default 10; range 1 to 100.
     pub state_evidence: f64,
     /// Rules supported by fewer samples are dropped as noise. Default 2;
     /// range 1 (keep everything) up.

@@ -286,7 +286,7 @@ fn usage_warnings(
         diags.push(
             Diagnostic::error(Code::Goal, "the spec has no goal")
                 .with_label(span, "this spec needs a `goal FORMULA`")
-                .with_note("help: add a line such as `goal goal_dist = 0 & carrying`"),
+                .with_note(goal_hint(sensors)),
         );
     }
 
@@ -308,6 +308,19 @@ fn usage_warnings(
             );
         }
     }
+}
+
+/// "add a goal", with an example made of the spec's own first sensor.
+fn goal_hint(sensors: &[Sensor]) -> String {
+    let example = match sensors.first() {
+        None => "goal true".to_string(),
+        Some(s) => match s.domain {
+            Domain::Bool => format!("goal {}", s.name),
+            Domain::Int { hi, .. } => format!("goal {} = {hi}", s.name),
+            Domain::Real | Domain::RealNonNeg => format!("goal {} = 0", s.name),
+        },
+    };
+    format!("help: add a line `goal FORMULA`, such as `{example}`")
 }
 
 /// The checks that need the state space: an empty space or an
