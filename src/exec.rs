@@ -226,6 +226,16 @@ fn ended_or_stalled(
     Some((ev, true))
 }
 
+/// Tells the supervisor of `ev`; its decision and the clock after it.
+fn consult(sup: &mut dyn Supervisor, mut cx: Context<'_>, ev: &Event, stalled: bool) -> (Decision, u64) {
+    let decision = if stalled {
+        sup.on_stall(&mut cx, ev)
+    } else {
+        sup.on_transition(&mut cx, ev)
+    };
+    (decision, cx.tick)
+}
+
 /// A supervised run, and the model and network in use at its end.
 pub struct Supervised {
     pub run: Run,
@@ -297,19 +307,14 @@ pub fn run_supervised(
             return Supervised { run, model, ran };
         }
         if let (Some((ev, stalled)), Some(sup)) = (event, supervisor.as_deref_mut()) {
-            let mut cx = Context {
+            let cx = Context {
                 plant: &mut *plant,
                 model: &model,
                 ran: &ran,
                 tick,
                 max_ticks,
             };
-            let decision = if stalled {
-                sup.on_stall(&mut cx, &ev)
-            } else {
-                sup.on_transition(&mut cx, &ev)
-            };
-            let after = cx.tick;
+            let (decision, after) = consult(sup, cx, &ev, stalled);
             if !matches!(decision, Decision::Continue) {
                 run.interventions.push(tick);
             }
