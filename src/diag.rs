@@ -66,6 +66,8 @@ pub enum Code {
     EmptyRange,
     /// E0021: too many diagnostics; the rest are not shown.
     TooMany,
+    /// E0022: a network's domain that no state satisfies.
+    EmptyDomain,
     /// W0101: a rule whose condition no state satisfies.
     DeadRule,
     /// W0102: a rule that can never change the state.
@@ -76,6 +78,8 @@ pub enum Code {
     UnusedSensor,
     /// W0105: a comparison that every value, or no value, satisfies.
     Trivial,
+    /// W0106: a spec without actions: nothing can change a state.
+    NoActions,
 }
 
 impl Code {
@@ -97,11 +101,13 @@ impl Code {
             Code::TooLarge => "E0019",
             Code::EmptyRange => "E0020",
             Code::TooMany => "E0021",
+            Code::EmptyDomain => "E0022",
             Code::DeadRule => "W0101",
             Code::NoChange => "W0102",
             Code::NoRules => "W0103",
             Code::UnusedSensor => "W0104",
             Code::Trivial => "W0105",
+            Code::NoActions => "W0106",
         }
     }
 }

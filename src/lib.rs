@@ -18,6 +18,7 @@ pub mod rng;
 pub mod sim;
 pub mod spec;
 pub mod svg;
+pub mod text;
 pub mod verify;
 
 pub use diag::{Diagnostic, Severity, Source, Span};

@@ -44,6 +44,7 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    restore_sigpipe();
     let code = match Cli::parse().command {
         Command::Check(args) => cli::check::run(&args),
         Command::Fmt(args) => cli::fmt::run(&args),
@@ -55,4 +56,16 @@ fn main() -> ExitCode {
         Command::Learn(args) => cli::learn::run(&args),
     };
     ExitCode::from(code)
+}
+
+/// A closed pipe (`ranc verify ... | head -1`) ends the output quietly, as
+/// for any Unix tool: Rust ignores SIGPIPE by default, which turns every
+/// later `println!` into a panic.
+fn restore_sigpipe() {
+    #[cfg(unix)]
+    // SAFETY: setting a signal's disposition to the default has no
+    // preconditions; nothing else in the process handles SIGPIPE.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
 }

@@ -71,20 +71,28 @@ impl Domain {
 #[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 pub struct ValueSet {
     bits: Vec<u64>,
-    size: u32,
+    /// The domain's size: up to 2^32 values (numbered by `u32`), so it is
+    /// held as `u64`.
+    size: u64,
 }
 
 impl ValueSet {
     pub fn empty(size: u64) -> ValueSet {
         ValueSet {
             bits: vec![0; size.div_ceil(64) as usize],
-            size: size as u32,
+            size,
         }
     }
     pub fn full(size: u64) -> ValueSet {
         let mut s = ValueSet::empty(size);
-        for v in 0..size as u32 {
-            s.insert(v);
+        // A word at a time: a domain can have 2^32 values.
+        for w in s.bits.iter_mut() {
+            *w = u64::MAX;
+        }
+        if size % 64 != 0 {
+            if let Some(last) = s.bits.last_mut() {
+                *last = (1u64 << (size % 64)) - 1;
+            }
         }
         s
     }
@@ -95,7 +103,7 @@ impl ValueSet {
     }
     pub fn from_fn(size: u64, f: impl Fn(u32) -> bool) -> ValueSet {
         let mut s = ValueSet::empty(size);
-        for v in 0..size as u32 {
+        for v in (0..size).map(|v| v as u32) {
             if f(v) {
                 s.insert(v);
             }
@@ -103,13 +111,13 @@ impl ValueSet {
         s
     }
     pub fn domain_size(&self) -> u64 {
-        u64::from(self.size)
+        self.size
     }
     pub fn insert(&mut self, v: u32) {
         self.bits[(v / 64) as usize] |= 1 << (v % 64);
     }
     pub fn contains(&self, v: u32) -> bool {
-        v < self.size && (self.bits[(v / 64) as usize] >> (v % 64)) & 1 == 1
+        u64::from(v) < self.size && (self.bits[(v / 64) as usize] >> (v % 64)) & 1 == 1
     }
     pub fn len(&self) -> u64 {
         self.bits.iter().map(|w| u64::from(w.count_ones())).sum()
@@ -118,16 +126,16 @@ impl ValueSet {
         self.bits.iter().all(|&w| w == 0)
     }
     pub fn is_full(&self) -> bool {
-        self.len() == u64::from(self.size)
+        self.len() == self.size
     }
     pub fn iter(&self) -> impl Iterator<Item = u32> + '_ {
-        (0..self.size).filter(|&v| self.contains(v))
+        (0..self.size).map(|v| v as u32).filter(|&v| self.contains(v))
     }
     pub fn complement(&self) -> ValueSet {
-        ValueSet::from_fn(u64::from(self.size), |v| !self.contains(v))
+        ValueSet::from_fn(self.size, |v| !self.contains(v))
     }
     pub fn intersect(&self, o: &ValueSet) -> ValueSet {
-        ValueSet::from_fn(u64::from(self.size), |v| self.contains(v) && o.contains(v))
+        ValueSet::from_fn(self.size, |v| self.contains(v) && o.contains(v))
     }
 }
 
@@ -718,4 +726,25 @@ pub fn fnv1a(bytes: &[u8]) -> u64 {
         h = h.wrapping_mul(0x0100_0000_01b3);
     }
     h
+}
+
+#[cfg(test)]
+mod tests {
+    use super::ValueSet;
+
+    /// The largest domain a sensor can have, 2^32 values: its size is not
+    /// truncated (it once read as 0, and every test of it as unsatisfiable).
+    #[test]
+    fn a_value_set_of_a_two_to_the_32_domain_keeps_its_size() {
+        let size = 1u64 << 32;
+        let s = ValueSet::single(size, 0);
+        assert_eq!(s.domain_size(), size);
+        assert!(s.contains(0) && !s.contains(1) && !s.contains(u32::MAX));
+        assert_eq!(s.len(), 1);
+        let top = ValueSet::single(size, u32::MAX);
+        assert!(top.contains(u32::MAX));
+        let full = ValueSet::full(70);
+        assert!(full.is_full() && full.contains(69) && !full.contains(70));
+        assert_eq!(full.len(), 70);
+    }
 }

@@ -262,6 +262,20 @@ pub fn load(model: &Model, src: &Source) -> Result<Ran, Vec<Diagnostic>> {
         Some(text) => {
             let f = formula_in_file(model, src, text, "in the domain", &mut seen, &mut diags);
             ok &= f.is_some();
+            // A domain without states makes every verdict vacuous.
+            if let Some(formula) = &f {
+                let mut states = model.eval_set(formula);
+                states.and_with(&model.space_set());
+                if states.is_empty() {
+                    let span = find_span(&src.text, text, 0).unwrap_or(whole);
+                    diags.push(
+                        Diagnostic::error(Code::EmptyDomain, "the network's domain holds no state")
+                            .with_label(span, "no state of the spec satisfies this")
+                            .with_note("a network for no state proves nothing; remove `domain` to require every state"),
+                    );
+                    ok = false;
+                }
+            }
             f
         }
         None => None,

@@ -226,7 +226,8 @@ fn compile_exit_codes() {
         text.contains("no network exists") && text.contains("from: fallen"),
         "{text}"
     );
-    assert_eq!(ranc(&["compile", "tests/specs/fail/out_of_domain.bnet"]).0, 2);
+    // Spec errors exit 1, as `check` does.
+    assert_eq!(ranc(&["compile", "tests/specs/fail/out_of_domain.bnet"]).0, 1);
     let (code, text, _) = ranc(&["compile", "tests/specs/compile/door.bnet", "--json"]);
     assert_eq!(code, 0);
     let v: serde_json::Value = serde_json::from_str(&text).unwrap();

@@ -1,6 +1,6 @@
 //! The dependency rule of docs/architecture.md, checked on the source:
 //! which top-level module of the library may use which. The layers, bottom
-//! up: the front end (bitset, diag, rng, svg, model, spec, ran, gen), then
+//! up: the front end (bitset, diag, rng, svg, text, model, spec, ran, gen), then
 //! verify, compile, exec, then sim and learn (side by side), then adapt, then
 //! the CLI. No module uses one above it; verify never uses compile; nothing
 //! below `sim` names a rover sensor or action; sim and learn do not use each other. The module graph has no
@@ -14,11 +14,12 @@ use std::path::Path;
 /// Each module's layer; a module may use modules of lower layers and of its
 /// own layer (for the front end, whose modules use one another freely
 /// without cycles).
-const LAYERS: [(&str, u32); 15] = [
+const LAYERS: [(&str, u32); 16] = [
     ("bitset", 0),
     ("diag", 0),
     ("rng", 0),
     ("svg", 0),
+    ("text", 0),
     ("model", 0),
     ("spec", 0),
     ("ran", 0),

@@ -27,6 +27,7 @@ fn meaning(m: &ranc::Model) -> String {
 proptest! {
     #![proptest_config(ProptestConfig {
         cases: 300,
+        max_global_rejects: 20_000,
         // Failing cases are kept here and committed, so that they run first next time.
         failure_persistence: Some(Box::new(proptest::test_runner::FileFailurePersistence::Direct(
             "tests/proptest-regressions/spec_props.txt"
@@ -44,6 +45,29 @@ proptest! {
             (None, None) => {}
             _ => prop_assert!(false, "formatting changed whether the spec checks"),
         }
+    }
+
+    /// Comments with arbitrary characters (control characters, any Unicode)
+    /// at the ends of random lines: formatting is idempotent.
+    #[test]
+    fn formatting_is_idempotent_with_arbitrary_comment_text(
+        seed in any::<u64>(),
+        comments in proptest::collection::vec((any::<u16>(), proptest::collection::vec(any::<char>(), 0..12)), 1..6),
+    ) {
+        let text = random_spec(seed, RandomSize { max_sensors: 4, max_actions: 3, max_rules: 3 });
+        let mut lines: Vec<String> = text.lines().map(String::from).collect();
+        for (at, chars) in &comments {
+            let body: String = chars.iter().filter(|c| **c != '\n' && **c != '\r').collect();
+            let k = usize::from(*at) % lines.len();
+            lines[k].push_str(&format!(" // {body}"));
+        }
+        let commented = lines.join("\n") + "\n";
+        let once = format_text(&commented);
+        prop_assume!(once.is_ok(), "a comment character the lexer rejects");
+        let once = once.unwrap();
+        let twice = format_text(&once);
+        prop_assert!(twice.is_ok(), "the formatted text does not parse:\n{}", once);
+        prop_assert_eq!(twice.unwrap(), once);
     }
 
     #[test]

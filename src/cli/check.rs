@@ -1,6 +1,6 @@
 //! `ranc check`: parse and check spec files, report every diagnostic.
 
-use super::common::{color, EXIT_FAIL, EXIT_INPUT};
+use super::common::{check_outputs, color, EXIT_FAIL, EXIT_INPUT};
 use clap::ValueEnum;
 use ranc::diag::{self, Diagnostic, Source};
 use ranc::spec::{self, CheckOptions};
@@ -21,8 +21,8 @@ pub struct CheckArgs {
     /// Write the checked model as JSON (one spec only).
     #[arg(long, value_name = "FILE")]
     emit_model: Option<String>,
-    /// The largest state space (valuations) to build; at most 2^32.
-    #[arg(long, default_value_t = spec::DEFAULT_MAX_STATES)]
+    /// The largest state space (valuations) to build: 1 to 2^32.
+    #[arg(long, default_value_t = spec::DEFAULT_MAX_STATES, value_parser = clap::value_parser!(u64).range(1..=spec::HARD_MAX_STATES))]
     max_states: u64,
 }
 
@@ -34,6 +34,10 @@ fn print_diags(src: &Source, diags: &[Diagnostic], format: Format) {
 }
 
 pub fn run(args: &CheckArgs) -> u8 {
+    let inputs: Vec<&str> = args.files.iter().map(|f| f.as_str()).collect();
+    if let Err(c) = check_outputs(&inputs, &[("--emit-model", args.emit_model.as_deref())]) {
+        return c;
+    }
     let (files, format, emit_model, max_states) =
         (&args.files, args.format, args.emit_model.as_deref(), args.max_states);
     if emit_model.is_some() && files.len() != 1 {

@@ -29,7 +29,7 @@ pub fn load_model(path: &str, max_states: u64) -> Result<Model, u8> {
     if !errors.is_empty() {
         diag::print_stderr(&checked.source, &errors, color());
         eprintln!("error: `{path}` has errors; run `ranc check {path}` for all diagnostics");
-        return Err(EXIT_INPUT);
+        return Err(EXIT_FAIL);
     }
     checked.model.ok_or(EXIT_INPUT)
 }
@@ -57,18 +57,73 @@ pub fn write_file(path: &str, text: &str) -> Result<(), u8> {
     })
 }
 
-/// `--timeout SECONDS`: a positive, finite number of seconds.
-pub fn timeout(seconds: Option<f64>) -> Result<Option<Duration>, u8> {
-    match seconds {
-        None => Ok(None),
-        Some(t) => match Duration::try_from_secs_f64(t) {
-            Ok(d) if t > 0.0 => Ok(Some(d)),
-            _ => {
-                eprintln!("error: --timeout must be a positive number of seconds");
-                Err(EXIT_INPUT)
-            }
-        },
+/// The longest `--timeout` accepted, in seconds (about 11.6 days).
+pub const MAX_TIMEOUT_SECONDS: f64 = 1_000_000.0;
+
+/// `--timeout SECONDS`: a finite number of seconds above 0 and at most
+/// [`MAX_TIMEOUT_SECONDS`].
+pub fn seconds(text: &str) -> Result<Duration, String> {
+    let t: f64 = text
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{text}` is not a number of seconds"))?;
+    if !(t.is_finite() && t > 0.0 && t <= MAX_TIMEOUT_SECONDS) {
+        return Err(format!(
+            "a timeout is more than 0 and at most {MAX_TIMEOUT_SECONDS} seconds, got `{text}`"
+        ));
     }
+    Ok(Duration::from_secs_f64(t))
+}
+
+/// Where a path leads: the file itself when it exists (through links:
+/// device and inode on Unix, else the canonical path), or the canonical
+/// parent joined with the name for a file still to be written.
+fn identity(path: &str) -> Option<(std::path::PathBuf, Option<(u64, u64)>)> {
+    let p = std::path::Path::new(path);
+    if let Ok(meta) = std::fs::metadata(p) {
+        #[cfg(unix)]
+        let inode = {
+            use std::os::unix::fs::MetadataExt;
+            Some((meta.dev(), meta.ino()))
+        };
+        #[cfg(not(unix))]
+        let inode = {
+            let _ = meta;
+            None
+        };
+        return Some((std::fs::canonicalize(p).ok()?, inode));
+    }
+    let parent = match p.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => std::path::Path::new("."),
+    };
+    Some((std::fs::canonicalize(parent).ok()?.join(p.file_name()?), None))
+}
+
+/// Refuses outputs that would overwrite one of the command's inputs (also
+/// through a symlink or a hard link) or that name one path twice.
+/// `outputs` pairs each flag with its path, when given.
+pub fn check_outputs(inputs: &[&str], outputs: &[(&str, Option<&str>)]) -> Result<(), u8> {
+    let same = |a: &(std::path::PathBuf, Option<(u64, u64)>), b: &(std::path::PathBuf, Option<(u64, u64)>)| {
+        a.0 == b.0 || (a.1.is_some() && a.1 == b.1)
+    };
+    let ins: Vec<(&str, _)> = inputs.iter().filter_map(|p| Some((*p, identity(p)?))).collect();
+    let mut seen: Vec<(&str, _)> = Vec::new();
+    for &(flag, path) in outputs {
+        let Some(path) = path else { continue };
+        let Some(id) = identity(path) else { continue };
+        if let Some((input, _)) = ins.iter().find(|(_, i)| same(i, &id)) {
+            eprintln!("error: {flag} `{path}` is the input `{input}`; it would be overwritten");
+            eprintln!("hint: write the output to another file");
+            return Err(EXIT_INPUT);
+        }
+        if let Some((other, _)) = seen.iter().find(|(_, i)| same(i, &id)) {
+            eprintln!("error: {flag} `{path}` and {other} name the same file; one output would replace the other");
+            return Err(EXIT_INPUT);
+        }
+        seen.push((flag, id));
+    }
+    Ok(())
 }
 
 /// A progress bar on standard error, drawn only on a terminal; the

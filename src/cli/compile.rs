@@ -1,10 +1,11 @@
 //! `ranc compile`: the compile-and-verify command.
 
-use super::common::{load_model, timeout, write_file, EXIT_FAIL, EXIT_INPUT};
+use super::common::{check_outputs, load_model, seconds, write_file, EXIT_FAIL, EXIT_INPUT, EXIT_STOPPED};
 use ranc::compile::{self, CompileOptions, Compiled, Optimality};
 use ranc::model::Model;
 use ranc::spec;
 use ranc::verify::{cert, render};
+use std::time::Duration;
 
 #[derive(clap::Args)]
 pub struct CompileArgs {
@@ -27,16 +28,18 @@ pub struct CompileArgs {
     /// Literals in a stimulus at most (0 to 6).
     #[arg(long, default_value_t = 2)]
     max_literals: usize,
-    /// Stop the search after this many nodes.
-    #[arg(long, default_value_t = ranc::compile::search::DEFAULT_MAX_NODES)]
+    /// Stop the search after this many nodes (1 to 10^9).
+    #[arg(long, default_value_t = ranc::compile::search::DEFAULT_MAX_NODES, value_parser = clap::value_parser!(u64).range(1..=1_000_000_000))]
     max_nodes: u64,
     /// Node budget of the second phase (the search for the best network
     /// with more steps than the optimum, when no optimal one exists).
-    #[arg(long, default_value_t = ranc::compile::search::DEFAULT_MAX_SECOND_PHASE_NODES)]
+    /// 1 to 10^9.
+    #[arg(long, default_value_t = ranc::compile::search::DEFAULT_MAX_SECOND_PHASE_NODES, value_parser = clap::value_parser!(u64).range(1..=1_000_000_000))]
     max_second_phase_nodes: u64,
-    /// Stop the search after this many seconds.
-    #[arg(long, value_name = "SECONDS")]
-    timeout: Option<f64>,
+    /// Stop the search after this many seconds (more than 0, at most
+    /// 1 000 000).
+    #[arg(long, value_name = "SECONDS", value_parser = seconds)]
+    timeout: Option<Duration>,
     /// Print the result as JSON.
     #[arg(long)]
     json: bool,
@@ -44,11 +47,20 @@ pub struct CompileArgs {
     /// others; the RAN file records its domain.
     #[arg(long)]
     partial: bool,
-    #[arg(long, default_value_t = spec::DEFAULT_MAX_STATES)]
+    /// The largest state space (valuations) to build: 1 to 2^32.
+    #[arg(long, default_value_t = spec::DEFAULT_MAX_STATES, value_parser = clap::value_parser!(u64).range(1..=spec::HARD_MAX_STATES))]
     max_states: u64,
 }
 
 pub fn run(args: &CompileArgs) -> u8 {
+    let outputs = [
+        ("-o", args.output.as_deref()),
+        ("--dot", args.dot.as_deref()),
+        ("--certificate", args.certificate.as_deref()),
+    ];
+    if let Err(c) = check_outputs(&[&args.spec], &outputs) {
+        return c;
+    }
     let model = match load_model(&args.spec, args.max_states) {
         Ok(m) => m,
         Err(c) => return c,
@@ -57,10 +69,7 @@ pub fn run(args: &CompileArgs) -> u8 {
         eprintln!("error: --max-literals takes 0 to 6");
         return EXIT_INPUT;
     }
-    let time_limit = match timeout(args.timeout) {
-        Ok(t) => t,
-        Err(c) => return c,
-    };
+    let time_limit = args.timeout;
     let opts = CompileOptions {
         max_literals: args.max_literals,
         search: compile::search::SearchOptions {
@@ -88,7 +97,11 @@ pub fn run(args: &CompileArgs) -> u8 {
                     println!("{l}");
                 }
             }
-            return EXIT_FAIL;
+            // A limit is not an answer: exit 3, as `verify` does.
+            return match f {
+                compile::Failure::Stopped { .. } | compile::Failure::Verify(_) => EXIT_STOPPED,
+                _ => EXIT_FAIL,
+            };
         }
     };
     let file = c.ran.to_file(&model);
@@ -178,7 +191,7 @@ fn print_network(model: &Model, c: &Compiled, stats: bool) {
             }
         ),
         Optimality::Unproven { lower_bound, reason } => println!(
-            "NOT PROVEN OPTIMAL: stopped by {reason:?}; best found has {} behaviours, at least {lower_bound} are needed (gap {})",
+            "NOT PROVEN OPTIMAL: stopped by the {reason}; best found has {} behaviours, at least {lower_bound} are needed (gap {})",
             c.n_behaviours,
             c.n_behaviours.saturating_sub(*lower_bound)
         ),

@@ -46,13 +46,24 @@ pub fn run(args: &FmtArgs) -> u8 {
                 if text == source.text {
                     return 0;
                 }
-                // Write beside the file, then rename, so that a failure
-                // midway never leaves the user's spec half written.
-                let tmp = format!("{path}.ranc-fmt.tmp");
-                match std::fs::write(&tmp, &text).and_then(|_| std::fs::rename(&tmp, path)) {
+                // "Left untouched when it has errors": check errors too,
+                // not only syntax errors.
+                let checked = spec::check_text(
+                    path,
+                    &source.text,
+                    &spec::CheckOptions {
+                        max_states: spec::HARD_MAX_STATES,
+                    },
+                );
+                if checked.has_errors() {
+                    let errors: Vec<_> = checked.diags.iter().filter(|d| d.is_error()).cloned().collect();
+                    diag::print_stderr(&checked.source, &errors, color());
+                    eprintln!("error: `{path}` has errors; it was not rewritten");
+                    return EXIT_FAIL;
+                }
+                match write_keeping_file(path, &text) {
                     Ok(()) => 0,
                     Err(e) => {
-                        let _ = std::fs::remove_file(&tmp);
                         eprintln!("error: cannot write `{path}`: {e}");
                         EXIT_INPUT
                     }
@@ -63,4 +74,71 @@ pub fn run(args: &FmtArgs) -> u8 {
             }
         }
     }
+}
+
+/// Replaces the contents of the file `path` leads to, keeping what makes it
+/// the user's file: a symlink is written through (the link stays), a file
+/// with several hard links is rewritten in place (the links stay), and
+/// otherwise a temporary file of ours (created new, never a user's) with
+/// the original's permissions and owner is renamed over it, so that a
+/// failure midway never leaves the spec half written.
+fn write_keeping_file(path: &str, text: &str) -> std::io::Result<()> {
+    use std::io::Write;
+    let target = std::fs::canonicalize(path)?;
+    let meta = std::fs::metadata(&target)?;
+    #[cfg(unix)]
+    let (links, owner) = {
+        use std::os::unix::fs::MetadataExt;
+        (meta.nlink(), Some((meta.uid(), meta.gid())))
+    };
+    #[cfg(not(unix))]
+    let (links, owner): (u64, Option<(u32, u32)>) = (1, None);
+    if links > 1 {
+        return std::fs::write(&target, text);
+    }
+    let dir = target.parent().unwrap_or(std::path::Path::new("."));
+    let name = target
+        .file_name()
+        .map(|n| n.to_string_lossy().to_string())
+        .unwrap_or_default();
+    let mut tmp = None;
+    for k in 0..100u32 {
+        let candidate = dir.join(format!(".{name}.ranc-fmt.{}.{k}.tmp", std::process::id()));
+        match std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&candidate)
+        {
+            Ok(file) => {
+                tmp = Some((candidate, file));
+                break;
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+            Err(e) => return Err(e),
+        }
+    }
+    let Some((tmp_path, mut file)) = tmp else {
+        return std::fs::write(&target, text);
+    };
+    let result = (|| {
+        file.write_all(text.as_bytes())?;
+        file.sync_all()?;
+        std::fs::set_permissions(&tmp_path, meta.permissions())?;
+        #[cfg(unix)]
+        if let Some((uid, gid)) = owner {
+            // Not allowed to give our file the original's owner: write in
+            // place instead, which keeps it.
+            if std::os::unix::fs::chown(&tmp_path, Some(uid), Some(gid)).is_err() {
+                std::fs::remove_file(&tmp_path)?;
+                return std::fs::write(&target, text);
+            }
+        }
+        #[cfg(not(unix))]
+        let _ = owner;
+        std::fs::rename(&tmp_path, &target)
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp_path);
+    }
+    result
 }

@@ -40,12 +40,20 @@ pub fn run(family: GenFamily) -> u8 {
             };
             let (spec, ran) = ranc::gen::chain(n, v);
             let dir = std::path::Path::new(&out_dir);
-            for (name, text) in [(format!("chain{n}.bnet"), spec), (format!("chain{n}.ran.json"), ran)] {
-                let path = dir.join(&name);
+            let files = [(format!("chain{n}.bnet"), spec), (format!("chain{n}.ran.json"), ran)];
+            // Both or neither: never half a pair.
+            for (name, _) in &files {
+                let path = dir.join(name);
                 if path.exists() {
-                    eprintln!("error: `{}` exists; not overwriting it", path.display());
+                    eprintln!(
+                        "error: `{}` exists; not overwriting it (nothing was written)",
+                        path.display()
+                    );
                     return EXIT_INPUT;
                 }
+            }
+            for (name, text) in &files {
+                let path = dir.join(name);
                 if let Err(e) = std::fs::write(&path, text) {
                     eprintln!("error: cannot write `{}`: {e}", path.display());
                     return EXIT_INPUT;

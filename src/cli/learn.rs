@@ -1,7 +1,7 @@
 //! `ranc learn`: learn the actions declared without rules by exploring the
 //! rover simulator, write the completed spec, and score it.
 
-use super::common::{load_model, progress, read_file, write_file, EXIT_INPUT};
+use super::common::{check_outputs, load_model, progress, read_file, write_file, EXIT_INPUT};
 use ranc::diag;
 use ranc::learn::session::{self, LearnOptions, Session};
 use ranc::learn::{render, LearnError};
@@ -13,7 +13,8 @@ use ranc::spec;
 pub struct LearnArgs {
     spec: String,
     /// Transitions to record in exploration, over all actions.
-    #[arg(long, default_value_t = ranc::learn::explore::DEFAULT_SAMPLES)]
+    /// 1 to 10 000 000.
+    #[arg(long, default_value_t = ranc::learn::explore::DEFAULT_SAMPLES, value_parser = clap::value_parser!(u64).range(1..=10_000_000))]
     samples: u64,
     /// Seeds the worlds, the start states and the choice of actions.
     #[arg(long, default_value_t = 1)]
@@ -68,11 +69,17 @@ pub fn run(args: &LearnArgs) -> u8 {
         );
         return EXIT_INPUT;
     }
+    let inputs: Vec<&str> = [Some(args.spec.as_str()), args.compare.as_deref()]
+        .into_iter()
+        .flatten()
+        .collect();
+    if let Err(c) = check_outputs(
+        &inputs,
+        &[("-o", args.output.as_deref()), ("--curve", args.curve.as_deref())],
+    ) {
+        return c;
+    }
     if let Some(out) = &args.output {
-        if std::fs::canonicalize(out).ok() == std::fs::canonicalize(&args.spec).ok() {
-            eprintln!("error: `{out}` is the input spec; write the learned spec to another file");
-            return EXIT_INPUT;
-        }
         if std::path::Path::new(out).exists() && !args.force {
             eprintln!("error: `{out}` exists\nhint: pass --force to overwrite it");
             return EXIT_INPUT;

@@ -1,7 +1,7 @@
 //! `ranc simulate`: one run with its picture and trace, or many runs with
 //! their statistics, optionally under faults and adaptation.
 
-use super::common::{load_model, load_ran, progress, read_file, write_file, EXIT_FAIL, EXIT_INPUT};
+use super::common::{check_outputs, load_model, load_ran, progress, read_file, write_file, EXIT_FAIL, EXIT_INPUT};
 use ranc::adapt::{AdaptOptions, Adapter};
 use ranc::exec::{Outcome, Supervisor};
 use ranc::model::Model;
@@ -28,13 +28,15 @@ pub struct SimArgs {
     #[arg(long, value_name = "FILE")]
     trace: Option<String>,
     /// Run this many generated worlds (seeds SEED, SEED+1, ...) in parallel.
-    #[arg(long)]
+    /// 1 to 1 000 000.
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
     runs: Option<u64>,
     /// The network without the behaviours of the designer's actions
     /// (write_obstacle and plan_path).
     #[arg(long)]
     baseline: bool,
-    #[arg(long, default_value_t = ranc::sim::DEFAULT_MAX_TICKS)]
+    /// The tick budget of one run (1 to 10^8).
+    #[arg(long, default_value_t = ranc::sim::DEFAULT_MAX_TICKS, value_parser = clap::value_parser!(u64).range(1..=100_000_000))]
     max_ticks: u64,
     /// Inject a fault from a tick on: reverse-turn, dead-touch, slow-drive or
     /// flaky-pickup, as `reverse-turn@300`.
@@ -45,7 +47,7 @@ pub struct SimArgs {
     #[arg(long)]
     adapt: bool,
     /// With --adapt: contradictions of one action that raise the alarm.
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=1000))]
     alarm_after: u32,
     /// Print the summary as JSON.
     #[arg(long)]
@@ -73,6 +75,14 @@ impl SimArgs {
 }
 
 pub fn run(args: &SimArgs) -> u8 {
+    let inputs: Vec<&str> = [Some(args.spec.as_str()), args.ran.as_deref(), args.world.as_deref()]
+        .into_iter()
+        .flatten()
+        .collect();
+    let outputs = [("--trace", args.trace.as_deref()), ("--svg", args.svg.as_deref())];
+    if let Err(c) = check_outputs(&inputs, &outputs) {
+        return c;
+    }
     let model = match load_model(&args.spec, spec::DEFAULT_MAX_STATES) {
         Ok(m) => m,
         Err(c) => return c,
@@ -253,7 +263,7 @@ fn simulate_many(model: &Model, ran: &Ran, seed: u64, n: u64, args: &SimArgs) ->
     let b = Batch::of(&results);
     if args.json {
         println!("{}", serde_json::to_value(&b).expect("serializes"));
-        return 0;
+        return u8::from(b.successes == 0);
     }
     println!(
         "runs: {}; successes: {} ({:.1}%); timeouts: {}; stuck: {}; ticks (successful runs): mean {:.0}, median {}; collisions per run: {:.2}; unpredicted transitions: {}",
@@ -279,5 +289,6 @@ fn simulate_many(model: &Model, ran: &Ran, seed: u64, n: u64, args: &SimArgs) ->
             println!("  e.g. {e}");
         }
     }
-    0
+    // Like a single run: a negative answer when no run reaches the goal.
+    u8::from(b.successes == 0)
 }

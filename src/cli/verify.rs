@@ -1,10 +1,13 @@
 //! `ranc verify` and `ranc check-cert`: the independent verifier and the
 //! certificate checker.
 
-use super::common::{load_model, load_ran, read_file, timeout, write_file, EXIT_FAIL, EXIT_INPUT, EXIT_STOPPED};
+use super::common::{
+    check_outputs, load_model, load_ran, read_file, seconds, write_file, EXIT_FAIL, EXIT_INPUT, EXIT_STOPPED,
+};
 use clap::ValueEnum;
 use ranc::spec;
 use ranc::verify::{self, cert, render, Verdict, VerifyOptions};
+use std::time::Duration;
 
 #[derive(Clone, Copy, ValueEnum, PartialEq, Eq)]
 pub enum Require {
@@ -28,11 +31,13 @@ pub struct VerifyArgs {
     /// Print the report as JSON.
     #[arg(long)]
     json: bool,
-    #[arg(long, default_value_t = spec::DEFAULT_MAX_STATES)]
+    /// The largest state space (valuations) to build: 1 to 2^32.
+    #[arg(long, default_value_t = spec::DEFAULT_MAX_STATES, value_parser = clap::value_parser!(u64).range(1..=spec::HARD_MAX_STATES))]
     max_states: u64,
-    /// Stop after this many seconds, with the stop reason.
-    #[arg(long, value_name = "SECONDS")]
-    timeout: Option<f64>,
+    /// Stop after this many seconds, with the stop reason (more than 0, at
+    /// most 1 000 000).
+    #[arg(long, value_name = "SECONDS", value_parser = seconds)]
+    timeout: Option<Duration>,
 }
 
 #[derive(clap::Args)]
@@ -43,6 +48,12 @@ pub struct CheckCertArgs {
 }
 
 pub fn run(args: &VerifyArgs) -> u8 {
+    if let Err(c) = check_outputs(
+        &[&args.spec, &args.ran],
+        &[("--certificate", args.certificate.as_deref())],
+    ) {
+        return c;
+    }
     let model = match load_model(&args.spec, args.max_states) {
         Ok(m) => m,
         Err(c) => return c,
@@ -51,10 +62,7 @@ pub fn run(args: &VerifyArgs) -> u8 {
         Ok(r) => r,
         Err(c) => return c,
     };
-    let time_limit = match timeout(args.timeout) {
-        Ok(t) => t,
-        Err(c) => return c,
-    };
+    let time_limit = args.timeout;
     let (require, all, json) = (args.require, args.all, args.json);
     let opts = VerifyOptions {
         max_states: args.max_states,

@@ -22,15 +22,7 @@ pub fn table(model: &Model, ran: &Ran) -> String {
             if s.is_empty() { "-".to_string() } else { s.join(",") },
         ]);
     }
-    let widths: Vec<usize> = (0..4)
-        .map(|j| rows.iter().map(|r| r[j].chars().count()).max().unwrap_or(0))
-        .collect();
-    let mut out = String::new();
-    for r in &rows {
-        let line: Vec<String> = r.iter().zip(&widths).map(|(c, w)| format!("{c:<w$}")).collect();
-        out.push_str(&format!("  {}\n", line.join("  ").trim_end()));
-    }
-    out
+    crate::text::table(&rows)
 }
 
 fn esc(s: &str) -> String {

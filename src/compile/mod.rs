@@ -150,7 +150,7 @@ pub enum Failure {
     #[error("no network found in the search space: {detail}")]
     NoNetworkInSpace { uncovered: Vec<String>, detail: String },
     /// A limit stopped the search before any network was found.
-    #[error("stopped by the {reason:?} before any network was found (at least {lower_bound} behaviours are needed)")]
+    #[error("stopped by the {reason} before any network was found (at least {lower_bound} behaviours are needed)")]
     Stopped {
         reason: search::SearchStop,
         lower_bound: usize,
@@ -457,23 +457,26 @@ fn second_phase(
                 reason,
             },
         )),
-        (None, stop) => {
+        // A limit, not the space, ended the search: say so.
+        (None, Some(reason)) => Err(ClassMiss {
+            strong_note: (opt.class == Class::Strong)
+                .then(|| format!("no strong network found: the search stopped (by the {reason}) before finding one")),
+            failure: Failure::Stopped {
+                reason,
+                lower_bound: root_lb,
+            },
+        }),
+        (None, None) => {
             let mut uncovered = p.live.clone();
             for c in corr {
                 uncovered.and_not_with(c);
             }
-            let detail = match stop {
-                None => format!(
-                    "no list of the {} candidates (at most {} behaviours) leads to the goal as a {} network",
-                    p.cands.len(),
-                    p.opts.search.max_behaviours,
-                    class_name(opt.class)
-                ),
-                Some(r) => format!(
-                    "the search stopped ({r:?}) before finding a {} network",
-                    class_name(opt.class)
-                ),
-            };
+            let detail = format!(
+                "no list of the {} candidates (at most {} behaviours) leads to the goal as a {} network",
+                p.cands.len(),
+                p.opts.search.max_behaviours,
+                class_name(opt.class)
+            );
             Err(ClassMiss {
                 strong_note: (opt.class == Class::Strong)
                     .then(|| format!("no strong network in the search space: {detail}")),

@@ -10,6 +10,7 @@ pub const INF: u32 = u32::MAX;
 /// Every state's successors under every action, in compressed rows indexed
 /// by `state * n_actions + action`.
 pub struct ActionGraph {
+    pub n_states: usize,
     pub n_actions: usize,
     pub off: Vec<u32>,
     pub dst: Vec<u32>,
@@ -51,7 +52,12 @@ impl ActionGraph {
                 off.push(dst.len() as u32);
             }
         }
-        ActionGraph { n_actions, off, dst }
+        ActionGraph {
+            n_states: n,
+            n_actions,
+            off,
+            dst,
+        }
     }
 
     #[inline]
@@ -62,7 +68,9 @@ impl ActionGraph {
 
     /// For every state, the (predecessor, action) pairs that can lead to it.
     fn reverse(&self) -> Vec<Vec<(u32, u16)>> {
-        let n = (self.off.len() - 1) / self.n_actions.max(1);
+        // From the state count, not the rows: a spec without actions has
+        // states but no rows.
+        let n = self.n_states;
         let mut rev = vec![Vec::new(); n];
         for s in 0..n {
             for a in 0..self.n_actions {

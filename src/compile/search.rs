@@ -76,6 +76,15 @@ pub enum SearchStop {
     TimeLimit,
 }
 
+impl std::fmt::Display for SearchStop {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            SearchStop::NodeLimit => "node limit",
+            SearchStop::TimeLimit => "time limit",
+        })
+    }
+}
+
 /// The search's answer.
 #[derive(Clone, Debug)]
 pub enum Found {

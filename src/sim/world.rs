@@ -150,6 +150,22 @@ impl World {
                 self.width, self.height
             ));
         }
+        if !self.start_heading.is_finite() {
+            return Err(format!(
+                "the start heading must be a finite number of degrees, got {}",
+                self.start_heading
+            ));
+        }
+        for (i, r) in self.rocks.iter().enumerate() {
+            if !(r.center.x.is_finite() && r.center.y.is_finite()) {
+                return Err(format!(
+                    "rock {} is at ({}, {}); coordinates must be finite",
+                    i + 1,
+                    r.center.x,
+                    r.center.y
+                ));
+            }
+        }
         if self.width * self.height > 250_000.0 {
             return Err("the terrain is larger than 500 x 500 metres".into());
         }

@@ -290,6 +290,16 @@ fn usage_warnings(
         );
     }
 
+    // Only for a spec otherwise fine: with errors, the missing actions are
+    // seldom the news.
+    if actions.is_empty() && !diags.iter().any(|d| d.is_error()) {
+        let span = file.name.as_ref().map(|n| n.span).unwrap_or_default();
+        diags.push(
+            Diagnostic::warning(Code::NoActions, "the spec has no actions")
+                .with_label(span, "nothing can change a state of this spec")
+                .with_note("help: declare what the robot can do, as `action NAME { when FORMULA then EFFECT }`"),
+        );
+    }
     for a in actions {
         if a.to_learn && a.rules.is_empty() {
             diags.push(

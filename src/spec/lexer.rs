@@ -249,13 +249,19 @@ fn integer(bytes: &[u8], start: usize, tokens: &mut Vec<Token>, diags: &mut Vec<
         i += 1;
     }
     let span = Span::new(start, i);
+    // Accumulated with the literal's sign, so that i64::MIN, whose
+    // magnitude has no positive i64, is read too.
     let mut value: Option<i64> = Some(0);
     for &d in &bytes[digits_start..i] {
-        value = value
-            .and_then(|v| v.checked_mul(10))
-            .and_then(|v| v.checked_add(i64::from(d - b'0')));
+        let digit = i64::from(d - b'0');
+        value = value.and_then(|v| v.checked_mul(10)).and_then(|v| {
+            if negative {
+                v.checked_sub(digit)
+            } else {
+                v.checked_add(digit)
+            }
+        });
     }
-    let value = value.map(|v| if negative { -v } else { v });
     match value {
         Some(v) => tokens.push(Token { tok: Tok::Int(v), span }),
         None => {

@@ -93,13 +93,7 @@ pub fn counterexample(model: &Model, ran: &Ran, number: usize, c: &Counterexampl
         rows.push(row);
         prev = Some(digits.clone());
     }
-    let widths: Vec<usize> = (0..rows[0].len())
-        .map(|j| rows.iter().map(|r| r[j].chars().count()).max().unwrap_or(0))
-        .collect();
-    for r in &rows {
-        let line: Vec<String> = r.iter().zip(&widths).map(|(c, w)| format!("{c:<w$}")).collect();
-        out.push_str(&format!("  {}\n", line.join("  ").trim_end()));
-    }
+    out.push_str(&crate::text::table(&rows));
     let end = match c.kind {
         CexKind::Uncovered => "no behaviour is active in the last state, and it is not a goal".to_string(),
         CexKind::Stuck => "the last state's action has no successor: nothing can happen any more".to_string(),
