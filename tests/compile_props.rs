@@ -187,7 +187,7 @@ proptest! {
         let model = model.unwrap();
         let (space, goal, cands) = setup(&model);
         prop_assume!(cands.len() <= 12 && space.count() <= 24, "too large for the integer program");
-        let g = ActionGraph::build(&model, &space, &goal);
+        let g = ActionGraph::build(&model, &space, &goal, None).unwrap();
         let f = policy::fair(&model, &g, &space, &goal);
         prop_assume!(space.ones().all(|s| f.solvable(s as usize)), "some state has no policy");
         let corr: Vec<Bitset> = cands.iter().map(|c| correct_set(c, &f, &model)).collect();

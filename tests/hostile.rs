@@ -274,3 +274,48 @@ fn fmt_write_keeps_the_users_file() {
         "spec  t\nsensor x:bool\ngoal y\n"
     );
 }
+
+#[test]
+fn a_timeout_stops_every_phase_of_compile_and_verify() {
+    let d = dir().join("timeout");
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    let (code, _, err) = ranc(&[
+        "gen",
+        "chain",
+        "16",
+        "--variant",
+        "fair",
+        "--out-dir",
+        d.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let spec = d.join("chain16.bnet");
+    let ran = d.join("chain16.ran.json");
+    // A millisecond is over before the first phase ends.
+    let (code, out, _) = ranc(&["compile", spec.to_str().unwrap(), "--timeout", "0.001"]);
+    assert_eq!(code, 3, "{out}");
+    assert!(
+        out.contains("stopped by the time limit during the policy phase"),
+        "{out}"
+    );
+    let (code, _, err) = ranc(&[
+        "verify",
+        spec.to_str().unwrap(),
+        ran.to_str().unwrap(),
+        "--timeout",
+        "0.001",
+    ]);
+    assert_eq!(code, 3, "{err}");
+    assert!(err.contains("time limit"), "{err}");
+    // The memory estimate refuses before allocating.
+    let (code, _, err) = ranc(&[
+        "verify",
+        spec.to_str().unwrap(),
+        ran.to_str().unwrap(),
+        "--max-memory",
+        "1",
+    ]);
+    assert_eq!(code, 3, "{err}");
+    assert!(err.contains("memory limit"), "{err}");
+}

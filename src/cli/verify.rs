@@ -34,6 +34,10 @@ pub struct VerifyArgs {
     /// The largest state space (valuations) to build: 1 to 2^32.
     #[arg(long, default_value_t = spec::DEFAULT_MAX_STATES, value_parser = clap::value_parser!(u64).range(1..=spec::HARD_MAX_STATES))]
     max_states: u64,
+    /// Refuse, before allocating, a verification that needs more memory
+    /// than this (MiB, 1 to 2^20).
+    #[arg(long = "max-memory", value_name = "MIB", default_value_t = verify::DEFAULT_MAX_MEMORY >> 20, value_parser = clap::value_parser!(u64).range(1..=1 << 20))]
+    max_memory_mib: u64,
     /// Stop after this many seconds, with the stop reason (more than 0, at
     /// most 1 000 000).
     #[arg(long, value_name = "SECONDS", value_parser = seconds)]
@@ -68,6 +72,7 @@ pub fn run(args: &VerifyArgs) -> u8 {
         max_states: args.max_states,
         time_limit,
         max_counterexamples: if all { 64 } else { 1 },
+        max_memory: args.max_memory_mib << 20,
     };
     let report = match verify::verify(&model, &ran, &opts) {
         Ok(r) => r,

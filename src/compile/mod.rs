@@ -150,9 +150,11 @@ pub enum Failure {
     #[error("no network found in the search space: {detail}")]
     NoNetworkInSpace { uncovered: Vec<String>, detail: String },
     /// A limit stopped the search before any network was found.
-    #[error("stopped by the {reason} before any network was found (at least {lower_bound} behaviours are needed)")]
+    #[error("stopped by the {reason} during {phase} before any network was found{}", needed(*lower_bound))]
     Stopped {
         reason: search::SearchStop,
+        /// The phase the limit stopped, as `the policy phase` or `the search`.
+        phase: &'static str,
         lower_bound: usize,
     },
     /// The verifier could not run (a limit of its own).
@@ -161,6 +163,15 @@ pub enum Failure {
     /// The spec is outside what the compiler handles.
     #[error("{0}")]
     Unsupported(String),
+}
+
+/// "(at least N behaviours are needed)", when a bound is known.
+fn needed(lower_bound: usize) -> String {
+    if lower_bound == 0 {
+        String::new()
+    } else {
+        format!(" (at least {lower_bound} behaviours are needed)")
+    }
 }
 
 impl Failure {
@@ -200,6 +211,9 @@ impl Failure {
 struct Problem<'a> {
     model: &'a Model,
     opts: &'a CompileOptions,
+    /// When `--timeout` runs out: one deadline for the whole compile, so
+    /// that every phase and every search gets only what is left.
+    deadline: Option<Instant>,
     space: Bitset,
     goal: Bitset,
     graph: ActionGraph,
@@ -208,6 +222,31 @@ struct Problem<'a> {
     /// network), and of them the non-goal ones.
     solvable: Bitset,
     live: Bitset,
+}
+
+impl Problem<'_> {
+    /// The search budgets with the time that is left.
+    fn search_options(&self) -> search::SearchOptions {
+        search::SearchOptions {
+            time_limit: self.deadline.map(|d| {
+                d.saturating_duration_since(Instant::now())
+                    .max(std::time::Duration::from_millis(1))
+            }),
+            ..self.opts.search.clone()
+        }
+    }
+}
+
+/// Fails with the time limit when the deadline has passed, in `phase`.
+fn check_deadline(deadline: Option<Instant>, phase: &'static str) -> Result<(), Failure> {
+    match deadline {
+        Some(d) if Instant::now() >= d => Err(Failure::Stopped {
+            reason: search::SearchStop::TimeLimit,
+            phase,
+            lower_bound: 0,
+        }),
+        _ => Ok(()),
+    }
 }
 
 /// Why one class gave no network: the failure to report if no class does,
@@ -238,23 +277,33 @@ pub fn compile(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failure
             model.actions.len()
         )));
     }
+    let deadline = opts.search.time_limit.map(|l| Instant::now() + l);
     let space = model.space_set();
     let mut goal = model.eval_set(&model.goal);
     goal.and_with(&space);
-    let graph = ActionGraph::build(model, &space, &goal);
+    let graph = ActionGraph::build(model, &space, &goal, deadline).ok_or(Failure::Stopped {
+        reason: search::SearchStop::TimeLimit,
+        phase: "the policy phase",
+        lower_bound: 0,
+    })?;
+    check_deadline(deadline, "the policy phase")?;
     let strong = policy::strong(model, &graph, &space, &goal);
+    check_deadline(deadline, "the policy phase")?;
     let fair = policy::fair(model, &graph, &space, &goal);
     lap(&mut stats, "policy");
+    check_deadline(deadline, "the policy phase")?;
     let (solvable, domain) = solvable_region(model, opts, &space, &fair)?;
     let cands = candidates::candidates(model, &space, &goal, opts.max_literals, opts.max_pool);
     stats.n_variants = candidates::variants(model).len();
     stats.n_candidates = cands.len();
     lap(&mut stats, "candidates");
+    check_deadline(deadline, "the candidate phase")?;
     let mut live = solvable.clone();
     live.and_not_with(&goal);
     let p = Problem {
         model,
         opts,
+        deadline,
         space,
         goal,
         graph,
@@ -378,7 +427,7 @@ fn search_class(
     lap: &mut dyn FnMut(&mut Stats, &str),
 ) -> Result<(Vec<usize>, Optimality), ClassMiss> {
     let corr: Vec<Bitset> = p.cands.iter().map(|c| correct_set(c, opt, p.model)).collect();
-    let (found, sstats, root_lb) = search::search(&p.cands, &corr, &p.live, &p.opts.search);
+    let (found, sstats, root_lb) = search::search(&p.cands, &corr, &p.live, &p.search_options());
     stats.search = sstats;
     stats.root_lower_bound = root_lb;
     lap(stats, &format!("search ({})", class_name(opt.class)));
@@ -387,7 +436,7 @@ fn search_class(
     // phase.
     let relaxed_found = match found {
         Found::None | Found::Stopped { best: None, .. } if opt.class == Class::Fair => {
-            relaxed_list(&p.cands, &p.live, opt, &p.graph, &p.goal, p.model, p.opts)
+            relaxed_list(&p.cands, &p.live, opt, &p.graph, &p.goal, p.model, &p.search_options())
         }
         _ => None,
     };
@@ -407,7 +456,11 @@ fn search_class(
             lower_bound,
             reason,
         } => Err(ClassMiss {
-            failure: Failure::Stopped { reason, lower_bound },
+            failure: Failure::Stopped {
+                reason,
+                phase: "the search",
+                lower_bound,
+            },
             strong_note: None,
         }),
         Found::None => second_phase(p, opt, &corr, root_lb, stats, lap),
@@ -445,7 +498,7 @@ fn second_phase(
         evaluate: &evaluate,
     };
     let mut gstats = stats.search.clone();
-    let (best, stop) = search::search_general(&general, &p.live, &p.opts.search, &mut gstats);
+    let (best, stop) = search::search_general(&general, &p.live, &p.search_options(), &mut gstats);
     stats.search = gstats;
     lap(stats, &format!("second phase ({})", class_name(opt.class)));
     match (best, stop) {
@@ -463,6 +516,7 @@ fn second_phase(
                 .then(|| format!("no strong network found: the search stopped (by the {reason}) before finding one")),
             failure: Failure::Stopped {
                 reason,
+                phase: "the second phase",
                 lower_bound: root_lb,
             },
         }),
@@ -502,15 +556,15 @@ fn relaxed_list(
     graph: &ActionGraph,
     goal: &Bitset,
     model: &Model,
-    opts: &CompileOptions,
+    search_opts: &search::SearchOptions,
 ) -> Option<(Vec<usize>, Optimality)> {
     for slack in RELAXED_SLACKS {
         let r = relaxed(graph, opt, slack);
         let corr: Vec<Bitset> = cands.iter().map(|c| correct_set(c, &r, model)).collect();
         // Its own, smaller budget: this is a fallback before the second phase.
         let budget = search::SearchOptions {
-            max_nodes: opts.search.max_nodes.min(RELAXED_MAX_NODES),
-            ..opts.search.clone()
+            max_nodes: search_opts.max_nodes.min(RELAXED_MAX_NODES),
+            ..search_opts.clone()
         };
         let (found, _, _) = search::search(cands, &corr, live, &budget);
         let (list, proven) = match found {

@@ -17,7 +17,14 @@ pub struct ActionGraph {
 }
 
 impl ActionGraph {
-    pub fn build(model: &Model, space: &Bitset, goal: &Bitset) -> ActionGraph {
+    /// The graph, or `None` when `deadline` passes while it is built (it
+    /// is checked every 4096 states).
+    pub fn build(
+        model: &Model,
+        space: &Bitset,
+        goal: &Bitset,
+        deadline: Option<std::time::Instant>,
+    ) -> Option<ActionGraph> {
         let n = model.n_valuations as usize;
         let n_actions = model.actions.len();
         let rules: Vec<Vec<(Bitset, RuleKernel)>> = model
@@ -36,6 +43,9 @@ impl ActionGraph {
         let mut buf: Vec<u32> = Vec::new();
         let mut scratch = Vec::new();
         for s in 0..n {
+            if s % 4096 == 0 && deadline.is_some_and(|d| std::time::Instant::now() >= d) {
+                return None;
+            }
             let live = space.get(s as u64) && !goal.get(s as u64);
             for rs in &rules {
                 buf.clear();
@@ -52,12 +62,12 @@ impl ActionGraph {
                 off.push(dst.len() as u32);
             }
         }
-        ActionGraph {
+        Some(ActionGraph {
             n_states: n,
             n_actions,
             off,
             dst,
-        }
+        })
     }
 
     #[inline]

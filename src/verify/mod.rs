@@ -28,6 +28,25 @@ pub struct VerifyOptions {
     /// How many counterexamples to build at most (one per failing region).
     /// Default 1; range 1 to any.
     pub max_counterexamples: usize,
+    /// Refuse, before allocating, a verification whose estimated memory
+    /// ([`memory_estimate`]) is above this many bytes. Default
+    /// [`DEFAULT_MAX_MEMORY`] (8 GiB); range 1 up.
+    pub max_memory: u64,
+}
+
+/// The default memory budget of a verification: 8 GiB.
+pub const DEFAULT_MAX_MEMORY: u64 = 8 << 30;
+
+/// What a verification allocates per valuation, at least: the firing table
+/// (2 bytes), the row offsets of the graph and of its reverse (4 + 4), two
+/// rank vectors (4 + 4), about 1.5 bitsets of scratch, and one transition
+/// each way (4 + 4). Dense specs need more; the transition limit catches
+/// those.
+const BYTES_PER_VALUATION: u64 = 27;
+
+/// The bytes a verification of `model` needs at least.
+pub fn memory_estimate(model: &Model) -> u64 {
+    model.n_valuations.saturating_mul(BYTES_PER_VALUATION)
 }
 
 impl Default for VerifyOptions {
@@ -36,6 +55,7 @@ impl Default for VerifyOptions {
             max_states: crate::spec::DEFAULT_MAX_STATES,
             time_limit: None,
             max_counterexamples: 1,
+            max_memory: DEFAULT_MAX_MEMORY,
         }
     }
 }
@@ -77,6 +97,7 @@ pub enum StopReason {
     StateLimit { n_valuations: u64, limit: u64 },
     TimeLimit { seconds: f64, phase: String },
     TransitionLimit { limit: u64 },
+    MemoryLimit { estimate: u64, limit: u64 },
 }
 
 impl std::fmt::Display for StopReason {
@@ -89,6 +110,12 @@ impl std::fmt::Display for StopReason {
             StopReason::TimeLimit { seconds, phase } => {
                 write!(f, "the time limit of {seconds} s was reached during {phase} (raise it with --timeout)")
             }
+            StopReason::MemoryLimit { estimate, limit } => write!(
+                f,
+                "the verification needs at least {} MiB, more than the memory limit of {} MiB (raise it with --max-memory)",
+                estimate >> 20,
+                limit >> 20
+            ),
             StopReason::TransitionLimit { limit } => {
                 write!(f, "the closed loop has more than {limit} transitions, more than the verifier can index")
             }
@@ -188,6 +215,13 @@ impl Clock {
                 limit,
             });
         }
+        let estimate = memory_estimate(model);
+        if estimate > opts.max_memory {
+            return Err(StopReason::MemoryLimit {
+                estimate,
+                limit: opts.max_memory,
+            });
+        }
         Ok(Clock {
             start: Instant::now(),
             limit: opts.time_limit,
@@ -227,7 +261,7 @@ pub fn verify(model: &Model, ran: &Ran, opts: &VerifyOptions) -> Result<Report, 
     let space = model.space_set();
     let mut goal = model.eval_set(&model.goal);
     goal.and_with(&space);
-    let firing = firing_table(model, ran, &space, &goal);
+    let firing = firing_table(model, ran, &space, &goal, &clock)?;
     clock.lap("formulas")?;
 
     // Phase 2: the closed loop's transitions, in parallel.
@@ -330,7 +364,13 @@ pub fn verify(model: &Model, ran: &Ran, opts: &VerifyOptions) -> Result<Report, 
 
 /// For every valuation: the firing behaviour, [`UNCOVERED`], or
 /// [`NOT_FIRING`] (goal states and valuations outside the space).
-fn firing_table(model: &Model, ran: &Ran, space: &Bitset, goal: &Bitset) -> Vec<u16> {
+fn firing_table(
+    model: &Model,
+    ran: &Ran,
+    space: &Bitset,
+    goal: &Bitset,
+    clock: &Clock,
+) -> Result<Vec<u16>, StopReason> {
     let n = model.n_valuations;
     let mut table = vec![NOT_FIRING; n as usize];
     // `taken`: states decided already, by a goal, the space, or a
@@ -348,12 +388,13 @@ fn firing_table(model: &Model, ran: &Ran, space: &Bitset, goal: &Bitset) -> Vec<
             table[s as usize] = bi as u16;
         }
         taken.or_with(&active);
+        clock.check("formulas")?;
     }
     taken.negate();
     for s in taken.ones() {
         table[s as usize] = UNCOVERED;
     }
-    table
+    Ok(table)
 }
 
 const CHUNK: usize = 1 << 14;
