@@ -230,13 +230,50 @@ fn to_codespan(d: &Diagnostic, text_len: usize) -> cs::Diagnostic<()> {
         .with_notes(d.notes.clone())
 }
 
+/// Source lines longer than this are not drawn as snippets: each
+/// diagnostic would repeat the whole line (100 diagnostics on a 30 KB line
+/// were 3 MB of output). Such diagnostics get one `file:line:col` line.
+pub const MAX_SNIPPET_LINE: usize = 300;
+
 fn emit_all(writer: &mut dyn WriteColor, src: &Source, diags: &[Diagnostic]) {
     let file = SimpleFile::new(src.name.as_str(), src.text.as_str());
     let config = term::Config::default();
+    // Line starts once, so that locating every label is a binary search.
+    let starts: Vec<usize> = std::iter::once(0)
+        .chain(src.text.match_indices('\n').map(|(i, _)| i + 1))
+        .collect();
+    let line_of = |offset: usize| starts.partition_point(|&s| s <= offset).saturating_sub(1);
+    let line_len = |line: usize| {
+        let end = starts.get(line + 1).copied().unwrap_or(src.text.len() + 1) - 1;
+        end.saturating_sub(starts[line])
+    };
     for d in diags {
         // Writing to a terminal or a buffer can only fail on I/O errors, which
         // a diagnostics printer has no better place to report.
-        let _ = term::emit(writer, &config, &file, &to_codespan(d, src.text.len()));
+        let long = d
+            .labels
+            .iter()
+            .any(|l| line_len(line_of(l.span.start.min(src.text.len()))) > MAX_SNIPPET_LINE);
+        if !long {
+            let _ = term::emit(writer, &config, &file, &to_codespan(d, src.text.len()));
+            continue;
+        }
+        let severity = match d.severity {
+            Severity::Error => "error",
+            Severity::Warning => "warning",
+        };
+        let mut text = format!("{severity}[{}]: {}\n", d.code.as_str(), d.message);
+        for l in &d.labels {
+            let offset = floor_char_boundary(&src.text, l.span.start.min(src.text.len()));
+            let line = line_of(offset);
+            let col = src.text[starts[line]..offset].chars().count() + 1;
+            text.push_str(&format!("  --> {}:{}:{}: {}\n", src.name, line + 1, col, l.message));
+        }
+        for n in &d.notes {
+            text.push_str(&format!("  = {n}\n"));
+        }
+        text.push('\n');
+        let _ = writer.write_all(text.as_bytes());
     }
 }
 

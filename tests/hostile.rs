@@ -319,3 +319,26 @@ fn a_timeout_stops_every_phase_of_compile_and_verify() {
     assert_eq!(code, 3, "{err}");
     assert!(err.contains("memory limit"), "{err}");
 }
+
+/// Under a small address-space limit an oversized verification is a clear
+/// limit error (exit 3), never an allocation abort: the memory budget never
+/// exceeds three quarters of `ulimit -v`.
+#[cfg(unix)]
+#[test]
+fn an_address_space_limit_gives_a_limit_error_not_an_abort() {
+    let d = dir().join("ulimit");
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    let (code, _, err) = ranc(&["gen", "chain", "26", "--out-dir", d.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    let script = format!(
+        "ulimit -v 1500000; exec '{}' verify --max-states 4294967296 '{}' '{}'",
+        env!("CARGO_BIN_EXE_ranc"),
+        d.join("chain26.bnet").display(),
+        d.join("chain26.ran.json").display()
+    );
+    let out = Command::new("sh").args(["-c", &script]).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(3), "{err}");
+    assert!(err.contains("memory limit"), "{err}");
+}

@@ -176,3 +176,18 @@ fn formatter_keeps_comments_and_canonical_layout() {
     );
     assert_eq!(format_text(&f).unwrap(), f);
 }
+
+/// Found by tests/fuzz.rs: a control character (here U+0001, the
+/// formatter's old in-band marker) in a comment made formatting change the
+/// comment and not be idempotent.
+#[test]
+fn a_control_character_in_a_comment_is_kept_and_formatting_is_idempotent() {
+    for text in [
+        "spec t // a\u{1}b\nsensor x: bool\ngoal x\n",
+        "// carry it ove\u{1}\nspec t\nsensor x: bool // c\u{1}\ngoal x\n// \u{1} top\n",
+    ] {
+        let once = format_text(text).unwrap();
+        assert_eq!(once.matches('\u{1}').count(), text.matches('\u{1}').count(), "{once:?}");
+        assert_eq!(format_text(&once).unwrap(), once);
+    }
+}

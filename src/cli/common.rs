@@ -126,6 +126,28 @@ pub fn check_outputs(inputs: &[&str], outputs: &[(&str, Option<&str>)]) -> Resul
     Ok(())
 }
 
+/// Three quarters of the address space the process may use (`ulimit -v`),
+/// when it is limited: memory budgets never exceed it, so that a limit is
+/// a clear stop and never an allocation abort.
+pub fn memory_ceiling() -> Option<u64> {
+    #[cfg(unix)]
+    {
+        let mut lim = libc::rlimit {
+            rlim_cur: 0,
+            rlim_max: 0,
+        };
+        // SAFETY: getrlimit writes the struct we own and has no other
+        // effect.
+        let ok = unsafe { libc::getrlimit(libc::RLIMIT_AS, &mut lim) } == 0;
+        if ok && lim.rlim_cur != libc::RLIM_INFINITY {
+            // rlim_t is u64 on Linux, not on every Unix.
+            #[allow(clippy::unnecessary_cast)]
+            return Some((lim.rlim_cur as u64) / 4 * 3);
+        }
+    }
+    None
+}
+
 /// A progress bar on standard error, drawn only on a terminal; the
 /// returned closure takes the count done so far.
 pub fn progress(label: &'static str, total: u64) -> impl Fn(u64) + Sync {

@@ -49,6 +49,9 @@ pub struct CheckCertArgs {
     spec: String,
     ran: String,
     cert: String,
+    /// The largest state space (valuations) to check: 1 to 2^32.
+    #[arg(long, default_value_t = spec::DEFAULT_MAX_STATES, value_parser = clap::value_parser!(u64).range(1..=spec::HARD_MAX_STATES))]
+    max_states: u64,
 }
 
 pub fn run(args: &VerifyArgs) -> u8 {
@@ -72,7 +75,7 @@ pub fn run(args: &VerifyArgs) -> u8 {
         max_states: args.max_states,
         time_limit,
         max_counterexamples: if all { 64 } else { 1 },
-        max_memory: args.max_memory_mib << 20,
+        max_memory: (args.max_memory_mib << 20).min(super::common::memory_ceiling().unwrap_or(u64::MAX)),
     };
     let report = match verify::verify(&model, &ran, &opts) {
         Ok(r) => r,
@@ -128,7 +131,7 @@ pub fn run(args: &VerifyArgs) -> u8 {
 }
 
 pub fn check_cert(args: &CheckCertArgs) -> u8 {
-    let model = match load_model(&args.spec, spec::HARD_MAX_STATES) {
+    let model = match load_model(&args.spec, args.max_states) {
         Ok(m) => m,
         Err(c) => return c,
     };

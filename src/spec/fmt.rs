@@ -11,6 +11,7 @@ pub fn format_spec(text: &str, file: &SpecFile, comments: &[Comment]) -> String 
         next: 0,
         out: String::new(),
         last_end: 0,
+        mark: marker(text),
     };
     if let Some(name) = &file.name {
         f.leading(name.span.start, "");
@@ -34,36 +35,45 @@ pub fn format_spec(text: &str, file: &SpecFile, comments: &[Comment]) -> String 
     if !f.out.ends_with('\n') {
         f.out.push('\n');
     }
-    align_trailing(&f.out)
+    align_trailing(&f.out, f.mark)
 }
 
-/// Marks where a trailing comment starts, until [`align_trailing`] runs.
-const MARK: char = '\u{1}';
+/// A character the source does not contain, to mark where a trailing
+/// comment starts until [`align_trailing`] runs. A fixed marker would
+/// collide with a comment that holds it (a control character in a comment
+/// once made formatting not idempotent); a private-use character absent from
+/// the text always exists, since the text is finite.
+fn marker(text: &str) -> char {
+    ('\u{E000}'..='\u{F8FF}')
+        .chain('\u{F0000}'..='\u{FFFFD}')
+        .find(|c| !text.contains(*c))
+        .unwrap_or('\u{1}')
+}
 
 /// Aligns the trailing comments of consecutive lines into one column, two
 /// spaces after the longest code among them.
-fn align_trailing(text: &str) -> String {
+fn align_trailing(text: &str, mark: char) -> String {
     let lines: Vec<&str> = text.lines().collect();
     let mut out = String::new();
     let mut i = 0;
     while i < lines.len() {
-        if !lines[i].contains(MARK) {
+        if !lines[i].contains(mark) {
             out.push_str(lines[i]);
             out.push('\n');
             i += 1;
             continue;
         }
         let mut j = i;
-        while j < lines.len() && lines[j].contains(MARK) {
+        while j < lines.len() && lines[j].contains(mark) {
             j += 1;
         }
         let width = lines[i..j]
             .iter()
-            .map(|l| l.split(MARK).next().unwrap_or("").chars().count())
+            .map(|l| l.split(mark).next().unwrap_or("").chars().count())
             .max()
             .unwrap_or(0);
         for l in &lines[i..j] {
-            let (code, comment) = l.split_once(MARK).unwrap_or((l, ""));
+            let (code, comment) = l.split_once(mark).unwrap_or((l, ""));
             let pad = width - code.chars().count() + 2;
             out.push_str(&format!("{code}{}{comment}\n", " ".repeat(pad)));
         }
@@ -78,6 +88,8 @@ struct Formatter<'a> {
     next: usize,
     out: String,
     last_end: usize,
+    /// Marks where a trailing comment starts, until [`align_trailing`] runs.
+    mark: char,
 }
 
 impl Formatter<'_> {
@@ -158,7 +170,7 @@ impl Formatter<'_> {
     fn trailing_before(&mut self, end: usize, limit: usize) {
         if let Some(c) = self.comments.get(self.next) {
             if c.span.start >= end && c.span.start < limit && self.newlines_between(end, c.span.start) == 0 {
-                self.out.push_str(&format!("{MARK}//{}", c.text.trim_end()));
+                self.out.push_str(&format!("{}//{}", self.mark, c.text.trim_end()));
                 self.last_end = c.span.end;
                 self.next += 1;
             }

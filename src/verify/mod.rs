@@ -112,7 +112,7 @@ impl std::fmt::Display for StopReason {
             }
             StopReason::MemoryLimit { estimate, limit } => write!(
                 f,
-                "the verification needs at least {} MiB, more than the memory limit of {} MiB (raise it with --max-memory)",
+                "the verification needs at least {} MiB, more than the memory limit of {} MiB (raise it with --max-memory; it is at most three quarters of `ulimit -v`)",
                 estimate >> 20,
                 limit >> 20
             ),
