@@ -61,12 +61,8 @@ pub fn run(args: &VerifyArgs) -> u8 {
     ) {
         return c;
     }
-    let model = match load_model(&args.spec, args.max_states) {
-        Ok(m) => m,
-        Err(c) => return c,
-    };
-    let ran = match load_ran(&model, &args.ran) {
-        Ok(r) => r,
+    let (model, ran) = match load_spec_and_network(&args.spec, &args.ran, args.max_states) {
+        Ok(x) => x,
         Err(c) => return c,
     };
     let time_limit = args.timeout;
@@ -130,13 +126,16 @@ pub fn run(args: &VerifyArgs) -> u8 {
     }
 }
 
+/// The spec and the network on it, with their diagnostics printed.
+fn load_spec_and_network(spec: &str, ran: &str, max_states: u64) -> Result<(ranc::Model, ranc::ran::Ran), u8> {
+    let model = load_model(spec, max_states)?;
+    let ran = load_ran(&model, ran)?;
+    Ok((model, ran))
+}
+
 pub fn check_cert(args: &CheckCertArgs) -> u8 {
-    let model = match load_model(&args.spec, args.max_states) {
-        Ok(m) => m,
-        Err(c) => return c,
-    };
-    let ran = match load_ran(&model, &args.ran) {
-        Ok(r) => r,
+    let (model, ran) = match load_spec_and_network(&args.spec, &args.ran, args.max_states) {
+        Ok(x) => x,
         Err(c) => return c,
     };
     let text = match read_file(&args.cert) {
