@@ -62,13 +62,6 @@ pub fn run(args: &LearnArgs) -> u8 {
             return EXIT_INPUT;
         }
     };
-    if session::targets(&model).is_empty() {
-        eprintln!(
-            "error: `{}` declares no action to learn\nhint: declare an action without rules, as `action turn_right`, to have it learned",
-            args.spec
-        );
-        return EXIT_INPUT;
-    }
     let inputs: Vec<&str> = [Some(args.spec.as_str()), args.compare.as_deref()]
         .into_iter()
         .flatten()
@@ -102,6 +95,13 @@ pub fn run(args: &LearnArgs) -> u8 {
             let src = diag::Source::new(&opts.file_name, text);
             diag::print_stderr(&src, &errors, super::common::color());
             eprintln!("internal error: the learned spec does not check; please report this");
+            return EXIT_INPUT;
+        }
+        Err(LearnError::NothingToLearn) => {
+            eprintln!(
+                "error: `{}` declares no action to learn\nhint: declare an action without rules, as `action turn_right`, to have it learned",
+                args.spec
+            );
             return EXIT_INPUT;
         }
         Err(e) => {

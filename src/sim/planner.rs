@@ -1,7 +1,6 @@
 //! Path planning: A* over an occupancy grid of the known map, inflated by
 //! the rover's radius, with waypoints where the path turns.
 
-use super::world::{Rock, World, ROVER_RADIUS};
 use nalgebra::Point2;
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
@@ -17,35 +16,41 @@ pub struct Grid {
     blocked: Vec<bool>,
 }
 
+/// A disc the planner keeps a body away from: centre and radius (m).
+pub type Obstacle = (Point2<f64>, f64);
+
 impl Grid {
-    pub fn new(world: &World, rocks: &[&Rock]) -> Grid {
-        let nx = (world.width / CELL).ceil() as usize + 1;
-        let ny = (world.height / CELL).ceil() as usize + 1;
+    /// The grid of a `width` x `height` terrain for a round body of
+    /// `body_radius`, with `obstacles` blocked (each grown by the body and
+    /// [`MARGIN`]). The planner knows only geometry, not worlds.
+    pub fn new(width: f64, height: f64, body_radius: f64, obstacles: &[Obstacle]) -> Grid {
+        let nx = (width / CELL).ceil() as usize + 1;
+        let ny = (height / CELL).ceil() as usize + 1;
         let mut blocked = vec![false; nx * ny];
-        // Keep the rover's body off the terrain's edge.
-        let edge = ROVER_RADIUS + MARGIN;
+        // Keep the body off the terrain's edge.
+        let edge = body_radius + MARGIN;
         for y in 0..ny {
             for x in 0..nx {
                 let (px, py) = (x as f64 * CELL, y as f64 * CELL);
-                if px < edge || py < edge || px > world.width - edge || py > world.height - edge {
+                if px < edge || py < edge || px > width - edge || py > height - edge {
                     blocked[y * nx + x] = true;
                 }
             }
         }
-        for r in rocks {
-            let reach = r.radius + ROVER_RADIUS + MARGIN;
+        for &(center, radius) in obstacles {
+            let reach = radius + body_radius + MARGIN;
             let (x0, x1) = (
-                ((r.center.x - reach) / CELL).floor().max(0.0) as usize,
-                ((r.center.x + reach) / CELL).ceil() as usize,
+                ((center.x - reach) / CELL).floor().max(0.0) as usize,
+                ((center.x + reach) / CELL).ceil() as usize,
             );
             let (y0, y1) = (
-                ((r.center.y - reach) / CELL).floor().max(0.0) as usize,
-                ((r.center.y + reach) / CELL).ceil() as usize,
+                ((center.y - reach) / CELL).floor().max(0.0) as usize,
+                ((center.y + reach) / CELL).ceil() as usize,
             );
             for y in y0..=y1.min(ny - 1) {
                 for x in x0..=x1.min(nx - 1) {
                     let c = Point2::new(x as f64 * CELL, y as f64 * CELL);
-                    if (c - r.center).norm() < reach {
+                    if (c - center).norm() < reach {
                         blocked[y * nx + x] = true;
                     }
                 }

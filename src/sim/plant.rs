@@ -268,20 +268,17 @@ impl<'a> RoverPlant<'a> {
     }
 
     fn replan(&mut self) {
-        let grown: Vec<super::world::Rock> = self
+        // The known rocks, each grown by the clearance it has earned.
+        let obstacles: Vec<_> = self
             .world
             .rocks
             .iter()
             .zip(&self.known)
             .zip(&self.extra)
             .filter(|((_, k), _)| **k)
-            .map(|((r, _), e)| super::world::Rock {
-                radius: r.radius + e,
-                ..r.clone()
-            })
+            .map(|((r, _), e)| (r.center, r.radius + e))
             .collect();
-        let rocks: Vec<&super::world::Rock> = grown.iter().collect();
-        let grid = Grid::new(self.world, &rocks);
+        let grid = Grid::new(self.world.width, self.world.height, ROVER_RADIUS, &obstacles);
         match grid.plan(self.pos, self.target()) {
             Some(path) => {
                 self.log

@@ -192,7 +192,8 @@ impl World {
                 }
             }
         }
-        let grid = Grid::new(self, self.rocks.iter().collect::<Vec<_>>().as_slice());
+        let obstacles: Vec<_> = self.rocks.iter().map(|r| (r.center, r.radius)).collect();
+        let grid = Grid::new(self.width, self.height, ROVER_RADIUS, &obstacles);
         for (name, p) in [("object", self.object), ("goal", self.goal)] {
             if grid.plan(self.start, p).is_none() {
                 return Err(format!(
