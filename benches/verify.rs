@@ -9,9 +9,16 @@ use ranc::Source;
 use std::time::Duration;
 
 fn load(spec: &str, ran: &str) -> (ranc::Model, ranc::ran::Ran) {
-    let model = check_text("bench.bnet", spec, &CheckOptions { max_states: 1 << 28 })
-        .model
-        .expect("checks");
+    let model = check_text(
+        "bench.bnet",
+        spec,
+        &CheckOptions {
+            max_states: 1 << 28,
+            ..Default::default()
+        },
+    )
+    .model
+    .expect("checks");
     let ran = ranc::ran::load(&model, &Source::new("bench.json", ran.to_string())).expect("loads");
     (model, ran)
 }

@@ -73,13 +73,20 @@ impl Default for AdaptOptions {
     }
 }
 
+/// Wall-clock budget of one recompile during adaptation, in seconds. The node budgets below end the
+/// rover's recompiles well before it; the deadline bounds a mutated or unlucky model whose nodes are
+/// expensive (a result cut by it depends on the machine's speed, and the adaptation log says so by its
+/// stop reason).
+pub const ADAPT_COMPILE_SECONDS: u64 = 10;
+
 /// The compiler's budget when adapting: the mission waits for it, so the
-/// first phase stops at 40 000 nodes (the rover needs 9 065) and takes the
-/// best network found, verified as always.
+/// first phase stops at 40 000 nodes (the rover needs 9 065) or after
+/// [`ADAPT_COMPILE_SECONDS`], and takes the best network found, verified as always.
 pub fn adapt_compile_options() -> CompileOptions {
     let mut o = CompileOptions::default();
     o.search.max_nodes = 40_000;
     o.search.max_second_phase_nodes = 5_000;
+    o.search.time_limit = Some(std::time::Duration::from_secs(ADAPT_COMPILE_SECONDS));
     o
 }
 

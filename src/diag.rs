@@ -80,6 +80,8 @@ pub enum Code {
     Trivial,
     /// W0106: a spec without actions: nothing can change a state.
     NoActions,
+    /// W0107: the state-space warnings were cut short by the time limit.
+    ChecksStopped,
 }
 
 impl Code {
@@ -108,6 +110,7 @@ impl Code {
             Code::UnusedSensor => "W0104",
             Code::Trivial => "W0105",
             Code::NoActions => "W0106",
+            Code::ChecksStopped => "W0107",
         }
     }
 }
@@ -177,24 +180,33 @@ impl Diagnostic {
 pub struct Source {
     pub name: String,
     pub text: String,
+    /// Byte offset of the start of every line, so that `line_col` is a binary search rather than a scan
+    /// of the text (JSON diagnostics call it once per label).
+    line_starts: Vec<usize>,
 }
 
 impl Source {
     pub fn new(name: impl Into<String>, text: impl Into<String>) -> Source {
+        let text = text.into();
+        let line_starts = std::iter::once(0)
+            .chain(text.match_indices('\n').map(|(i, _)| i + 1))
+            .collect();
         Source {
             name: name.into(),
-            text: text.into(),
+            text,
+            line_starts,
         }
     }
 
     /// 1-based line and column (in characters) of a byte offset.
     pub fn line_col(&self, offset: usize) -> (usize, usize) {
         let offset = offset.min(self.text.len());
-        let before = &self.text[..floor_char_boundary(&self.text, offset)];
-        let line = before.matches('\n').count() + 1;
-        let line_start = before.rfind('\n').map(|i| i + 1).unwrap_or(0);
-        let col = before[line_start..].chars().count() + 1;
-        (line, col)
+        let offset = floor_char_boundary(&self.text, offset);
+        // The last line start at or before the offset; line 0 starts at 0, so there is always one.
+        let line_idx = self.line_starts.partition_point(|&start| start <= offset) - 1;
+        let line_start = self.line_starts[line_idx];
+        let col = self.text[line_start..offset].chars().count() + 1;
+        (line_idx + 1, col)
     }
 }
 

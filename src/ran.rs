@@ -202,11 +202,12 @@ pub fn load(model: &Model, src: &Source) -> Result<Ran, Vec<Diagnostic>> {
         }
     };
     let whole = Span::new(0, src.text.len().min(1));
+    let mut strings = StringIndex::new(&src.text);
     let mut diags = Vec::new();
     if file.format != RAN_FORMAT {
         diags.push(
             Diagnostic::error(Code::Syntax, format!("unsupported RAN format `{}`", file.format)).with_label(
-                find_span(&src.text, &file.format, 0).unwrap_or(whole),
+                strings.nth(&file.format, 0).unwrap_or(whole),
                 format!("expected `{RAN_FORMAT}`"),
             ),
         );
@@ -218,7 +219,7 @@ pub fn load(model: &Model, src: &Source) -> Result<Ran, Vec<Diagnostic>> {
                 Code::Unknown,
                 format!("this network is for spec `{}`, not `{}`", file.spec, model.name),
             )
-            .with_label(find_span(&src.text, &file.spec, 0).unwrap_or(whole), "spec name"),
+            .with_label(strings.nth(&file.spec, 0).unwrap_or(whole), "spec name"),
         );
         return Err(diags);
     }
@@ -227,21 +228,20 @@ pub fn load(model: &Model, src: &Source) -> Result<Ran, Vec<Diagnostic>> {
         if *h != now {
             diags.push(
                 Diagnostic::error(Code::Unknown, "the spec has changed since this network was made")
-                    .with_label(find_span(&src.text, h, 0).unwrap_or(whole), format!("the spec's hash is now `{now}`"))
+                    .with_label(strings.nth(h, 0).unwrap_or(whole), format!("the spec's hash is now `{now}`"))
                     .with_note("help: compile the spec again, or delete `spec_hash` to verify the network against the spec as it is"),
             );
             return Err(diags);
         }
     }
-    let mut seen: BTreeMap<String, usize> = BTreeMap::new();
     let mut behaviours = Vec::new();
     let mut ok = true;
     for entry in &file.behaviours {
-        let action_span = next_span(&src.text, &entry.action, &mut seen).unwrap_or(whole);
+        let action_span = strings.next(&entry.action).unwrap_or(whole);
         let action = crate::spec::check::resolve_action(model, &entry.action, action_span, &mut diags);
         let context = format!("in behaviour `{}`", entry.name);
         let mut formula =
-            |text: &str, diags: &mut Vec<Diagnostic>| formula_in_file(model, src, text, &context, &mut seen, diags);
+            |text: &str, diags: &mut Vec<Diagnostic>| formula_in_file(model, src, text, &context, &mut strings, diags);
         let until = formula(&entry.until, &mut diags);
         let stimulus = formula(&entry.stimulus, &mut diags);
         match (action, until, stimulus) {
@@ -260,14 +260,14 @@ pub fn load(model: &Model, src: &Source) -> Result<Ran, Vec<Diagnostic>> {
     }
     let domain = match &file.domain {
         Some(text) => {
-            let f = formula_in_file(model, src, text, "in the domain", &mut seen, &mut diags);
+            let f = formula_in_file(model, src, text, "in the domain", &mut strings, &mut diags);
             ok &= f.is_some();
             // A domain without states makes every verdict vacuous.
             if let Some(formula) = &f {
                 let mut states = model.eval_set(formula);
                 states.and_with(&model.space_set());
                 if states.is_empty() {
-                    let span = find_span(&src.text, text, 0).unwrap_or(whole);
+                    let span = strings.nth(text, 0).unwrap_or(whole);
                     diags.push(
                         Diagnostic::error(Code::EmptyDomain, "the network's domain holds no state")
                             .with_label(span, "no state of the spec satisfies this")
@@ -295,10 +295,10 @@ fn formula_in_file(
     src: &Source,
     text: &str,
     context: &str,
-    seen: &mut BTreeMap<String, usize>,
+    strings: &mut StringIndex,
     diags: &mut Vec<Diagnostic>,
 ) -> Option<Formula> {
-    let at = next_span(&src.text, text, seen);
+    let at = strings.next(text);
     let mut local = Vec::new();
     let f = crate::spec::formula_for(model, text, &mut local);
     for mut d in local {
@@ -325,22 +325,57 @@ fn offset_of(text: &str, line: usize, column: usize) -> usize {
     text.len()
 }
 
-/// The span of the `n`-th JSON string literal whose content is `s` written
-/// verbatim (no escapes), pointing at the content.
-fn find_span(text: &str, s: &str, n: usize) -> Option<Span> {
-    let needle = format!("\"{s}\"");
-    if serde_json::to_string(s).ok()? != needle {
-        return None;
-    }
-    let start = text.match_indices(&needle).nth(n)?.0 + 1;
-    Some(Span::new(start, start + s.len()))
+/// Where every JSON string literal of a RAN file starts, by its raw content, built in one pass so that
+/// pointing a diagnostic at the `n`-th literal of a repeated formula does not rescan the text (which made
+/// loading quadratic in the number of behaviours).
+struct StringIndex {
+    starts: BTreeMap<String, Vec<usize>>,
+    used: BTreeMap<String, usize>,
 }
 
-fn next_span(text: &str, s: &str, seen: &mut BTreeMap<String, usize>) -> Option<Span> {
-    let n = seen.entry(s.to_string()).or_insert(0);
-    let r = find_span(text, s, *n);
-    *n += 1;
-    r
+impl StringIndex {
+    fn new(text: &str) -> StringIndex {
+        let bytes = text.as_bytes();
+        let mut starts: BTreeMap<String, Vec<usize>> = BTreeMap::new();
+        let mut i = 0;
+        while i < bytes.len() {
+            if bytes[i] != b'"' {
+                i += 1;
+                continue;
+            }
+            let start = i + 1;
+            let mut j = start;
+            while j < bytes.len() && bytes[j] != b'"' {
+                j += if bytes[j] == b'\\' { 2 } else { 1 };
+            }
+            let end = j.min(bytes.len());
+            // Quotes are ASCII, so both ends are character boundaries.
+            starts.entry(text[start..end].to_string()).or_default().push(start);
+            i = end + 1;
+        }
+        StringIndex {
+            starts,
+            used: BTreeMap::new(),
+        }
+    }
+
+    /// The span of the `n`-th string literal whose content is `s` written verbatim (no escapes), pointing
+    /// at the content.
+    fn nth(&self, s: &str, n: usize) -> Option<Span> {
+        if serde_json::to_string(s).ok()?.len() != s.len() + 2 {
+            return None;
+        }
+        let start = *self.starts.get(s)?.get(n)?;
+        Some(Span::new(start, start + s.len()))
+    }
+
+    /// The span of the next literal `s` not yet handed out.
+    fn next(&mut self, s: &str) -> Option<Span> {
+        let n = self.used.entry(s.to_string()).or_insert(0);
+        let at = *n;
+        *n += 1;
+        self.nth(s, at)
+    }
 }
 
 #[cfg(test)]

@@ -121,7 +121,7 @@ fn setup(model: &Model) -> (Bitset, Bitset, Vec<Candidate>) {
     let space = model.space_set();
     let mut goal = model.eval_set(&model.goal);
     goal.and_with(&space);
-    let cands = candidates::candidates(model, &space, &goal, 1, 16);
+    let cands = candidates::candidates(model, &space, &goal, 1, 16, &ranc::compile::Budget::unlimited()).unwrap();
     (space, goal, cands)
 }
 
@@ -187,7 +187,7 @@ proptest! {
         let model = model.unwrap();
         let (space, goal, cands) = setup(&model);
         prop_assume!(cands.len() <= 12 && space.count() <= 24, "too large for the integer program");
-        let g = ActionGraph::build(&model, &space, &goal, None).unwrap();
+        let g = ActionGraph::build(&model, &space, &goal, &ranc::compile::Budget::unlimited()).unwrap();
         let f = policy::fair(&model, &g, &space, &goal);
         prop_assume!(space.ones().all(|s| f.solvable(s as usize)), "some state has no policy");
         let corr: Vec<Bitset> = cands.iter().map(|c| correct_set(c, &f, &model)).collect();

@@ -308,6 +308,22 @@ fn a_timeout_stops_every_phase_of_compile_and_verify() {
     ]);
     assert_eq!(code, 3, "{err}");
     assert!(err.contains("time limit"), "{err}");
+    // check-cert has a deadline too.
+    let cert = d.join("chain16.cert.json");
+    let (code, _, err) = ranc(&[
+        "verify",
+        spec.to_str().unwrap(),
+        ran.to_str().unwrap(),
+        "--certificate",
+        cert.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let paths = [spec.to_str().unwrap(), ran.to_str().unwrap(), cert.to_str().unwrap()];
+    let (code, out, _) = ranc(&["check-cert", paths[0], paths[1], paths[2]]);
+    assert_eq!(code, 0, "{out}");
+    let (code, _, err) = ranc(&["check-cert", paths[0], paths[1], paths[2], "--timeout", "0.000001"]);
+    assert_eq!(code, 3, "{err}");
+    assert!(err.contains("time limit"), "{err}");
     // The memory estimate refuses before allocating.
     let (code, _, err) = ranc(&[
         "verify",
@@ -318,6 +334,13 @@ fn a_timeout_stops_every_phase_of_compile_and_verify() {
     ]);
     assert_eq!(code, 3, "{err}");
     assert!(err.contains("memory limit"), "{err}");
+    let (code, out, _) = ranc(&["compile", spec.to_str().unwrap(), "--max-memory", "1"]);
+    assert_eq!(code, 3, "{out}");
+    assert!(
+        out.contains("stopped by the memory limit during the policy phase"),
+        "{out}"
+    );
+    assert!(out.contains("--max-memory"), "{out}");
 }
 
 /// Under a small address-space limit an oversized verification is a clear

@@ -160,9 +160,23 @@ fn a_ten_megabyte_file_is_checked_in_linear_time() {
 #[test]
 fn a_raised_limit_admits_a_larger_space() {
     let text = "spec s\nsensor big: 0..99999\ngoal big = 0\naction a { when big > 0 then big = 0 }\n";
-    let small = check_text("x.bnet", text, &CheckOptions { max_states: 1000 });
+    let small = check_text(
+        "x.bnet",
+        text,
+        &CheckOptions {
+            max_states: 1000,
+            ..Default::default()
+        },
+    );
     assert!(small.diags.iter().any(|d| d.code.as_str() == "E0019"));
-    let large = check_text("x.bnet", text, &CheckOptions { max_states: 1_000_000 });
+    let large = check_text(
+        "x.bnet",
+        text,
+        &CheckOptions {
+            max_states: 1_000_000,
+            ..Default::default()
+        },
+    );
     assert!(large.model.is_some());
 }
 

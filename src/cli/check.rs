@@ -54,7 +54,14 @@ pub fn run(args: &CheckArgs) -> u8 {
                 continue;
             }
         };
-        let checked = spec::check_source(source, diags, &CheckOptions { max_states });
+        let checked = spec::check_source(
+            source,
+            diags,
+            &CheckOptions {
+                max_states,
+                ..Default::default()
+            },
+        );
         print_diags(&checked.source, &checked.diags, format);
         if checked.has_errors() {
             worst = worst.max(EXIT_FAIL);

@@ -6,7 +6,7 @@ use ranc::diag::{self, Diagnostic, Source};
 use ranc::model::Model;
 use ranc::spec::{self, CheckOptions};
 use std::io::IsTerminal;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// Exit codes: 0 success, 1 errors in the spec or a failing network, 2
 /// usage, I/O or input errors, 3 verify stopped by a limit.
@@ -20,11 +20,17 @@ pub fn color() -> bool {
 
 /// Loads and checks a spec, printing diagnostics; `Err(exit code)` on failure.
 pub fn load_model(path: &str, max_states: u64) -> Result<Model, u8> {
+    load_model_until(path, max_states, None)
+}
+
+/// [`load_model`] whose rule-by-rule checks stop at `deadline` (the command's `--timeout`, which
+/// counts from the command's start, loading included).
+pub fn load_model_until(path: &str, max_states: u64, deadline: Option<Instant>) -> Result<Model, u8> {
     let (source, diags) = spec::read_source(path).map_err(|e| {
         eprintln!("error: {e}");
         EXIT_INPUT
     })?;
-    let checked = spec::check_source(source, diags, &CheckOptions { max_states });
+    let checked = spec::check_source(source, diags, &CheckOptions { max_states, deadline });
     let errors: Vec<Diagnostic> = checked.diags.iter().filter(|d| d.is_error()).cloned().collect();
     if !errors.is_empty() {
         diag::print_stderr(&checked.source, &errors, color());
@@ -41,6 +47,12 @@ pub fn load_ran(model: &Model, path: &str) -> Result<ranc::ran::Ran, u8> {
         diag::print_stderr(&src, &diags, color());
         EXIT_INPUT
     })
+}
+
+/// The time left of a budget that started at `start`: never zero, so that a budget spent while loading
+/// still stops the next phase at its first look at the clock rather than meaning "no limit".
+pub fn time_left(start: Instant, limit: Option<Duration>) -> Option<Duration> {
+    limit.map(|l| l.saturating_sub(start.elapsed()).max(Duration::from_nanos(1)))
 }
 
 pub fn read_file(path: &str) -> Result<String, u8> {

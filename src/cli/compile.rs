@@ -1,6 +1,8 @@
 //! `ranc compile`: the compile-and-verify command.
 
-use super::common::{check_outputs, load_model, seconds, write_file, EXIT_FAIL, EXIT_INPUT, EXIT_STOPPED};
+use super::common::{
+    check_outputs, load_model_until, seconds, time_left, write_file, EXIT_FAIL, EXIT_INPUT, EXIT_STOPPED,
+};
 use ranc::compile::{self, CompileOptions, Compiled, Optimality};
 use ranc::model::Model;
 use ranc::spec;
@@ -36,10 +38,14 @@ pub struct CompileArgs {
     /// 1 to 10^9.
     #[arg(long, default_value_t = ranc::compile::search::DEFAULT_MAX_SECOND_PHASE_NODES, value_parser = clap::value_parser!(u64).range(1..=1_000_000_000))]
     max_second_phase_nodes: u64,
-    /// Stop the search after this many seconds (more than 0, at most
-    /// 1 000 000).
+    /// Stop the whole compile (loading and verification included) after this many seconds (more
+    /// than 0, at most 1 000 000), exit 3.
     #[arg(long, value_name = "SECONDS", value_parser = seconds)]
     timeout: Option<Duration>,
+    /// Stop (exit 3) when the action graph and the candidates would hold more than this (MiB, 1 to
+    /// 2^20; also at most three quarters of `ulimit -v`).
+    #[arg(long = "max-memory", value_name = "MIB", default_value_t = ranc::verify::DEFAULT_MAX_MEMORY >> 20, value_parser = clap::value_parser!(u64).range(1..=1 << 20))]
+    max_memory_mib: u64,
     /// Print the result as JSON.
     #[arg(long)]
     json: bool,
@@ -61,7 +67,8 @@ pub fn run(args: &CompileArgs) -> u8 {
     if let Err(c) = check_outputs(&[&args.spec], &outputs) {
         return c;
     }
-    let model = match load_model(&args.spec, args.max_states) {
+    let start = std::time::Instant::now();
+    let model = match load_model_until(&args.spec, args.max_states, args.timeout.map(|t| start + t)) {
         Ok(m) => m,
         Err(c) => return c,
     };
@@ -69,7 +76,7 @@ pub fn run(args: &CompileArgs) -> u8 {
         eprintln!("error: --max-literals takes 0 to 6");
         return EXIT_INPUT;
     }
-    let time_limit = args.timeout;
+    let time_limit = time_left(start, args.timeout);
     let opts = CompileOptions {
         max_literals: args.max_literals,
         search: compile::search::SearchOptions {
@@ -80,6 +87,7 @@ pub fn run(args: &CompileArgs) -> u8 {
             ..Default::default()
         },
         partial: args.partial,
+        max_memory: (args.max_memory_mib << 20).min(super::common::memory_ceiling().unwrap_or(u64::MAX)),
         ..Default::default()
     };
     let c = match compile::compile(&model, &opts) {

@@ -53,6 +53,7 @@ pub fn run(args: &FmtArgs) -> u8 {
                     &source.text,
                     &spec::CheckOptions {
                         max_states: spec::HARD_MAX_STATES,
+                        ..Default::default()
                     },
                 );
                 if checked.has_errors() {

@@ -17,6 +17,7 @@ pub enum GenFamily {
         n: usize,
         #[arg(long, value_enum, default_value = "strong")]
         variant: ChainVariant,
+        /// The directory to write into (created if missing).
         #[arg(long, default_value = ".")]
         out_dir: String,
     },
@@ -51,6 +52,10 @@ pub fn run(family: GenFamily) -> u8 {
                     );
                     return EXIT_INPUT;
                 }
+            }
+            if let Err(e) = std::fs::create_dir_all(dir) {
+                eprintln!("error: cannot create the directory `{}`: {e}", dir.display());
+                return EXIT_INPUT;
             }
             for (name, text) in &files {
                 let path = dir.join(name);

@@ -2,7 +2,8 @@
 //! certificate checker.
 
 use super::common::{
-    check_outputs, load_model, load_ran, read_file, seconds, write_file, EXIT_FAIL, EXIT_INPUT, EXIT_STOPPED,
+    check_outputs, load_model_until, load_ran, read_file, seconds, time_left, write_file, EXIT_FAIL, EXIT_INPUT,
+    EXIT_STOPPED,
 };
 use clap::ValueEnum;
 use ranc::spec;
@@ -52,6 +53,9 @@ pub struct CheckCertArgs {
     /// The largest state space (valuations) to check: 1 to 2^32.
     #[arg(long, default_value_t = spec::DEFAULT_MAX_STATES, value_parser = clap::value_parser!(u64).range(1..=spec::HARD_MAX_STATES))]
     max_states: u64,
+    /// Stop after this many seconds (more than 0, at most 1 000 000), exit 3.
+    #[arg(long, value_name = "SECONDS", value_parser = seconds)]
+    timeout: Option<Duration>,
 }
 
 pub fn run(args: &VerifyArgs) -> u8 {
@@ -61,11 +65,13 @@ pub fn run(args: &VerifyArgs) -> u8 {
     ) {
         return c;
     }
-    let (model, ran) = match load_spec_and_network(&args.spec, &args.ran, args.max_states) {
+    let start = std::time::Instant::now();
+    let deadline = args.timeout.map(|t| start + t);
+    let (model, ran) = match load_spec_and_network(&args.spec, &args.ran, args.max_states, deadline) {
         Ok(x) => x,
         Err(c) => return c,
     };
-    let time_limit = args.timeout;
+    let time_limit = time_left(start, args.timeout);
     let (require, all, json) = (args.require, args.all, args.json);
     let opts = VerifyOptions {
         max_states: args.max_states,
@@ -127,14 +133,20 @@ pub fn run(args: &VerifyArgs) -> u8 {
 }
 
 /// The spec and the network on it, with their diagnostics printed.
-fn load_spec_and_network(spec: &str, ran: &str, max_states: u64) -> Result<(ranc::Model, ranc::ran::Ran), u8> {
-    let model = load_model(spec, max_states)?;
+fn load_spec_and_network(
+    spec: &str,
+    ran: &str,
+    max_states: u64,
+    deadline: Option<std::time::Instant>,
+) -> Result<(ranc::Model, ranc::ran::Ran), u8> {
+    let model = load_model_until(spec, max_states, deadline)?;
     let ran = load_ran(&model, ran)?;
     Ok((model, ran))
 }
 
 pub fn check_cert(args: &CheckCertArgs) -> u8 {
-    let (model, ran) = match load_spec_and_network(&args.spec, &args.ran, args.max_states) {
+    let deadline = args.timeout.map(|t| std::time::Instant::now() + t);
+    let (model, ran) = match load_spec_and_network(&args.spec, &args.ran, args.max_states, deadline) {
         Ok(x) => x,
         Err(c) => return c,
     };
@@ -149,7 +161,7 @@ pub fn check_cert(args: &CheckCertArgs) -> u8 {
             return EXIT_INPUT;
         }
     };
-    match cert::check(&model, &ran, &c) {
+    match cert::check_within(&model, &ran, &c, deadline) {
         Ok(v) => {
             println!(
                 "certificate accepted: the network is {} ({} valuations checked)",
@@ -158,9 +170,13 @@ pub fn check_cert(args: &CheckCertArgs) -> u8 {
             );
             0
         }
-        Err(r) => {
+        Err(cert::CheckError::Rejected(r)) => {
             println!("certificate rejected: {r}");
             EXIT_FAIL
+        }
+        Err(cert::CheckError::TimeLimit) => {
+            eprintln!("stopped without an answer: time limit (while checking the ranks)");
+            EXIT_STOPPED
         }
     }
 }

@@ -1,6 +1,8 @@
 //! Behaviour variants (the paper's rule 1), regression from the goal (rules
 //! 2 and 3), and the candidate behaviours the search chooses from.
 
+use super::search::SearchStop;
+use super::Budget;
 use crate::bitset::Bitset;
 use crate::model::{ActionId, Formula, Model, Origin, SensorId, ValueSet};
 use std::collections::BTreeSet;
@@ -186,7 +188,10 @@ pub fn candidates(
     goal: &Bitset,
     max_literals: usize,
     max_pool: usize,
-) -> Vec<Candidate> {
+    budget: &Budget,
+) -> Result<Vec<Candidate>, SearchStop> {
+    // Each candidate holds two bitsets over the valuations.
+    let bytes_per_candidate = (model.n_valuations / 8 + 8).saturating_mul(2);
     let mut out = Vec::new();
     let live = {
         let mut l = space.clone();
@@ -243,9 +248,10 @@ pub fn candidates(
                 active,
                 progress: progress.clone(),
             });
+            budget.check((out.len() as u64).saturating_mul(bytes_per_candidate))?;
         }
     }
-    out
+    Ok(out)
 }
 
 fn combinations(n: usize, k: usize) -> Vec<Vec<usize>> {

@@ -40,6 +40,9 @@ pub struct CompileOptions {
     /// When some states have no policy: compile for the others, and mark
     /// the network's domain (`--partial`). Default off.
     pub partial: bool,
+    /// Stop (with the memory limit) when the action graph and the candidates together would hold
+    /// more than this many bytes. Default [`crate::verify::DEFAULT_MAX_MEMORY`] (8 GiB); range 1 up.
+    pub max_memory: u64,
 }
 
 impl Default for CompileOptions {
@@ -49,6 +52,7 @@ impl Default for CompileOptions {
             max_pool: 16,
             search: SearchOptions::default(),
             partial: false,
+            max_memory: crate::verify::DEFAULT_MAX_MEMORY,
         }
     }
 }
@@ -192,7 +196,12 @@ impl Failure {
                     "  help: allow longer stimuli with --max-literals".to_string(),
                 ))
                 .collect(),
-            Failure::Stopped { .. } => vec!["  help: raise --max-nodes or --timeout".to_string()],
+            Failure::Stopped { reason, .. } => vec![match reason {
+                search::SearchStop::NodeLimit => "  help: raise --max-nodes (or --max-second-phase-nodes)",
+                search::SearchStop::TimeLimit => "  help: raise --timeout",
+                search::SearchStop::MemoryLimit => "  help: raise --max-memory, or shrink the state space",
+            }
+            .to_string()],
             Failure::Verify(_) | Failure::Unsupported(_) => Vec::new(),
         }
     }
@@ -233,6 +242,35 @@ impl Problem<'_> {
                     .max(std::time::Duration::from_millis(1))
             }),
             ..self.opts.search.clone()
+        }
+    }
+}
+
+/// The limits the phases before the search share: the compile's deadline and its memory budget. A
+/// phase calls [`Budget::check`] with the bytes it holds so far, at intervals of its own choosing.
+#[derive(Clone, Copy, Debug)]
+pub struct Budget {
+    pub deadline: Option<Instant>,
+    pub max_bytes: u64,
+}
+
+impl Budget {
+    /// No deadline and no memory limit (for tests and benchmarks).
+    pub fn unlimited() -> Budget {
+        Budget {
+            deadline: None,
+            max_bytes: u64::MAX,
+        }
+    }
+
+    /// Which limit `bytes` held now passes, if any.
+    pub fn check(&self, bytes: u64) -> Result<(), search::SearchStop> {
+        if bytes > self.max_bytes {
+            Err(search::SearchStop::MemoryLimit)
+        } else if self.deadline.is_some_and(|d| Instant::now() >= d) {
+            Err(search::SearchStop::TimeLimit)
+        } else {
+            Ok(())
         }
     }
 }
@@ -278,14 +316,21 @@ pub fn compile(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failure
         )));
     }
     let deadline = opts.search.time_limit.map(|l| Instant::now() + l);
+    let budget = Budget {
+        deadline,
+        max_bytes: opts.max_memory,
+    };
+    let stopped = |phase: &'static str| {
+        move |reason| Failure::Stopped {
+            reason,
+            phase,
+            lower_bound: 0,
+        }
+    };
     let space = model.space_set();
     let mut goal = model.eval_set(&model.goal);
     goal.and_with(&space);
-    let graph = ActionGraph::build(model, &space, &goal, deadline).ok_or(Failure::Stopped {
-        reason: search::SearchStop::TimeLimit,
-        phase: "the policy phase",
-        lower_bound: 0,
-    })?;
+    let graph = ActionGraph::build(model, &space, &goal, &budget).map_err(stopped("the policy phase"))?;
     check_deadline(deadline, "the policy phase")?;
     let strong = policy::strong(model, &graph, &space, &goal);
     check_deadline(deadline, "the policy phase")?;
@@ -293,7 +338,13 @@ pub fn compile(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failure
     lap(&mut stats, "policy");
     check_deadline(deadline, "the policy phase")?;
     let (solvable, domain) = solvable_region(model, opts, &space, &fair)?;
-    let cands = candidates::candidates(model, &space, &goal, opts.max_literals, opts.max_pool);
+    // The candidates' bitsets share the budget with the action graph, which is kept.
+    let cand_budget = Budget {
+        max_bytes: budget.max_bytes.saturating_sub(graph.bytes()),
+        ..budget
+    };
+    let cands = candidates::candidates(model, &space, &goal, opts.max_literals, opts.max_pool, &cand_budget)
+        .map_err(stopped("the candidate phase"))?;
     stats.n_variants = candidates::variants(model).len();
     stats.n_candidates = cands.len();
     lap(&mut stats, "candidates");

@@ -2,6 +2,8 @@
 //! do, state by state, by Bellman fixpoints. It gives the exact optimum of
 //! the steps objective and, per state, the set of actions that attain it.
 
+use super::search::SearchStop;
+use super::Budget;
 use crate::bitset::Bitset;
 use crate::model::{Model, RuleKernel};
 
@@ -17,16 +19,13 @@ pub struct ActionGraph {
 }
 
 impl ActionGraph {
-    /// The graph, or `None` when `deadline` passes while it is built (it
-    /// is checked every 4096 states).
-    pub fn build(
-        model: &Model,
-        space: &Bitset,
-        goal: &Bitset,
-        deadline: Option<std::time::Instant>,
-    ) -> Option<ActionGraph> {
+    /// The graph, or the limit of `budget` that stopped its building (checked every 4096 states, with
+    /// the bytes of the graph so far, counted as [`ActionGraph::bytes`] does).
+    pub fn build(model: &Model, space: &Bitset, goal: &Bitset, budget: &Budget) -> Result<ActionGraph, SearchStop> {
         let n = model.n_valuations as usize;
         let n_actions = model.actions.len();
+        // The offsets alone: refuse before allocating them.
+        budget.check(Self::bytes_of(n * n_actions + 1, 0))?;
         let rules: Vec<Vec<(Bitset, RuleKernel)>> = model
             .actions
             .iter()
@@ -43,8 +42,8 @@ impl ActionGraph {
         let mut buf: Vec<u32> = Vec::new();
         let mut scratch = Vec::new();
         for s in 0..n {
-            if s % 4096 == 0 && deadline.is_some_and(|d| std::time::Instant::now() >= d) {
-                return None;
+            if s % 4096 == 0 {
+                budget.check(Self::bytes_of(off.capacity(), dst.capacity()))?;
             }
             let live = space.get(s as u64) && !goal.get(s as u64);
             for rs in &rules {
@@ -59,15 +58,31 @@ impl ActionGraph {
                     buf.dedup();
                 }
                 dst.extend_from_slice(&buf);
-                off.push(dst.len() as u32);
+                // Offsets are 32-bit; a graph with more edges is refused as too large.
+                let Ok(end) = u32::try_from(dst.len()) else {
+                    return Err(SearchStop::MemoryLimit);
+                };
+                off.push(end);
             }
         }
-        Some(ActionGraph {
+        Ok(ActionGraph {
             n_states: n,
             n_actions,
             off,
             dst,
         })
+    }
+
+    /// The bytes the graph holds, with its reverse (built by the fair fixpoint: a `(u32, u16)` pair,
+    /// 8 bytes, per edge).
+    pub fn bytes(&self) -> u64 {
+        Self::bytes_of(self.off.len(), self.dst.len())
+    }
+
+    fn bytes_of(n_offsets: usize, n_edges: usize) -> u64 {
+        (n_offsets as u64)
+            .saturating_mul(4)
+            .saturating_add((n_edges as u64).saturating_mul(4 + 8))
     }
 
     #[inline]

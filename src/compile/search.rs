@@ -74,6 +74,8 @@ pub struct SearchStats {
 pub enum SearchStop {
     NodeLimit,
     TimeLimit,
+    /// The memory estimate of a phase passed `CompileOptions::max_memory`.
+    MemoryLimit,
 }
 
 impl std::fmt::Display for SearchStop {
@@ -81,6 +83,7 @@ impl std::fmt::Display for SearchStop {
         f.write_str(match self {
             SearchStop::NodeLimit => "node limit",
             SearchStop::TimeLimit => "time limit",
+            SearchStop::MemoryLimit => "memory limit",
         })
     }
 }

@@ -13,6 +13,10 @@ pub struct CheckOptions {
     /// sizes) the checker builds a state space for. Default 2^26 =
     /// 67 108 864; range 1 to 2^32 (state indices are 32-bit in the verifier).
     pub max_states: u64,
+    /// When to give up the checks that scan states rule by rule (dead and no-change rules; warning
+    /// W0107 says they were cut). The errors that decide whether a model exists (an empty space, an
+    /// unsatisfiable goal) are always computed. Default: none.
+    pub deadline: Option<std::time::Instant>,
 }
 
 pub const DEFAULT_MAX_STATES: u64 = 1 << 26;
@@ -22,6 +26,7 @@ impl Default for CheckOptions {
     fn default() -> Self {
         CheckOptions {
             max_states: DEFAULT_MAX_STATES,
+            deadline: None,
         }
     }
 }
@@ -70,7 +75,7 @@ pub fn check(
         strides,
         n_valuations: n_valuations as u64,
     };
-    space_checks(&model, &invariant_spans, goal_span, diags).then_some(model)
+    space_checks(&model, &invariant_spans, goal_span, opts.deadline, diags).then_some(model)
 }
 
 /// The sensor declarations, in order, and the span of each one's type.
@@ -336,7 +341,15 @@ fn goal_hint(sensors: &[Sensor]) -> String {
 /// The checks that need the state space: an empty space or an
 /// unsatisfiable goal (errors, and `false`), dead rules and rules that
 /// never change the state (warnings).
-fn space_checks(model: &Model, invariant_spans: &[Span], goal_span: Span, diags: &mut Vec<Diagnostic>) -> bool {
+fn space_checks(
+    model: &Model,
+    invariant_spans: &[Span],
+    goal_span: Span,
+    deadline: Option<std::time::Instant>,
+    diags: &mut Vec<Diagnostic>,
+) -> bool {
+    const CLOCK_STRIDE: usize = 1 << 12;
+    let out_of_time = || deadline.is_some_and(|d| std::time::Instant::now() >= d);
     let space = model.space_set();
     if space.is_empty() {
         let mut d = Diagnostic::error(Code::EmptySpace, "the invariants exclude every state");
@@ -361,6 +374,17 @@ fn space_checks(model: &Model, invariant_spans: &[Span], goal_span: Span, diags:
     }
     for a in &model.actions {
         for r in &a.rules {
+            if out_of_time() {
+                diags.push(
+                    Diagnostic::warning(Code::ChecksStopped, "the rule checks stopped at the time limit")
+                        .with_label(
+                            r.span,
+                            "rules from here on were not checked for dead or no-change conditions",
+                        )
+                        .with_note("the model is complete; only these warnings may be missing (raise --timeout)"),
+                );
+                return true;
+            }
             let mut cond = model.eval_set(&r.cond);
             cond.and_with(&space);
             let what = match &r.origin {
@@ -375,11 +399,24 @@ fn space_checks(model: &Model, invariant_spans: &[Span], goal_span: Span, diags:
                 continue;
             }
             let mut out = Vec::new();
-            let changes = cond.ones().any(|s| {
+            let mut stopped = false;
+            let changes = cond.ones().enumerate().any(|(k, s)| {
+                if k % CLOCK_STRIDE == CLOCK_STRIDE - 1 && out_of_time() {
+                    stopped = true;
+                    return true;
+                }
                 out.clear();
                 model.rule_successors(r, s, |t| space.get(t), &mut out);
                 !out.is_empty()
             });
+            if stopped {
+                diags.push(
+                    Diagnostic::warning(Code::ChecksStopped, "the rule checks stopped at the time limit")
+                        .with_label(r.span, "rules from here on were not checked for no-change conditions")
+                        .with_note("the model is complete; only these warnings may be missing (raise --timeout)"),
+                );
+                return true;
+            }
             if !changes {
                 diags.push(
                     Diagnostic::warning(Code::NoChange, "a rule that can never change the state")
@@ -737,5 +774,27 @@ pub fn resolve_action(model: &Model, id: &str, span: Span, diags: &mut Vec<Diagn
             diags.push(d);
             None
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::spec::{check_text, CheckOptions};
+
+    #[test]
+    fn a_passed_deadline_cuts_only_the_rule_warnings() {
+        let text = "spec t\nsensor a: bool\ngoal a\naction go {\n  when !a then a\n}\naction never {\n  when a & !a then a\n}\n";
+        let opts = CheckOptions {
+            deadline: Some(std::time::Instant::now()),
+            ..Default::default()
+        };
+        let checked = check_text("t.bnet", text, &opts);
+        assert!(checked.model.is_some(), "the model is complete");
+        let codes: Vec<&str> = checked.diags.iter().map(|d| d.code.as_str()).collect();
+        assert!(codes.contains(&"W0107"), "{codes:?}");
+        assert!(!codes.contains(&"W0101"), "the dead rule was not reached: {codes:?}");
+        let unlimited = check_text("t.bnet", text, &CheckOptions::default());
+        let codes: Vec<&str> = unlimited.diags.iter().map(|d| d.code.as_str()).collect();
+        assert!(codes.contains(&"W0101") && !codes.contains(&"W0107"), "{codes:?}");
     }
 }

@@ -12,6 +12,7 @@ pub fn format_spec(text: &str, file: &SpecFile, comments: &[Comment]) -> String 
         out: String::new(),
         last_end: 0,
         mark: marker(text),
+        newlines: text.match_indices('\n').map(|(i, _)| i).collect(),
     };
     if let Some(name) = &file.name {
         f.leading(name.span.start, "");
@@ -90,6 +91,9 @@ struct Formatter<'a> {
     last_end: usize,
     /// Marks where a trailing comment starts, until [`align_trailing`] runs.
     mark: char,
+    /// Offsets of the text's newlines, so that counting the lines between two offsets is two binary
+    /// searches (a scan made formatting quadratic in the items before a distant comment).
+    newlines: Vec<usize>,
 }
 
 impl Formatter<'_> {
@@ -98,7 +102,7 @@ impl Formatter<'_> {
         if a >= b {
             return 0;
         }
-        self.text[a..b].matches('\n').count()
+        self.newlines.partition_point(|&i| i < b) - self.newlines.partition_point(|&i| i < a)
     }
 
     /// Whether the source had a blank line before the next comment or `pos`.

@@ -62,9 +62,34 @@ impl std::fmt::Display for Rejection {
     }
 }
 
+/// Why a bounded check ended without an answer, or the rejection it found.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum CheckError {
+    Rejected(Rejection),
+    /// The deadline passed before every valuation was checked.
+    TimeLimit,
+}
+
 /// Checks a certificate; on success returns the verdict it proves.
 pub fn check(model: &Model, ran: &Ran, cert: &Certificate) -> Result<Verdict, Rejection> {
-    let whole = |reason: String| Rejection { state: None, reason };
+    match check_within(model, ran, cert, None) {
+        Ok(v) => Ok(v),
+        Err(CheckError::Rejected(r)) => Err(r),
+        Err(CheckError::TimeLimit) => unreachable!("no deadline was given"),
+    }
+}
+
+/// How many valuations are checked between two looks at the clock.
+const CLOCK_STRIDE: u64 = 1 << 12;
+
+/// Like [`check`], but gives up with [`CheckError::TimeLimit`] once `deadline` has passed.
+pub fn check_within(
+    model: &Model,
+    ran: &Ran,
+    cert: &Certificate,
+    deadline: Option<std::time::Instant>,
+) -> Result<Verdict, CheckError> {
+    let whole = |reason: String| CheckError::Rejected(Rejection { state: None, reason });
     if cert.format != CERT_FORMAT {
         return Err(whole(format!("unsupported certificate format `{}`", cert.format)));
     }
@@ -94,7 +119,10 @@ pub fn check(model: &Model, ran: &Ran, cert: &Certificate) -> Result<Verdict, Re
         model.in_space(&d)
     };
     let failure = (0..model.n_valuations).into_par_iter().find_map_first(|s| {
-        let fail = |reason: String| Some(Rejection { state: Some(s), reason });
+        if s % CLOCK_STRIDE == 0 && deadline.is_some_and(|d| std::time::Instant::now() >= d) {
+            return Some(CheckError::TimeLimit);
+        }
+        let fail = |reason: String| Some(CheckError::Rejected(Rejection { state: Some(s), reason }));
         let mut digits = Vec::with_capacity(model.sensors.len());
         model.decode(s, &mut digits);
         let rank = cert.ranks[s as usize];

@@ -108,7 +108,9 @@ impl std::fmt::Display for StopReason {
                 "the spec has {n_valuations} valuations, more than the state limit of {limit} (raise it with --max-states)"
             ),
             StopReason::TimeLimit { seconds, phase } => {
-                write!(f, "the time limit of {seconds} s was reached during {phase} (raise it with --timeout)")
+                // The limit the verifier was given (the CLI passes its `--timeout` less what loading took).
+                let shown = if *seconds >= 1.0 { format!("{seconds:.1}") } else { format!("{seconds:.3}") };
+                write!(f, "the time limit ({shown} s) was reached during {phase} (raise it with --timeout)")
             }
             StopReason::MemoryLimit { estimate, limit } => write!(
                 f,
