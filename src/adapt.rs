@@ -206,7 +206,7 @@ fn rules_text(model: &Model, a: ActionId) -> Vec<String> {
             format!(
                 "when {} then {}",
                 model.formula_text(&r.cond),
-                model.effects_text(&r.effects)
+                model.rule_effects_text(r)
             )
         })
         .collect()

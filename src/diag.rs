@@ -68,6 +68,12 @@ pub enum Code {
     TooMany,
     /// E0022: a network's domain that no state satisfies.
     EmptyDomain,
+    /// E0023: `dec`/`inc` of something without a magnitude (a bool, or a too-wide range).
+    MagnitudeType,
+    /// E0024: `dec` and `inc` of one quantity in one rule.
+    MagnitudeConflict,
+    /// E0025: a magnitude effect that contradicts the rule's value effect on the same sensor.
+    MagnitudeImpossible,
     /// W0101: a rule whose condition no state satisfies.
     DeadRule,
     /// W0102: a rule that can never change the state.
@@ -82,6 +88,8 @@ pub enum Code {
     NoActions,
     /// W0107: the state-space warnings were cut short by the time limit.
     ChecksStopped,
+    /// W0108: a measure that no rule decreases.
+    MeasureNeverDecreased,
 }
 
 impl Code {
@@ -104,6 +112,9 @@ impl Code {
             Code::EmptyRange => "E0020",
             Code::TooMany => "E0021",
             Code::EmptyDomain => "E0022",
+            Code::MagnitudeType => "E0023",
+            Code::MagnitudeConflict => "E0024",
+            Code::MagnitudeImpossible => "E0025",
             Code::DeadRule => "W0101",
             Code::NoChange => "W0102",
             Code::NoRules => "W0103",
@@ -111,6 +122,7 @@ impl Code {
             Code::Trivial => "W0105",
             Code::NoActions => "W0106",
             Code::ChecksStopped => "W0107",
+            Code::MeasureNeverDecreased => "W0108",
         }
     }
 }

@@ -75,6 +75,9 @@ pub struct RandomSize {
     pub max_sensors: usize,
     pub max_actions: usize,
     pub max_rules: usize,
+    /// Also measures and magnitude effects (`dec`, `inc`, `keep`). Default off, so that the specs of
+    /// a seed stay what they were before magnitudes existed.
+    pub magnitudes: bool,
 }
 
 impl Default for RandomSize {
@@ -83,6 +86,7 @@ impl Default for RandomSize {
             max_sensors: 4,
             max_actions: 3,
             max_rules: 3,
+            magnitudes: false,
         }
     }
 }
@@ -179,6 +183,10 @@ pub fn random_spec(seed: u64, size: RandomSize) -> String {
         }
     };
     out.push_str(&format!("goal {goal}\n"));
+    let n_measures = if size.magnitudes { 1 + rng.below(2) as usize } else { 0 };
+    for k in 0..n_measures {
+        out.push_str(&format!("measure m{k}\n"));
+    }
     let n_actions = 1 + rng.below(size.max_actions.max(1) as u64) as usize;
     for a in 0..n_actions {
         out.push_str(&format!("\naction a{a} {{\n"));
@@ -201,6 +209,9 @@ pub fn random_spec(seed: u64, size: RandomSize) -> String {
                     effects.push(literal(&mut rng, name, *ty, true));
                 }
             }
+            if size.magnitudes {
+                effects.extend(magnitude_effects(&mut rng, &sensors, &used, n_measures));
+            }
             out.push_str(&format!("  when {cond} then {}\n", effects.join(", ")));
         }
         out.push_str("}\n");
@@ -213,6 +224,29 @@ pub fn random_spec(seed: u64, size: RandomSize) -> String {
         out.push_str(&format!(
             "\nevent e0 during a{during} {{\n  when {cond} then {eff}\n}}\n"
         ));
+    }
+    out
+}
+
+/// Up to two magnitude effects of distinct quantities: numeric sensors the rule's value effects
+/// leave alone (so that no effect contradicts another), or measures.
+fn magnitude_effects(rng: &mut Rng, sensors: &[(String, Ty)], used: &[usize], n_measures: usize) -> Vec<String> {
+    let mut names: Vec<String> = sensors
+        .iter()
+        .enumerate()
+        .filter(|(i, (_, ty))| !used.contains(i) && !matches!(ty, Ty::Bool))
+        .map(|(_, (name, _))| name.clone())
+        .collect();
+    names.extend((0..n_measures).map(|k| format!("m{k}")));
+    let mut out = Vec::new();
+    // Mostly decreases, so that terminating networks are common enough to test.
+    for _ in 0..2 {
+        if names.is_empty() || !rng.chance(3, 4) {
+            break;
+        }
+        let name = names.remove(rng.below(names.len() as u64) as usize);
+        let word = ["dec", "dec", "dec", "inc", "keep"][rng.below(5) as usize];
+        out.push(format!("{word} {name}"));
     }
     out
 }

@@ -56,6 +56,81 @@ impl Domain {
         }
     }
 
+    /// Whether the value `v` has magnitude 0 (`false` for bool, which has no magnitude).
+    fn is_zero(&self, v: u32) -> bool {
+        match self {
+            Domain::Bool => false,
+            Domain::Real => v == 1,
+            Domain::RealNonNeg => v == 0,
+            Domain::Int { lo, .. } => *lo + i64::from(v) == 0,
+        }
+    }
+
+    /// What the values `from` and `to` alone say about the magnitude: `Less` when it certainly
+    /// decreased, `Equal` when it certainly stayed, `Greater` when it may have increased. A real's
+    /// sign class hides its magnitude, so two nonzero readings may differ either way; integers are
+    /// exact.
+    pub fn magnitude_order(&self, from: u32, to: u32) -> std::cmp::Ordering {
+        use std::cmp::Ordering;
+        match self {
+            Domain::Bool => Ordering::Equal,
+            Domain::Int { lo, .. } => (lo + i64::from(to))
+                .unsigned_abs()
+                .cmp(&(lo + i64::from(from)).unsigned_abs()),
+            Domain::Real | Domain::RealNonNeg => match (self.is_zero(from), self.is_zero(to)) {
+                (true, true) => Ordering::Equal,
+                (false, true) => Ordering::Less,
+                _ => Ordering::Greater,
+            },
+        }
+    }
+
+    /// The values a transition may reach from `v` when the magnitude strictly decreases (`dec`) or
+    /// increases (`inc`). A magnitude never crosses 0 (a continuous reading passes through the zero
+    /// class first, and that is a different state), so a decrease keeps the sign or reaches 0, and
+    /// an increase keeps the sign (or leaves 0 either way). Reals may stay in their class (the
+    /// magnitude changes within it). Empty where the change is impossible: `dec` at 0, `inc` at
+    /// the end of a range.
+    pub fn magnitude_successors(&self, v: u32, dir: Direction) -> Vec<u32> {
+        match (self, dir) {
+            (Domain::Bool, _) => Vec::new(),
+            (_, Direction::Keep) => vec![v],
+            (Domain::Real, Direction::Dec) => match v {
+                0 => vec![0, 1],
+                2 => vec![1, 2],
+                _ => Vec::new(),
+            },
+            (Domain::Real, Direction::Inc) => match v {
+                1 => vec![0, 2],
+                _ => vec![v],
+            },
+            (Domain::RealNonNeg, Direction::Dec) => {
+                if v == 1 {
+                    vec![0, 1]
+                } else {
+                    Vec::new()
+                }
+            }
+            (Domain::RealNonNeg, Direction::Inc) => vec![1],
+            (Domain::Int { lo, hi }, dir) => {
+                let x = lo + i64::from(v);
+                let (a, b) = match dir {
+                    Direction::Dec if x > 0 => (0, x - 1),
+                    Direction::Dec if x < 0 => (x + 1, 0),
+                    Direction::Dec => return Vec::new(),
+                    Direction::Inc if x > 0 => (x + 1, *hi),
+                    Direction::Inc if x < 0 => (*lo, x - 1),
+                    Direction::Inc => (*lo, *hi),
+                    Direction::Keep => unreachable!("handled above"),
+                };
+                (a.max(*lo)..=b.min(*hi))
+                    .filter(|&y| dir == Direction::Dec || y != 0)
+                    .map(|y| (y - lo) as u32)
+                    .collect()
+            }
+        }
+    }
+
     /// The spec-language type.
     pub fn type_text(&self) -> String {
         match self {
@@ -220,12 +295,183 @@ pub enum Origin {
     Event(String),
 }
 
+/// What a magnitude effect is about: a numeric sensor (its distance from 0) or a measure.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(tag = "kind", content = "index", rename_all = "snake_case")]
+pub enum Quantity {
+    Sensor(SensorId),
+    Measure(u32),
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Direction {
+    Dec,
+    Inc,
+    /// Neither: the magnitude stays as it is.
+    Keep,
+}
+
+impl Direction {
+    /// The effect's word in the spec language.
+    pub fn word(self) -> &'static str {
+        match self {
+            Direction::Dec => "dec",
+            Direction::Inc => "inc",
+            Direction::Keep => "keep",
+        }
+    }
+}
+
+/// `dec q`, `inc q` or `keep q`: the quantity's magnitude strictly decreases (increases) over the transition.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Magnitude {
+    pub quantity: Quantity,
+    pub dir: Direction,
+}
+
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Rule {
     pub cond: Formula,
     pub effects: Vec<Effect>,
+    /// The rule's magnitude effects, in the order written.
+    #[serde(default)]
+    pub magnitudes: Vec<Magnitude>,
     pub origin: Origin,
     pub span: Span,
+}
+
+impl Rule {
+    /// The values the rule can give `sensor` (as a set over its domain), or `None` when the rule
+    /// does not change it: a value effect's values, narrowed by a magnitude effect on the same
+    /// sensor; with only `dec`/`inc`, every value the change can reach from some value (`keep`
+    /// gives nothing).
+    pub fn values_given(&self, model: &Model, sensor: SensorId) -> Option<ValueSet> {
+        let domain = &model.sensors[sensor.idx()].domain;
+        let size = domain.size();
+        let effect = self.effects.iter().find(|e| e.sensor == sensor);
+        let magnitude = self
+            .magnitudes
+            .iter()
+            .find(|m| m.quantity == Quantity::Sensor(sensor) && m.dir != Direction::Keep);
+        match (effect, magnitude) {
+            (Some(e), None) => Some(e.values.clone()),
+            (e, Some(m)) => {
+                let mut reach = ValueSet::empty(size);
+                for u in 0..size as u32 {
+                    for w in domain.magnitude_successors(u, m.dir) {
+                        if e.is_none_or(|e| e.values.contains(w)) {
+                            reach.insert(w);
+                        }
+                    }
+                }
+                Some(reach)
+            }
+            (None, None) => None,
+        }
+    }
+
+    /// Whether the rule can give `sensor` the value `value`.
+    pub fn gives(&self, model: &Model, sensor: SensorId, value: u32) -> bool {
+        self.values_given(model, sensor).is_some_and(|vs| vs.contains(value))
+    }
+
+    /// The sensors the rule can change: its value effects' and its `dec`/`inc` effects'.
+    pub fn changed_sensors(&self) -> Vec<SensorId> {
+        let mut out: Vec<SensorId> = self.effects.iter().map(|e| e.sensor).collect();
+        for m in &self.magnitudes {
+            if let (Quantity::Sensor(s), false) = (m.quantity, m.dir == Direction::Keep) {
+                if !out.contains(&s) {
+                    out.push(s);
+                }
+            }
+        }
+        out
+    }
+}
+
+/// Which quantities a transition decreases and which it may increase, as bit masks over
+/// [`QuantityIndex`] positions.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct EdgeLabel {
+    pub dec: u64,
+    pub inc: u64,
+}
+
+/// The quantities a termination argument can use: the numeric sensors in declaration order, then the
+/// measures. At most [`QuantityIndex::MAX`], so that a label is two words.
+#[derive(Clone, Debug)]
+pub struct QuantityIndex {
+    pub quantities: Vec<Quantity>,
+    /// For each sensor, its position among the quantities (bool sensors have none).
+    sensor_pos: Vec<Option<u8>>,
+}
+
+impl QuantityIndex {
+    pub const MAX: usize = 64;
+
+    /// The index, or `None` when the spec has more than [`QuantityIndex::MAX`] quantities.
+    pub fn new(model: &Model) -> Option<QuantityIndex> {
+        let mut quantities = Vec::new();
+        let mut sensor_pos = Vec::with_capacity(model.sensors.len());
+        for (i, s) in model.sensors.iter().enumerate() {
+            if s.domain == Domain::Bool {
+                sensor_pos.push(None);
+            } else {
+                sensor_pos.push(Some(quantities.len().min(255) as u8));
+                quantities.push(Quantity::Sensor(SensorId(i as u32)));
+            }
+        }
+        quantities.extend((0..model.measures.len() as u32).map(Quantity::Measure));
+        (quantities.len() <= Self::MAX).then_some(QuantityIndex { quantities, sensor_pos })
+    }
+
+    pub fn pos(&self, q: Quantity) -> usize {
+        match q {
+            Quantity::Sensor(s) => self.sensor_pos[s.idx()].map(usize::from).unwrap_or(usize::MAX),
+            Quantity::Measure(m) => self.sensor_pos.iter().flatten().count() + m as usize,
+        }
+    }
+
+    /// The label of a transition of `rule` from the valuation `from` to `to` (digits). Explicit
+    /// `dec`/`inc` effects say what they say; a numeric sensor without one decreases when it
+    /// reaches 0, and otherwise may increase unless it stays at 0 (integers are compared exactly);
+    /// a measure changes only by its explicit effects.
+    pub fn label(&self, model: &Model, rule: &Rule, from: &[u32], to: &[u32]) -> EdgeLabel {
+        let mut l = EdgeLabel::default();
+        let bit = |p: usize| 1u64.checked_shl(p as u32).unwrap_or(0);
+        let mut explicit = 0u64;
+        for m in &rule.magnitudes {
+            let b = bit(self.pos(m.quantity));
+            explicit |= b;
+            match m.dir {
+                Direction::Dec => l.dec |= b,
+                Direction::Inc => l.inc |= b,
+                Direction::Keep => {}
+            }
+        }
+        for (i, s) in model.sensors.iter().enumerate() {
+            let Some(p) = self.sensor_pos[i] else { continue };
+            let b = bit(usize::from(p));
+            if explicit & b != 0 {
+                continue;
+            }
+            match s.domain.magnitude_order(from[i], to[i]) {
+                std::cmp::Ordering::Less => l.dec |= b,
+                std::cmp::Ordering::Greater => l.inc |= b,
+                std::cmp::Ordering::Equal => {}
+            }
+        }
+        l
+    }
+
+    /// The names of the quantities in a mask.
+    pub fn names(&self, model: &Model, mask: u64) -> Vec<String> {
+        (0..self.quantities.len())
+            .filter(|&p| mask >> p & 1 == 1)
+            .map(|p| model.quantity_name(self.quantities[p]).to_string())
+            .collect()
+    }
 }
 
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -252,6 +498,10 @@ pub struct Model {
     /// The number of valuations (the product of the domain sizes); the
     /// states are those of them that satisfy every invariant.
     pub n_valuations: u64,
+    /// The measures (`measure NAME`), in declaration order: quantities that order cycles, not part
+    /// of the state.
+    #[serde(default)]
+    pub measures: Vec<String>,
 }
 
 impl Model {
@@ -469,13 +719,16 @@ impl Model {
             text.push_str(&format!("invariant {}\n", self.formula_text(inv)));
         }
         text.push_str(&format!("goal {}\n", self.formula_text(&self.goal)));
+        for m in &self.measures {
+            text.push_str(&format!("measure {m}\n"));
+        }
         for a in &self.actions {
             text.push_str(&format!("action {}\n", a.name));
             for r in &a.rules {
                 text.push_str(&format!(
                     "when {} then {}\n",
                     self.formula_text(&r.cond),
-                    self.effects_text(&r.effects)
+                    self.rule_effects_text(r)
                 ));
             }
         }
@@ -597,6 +850,24 @@ impl Model {
     }
 
     /// Effects written as in a rule's `then` part.
+    pub fn quantity_name(&self, q: Quantity) -> &str {
+        match q {
+            Quantity::Sensor(s) => &self.sensors[s.idx()].name,
+            Quantity::Measure(m) => &self.measures[m as usize],
+        }
+    }
+
+    /// A rule's effects with its magnitude effects after them (`obj_dist = 0, dec obj_dist`).
+    pub fn rule_effects_text(&self, rule: &Rule) -> String {
+        let mut parts = vec![self.effects_text(&rule.effects)];
+        parts.retain(|p| !p.is_empty());
+        for m in &rule.magnitudes {
+            let word = m.dir.word();
+            parts.push(format!("{word} {}", self.quantity_name(m.quantity)));
+        }
+        parts.join(", ")
+    }
+
     pub fn effects_text(&self, effects: &[Effect]) -> String {
         effects
             .iter()
@@ -620,11 +891,14 @@ pub struct RuleKernel {
     /// For each effect, (shift, mask) when stride and size are powers of
     /// two, so that reading the digit needs no division.
     pow2: Vec<Option<(u32, u64)>>,
+    /// For rules with magnitude effects on sensors: per effect, the allowed values by the sensor's
+    /// current value (`None`: the effect's own list). Empty for every other rule.
+    by_source: Vec<Option<Vec<Vec<u64>>>>,
 }
 
 impl RuleKernel {
     pub fn new(model: &Model, rule: &Rule) -> RuleKernel {
-        let effects: Vec<(u64, u64, Vec<u64>)> = rule
+        let mut effects: Vec<(u64, u64, Vec<u64>)> = rule
             .effects
             .iter()
             .map(|e| {
@@ -636,13 +910,47 @@ impl RuleKernel {
                 )
             })
             .collect();
+        // A magnitude effect on a sensor makes the allowed values depend on the current one: the
+        // per-source lists are the magnitude's successors within the effect's values (all values
+        // when the rule names the sensor only in `dec`/`inc`).
+        let mut by_source: Vec<Option<Vec<Vec<u64>>>> = vec![None; effects.len()];
+        for m in &rule.magnitudes {
+            let Quantity::Sensor(sid) = m.quantity else { continue };
+            let i = sid.idx();
+            let domain = &model.sensors[i].domain;
+            let k = match rule.effects.iter().position(|e| e.sensor == sid) {
+                Some(k) => k,
+                None => {
+                    effects.push((model.strides[i], domain.size(), (0..domain.size()).collect()));
+                    by_source.push(None);
+                    effects.len() - 1
+                }
+            };
+            let base = &effects[k].2;
+            let lists = (0..domain.size() as u32)
+                .map(|v| {
+                    domain
+                        .magnitude_successors(v, m.dir)
+                        .into_iter()
+                        .map(u64::from)
+                        .filter(|x| base.contains(x))
+                        .collect()
+                })
+                .collect();
+            by_source[k] = Some(lists);
+        }
         let pow2 = effects
             .iter()
             .map(|&(stride, size, _)| {
                 (stride.is_power_of_two() && size.is_power_of_two()).then(|| (stride.trailing_zeros(), size - 1))
             })
             .collect();
-        RuleKernel { effects, pow2 }
+        let magnitude = by_source.iter().any(Option::is_some);
+        RuleKernel {
+            effects,
+            pow2,
+            by_source: if magnitude { by_source } else { Vec::new() },
+        }
     }
 
     #[inline]
@@ -664,6 +972,9 @@ impl RuleKernel {
         scratch: &mut Vec<usize>,
         emit: &mut impl FnMut(u64),
     ) {
+        if !self.by_source.is_empty() {
+            return self.successors_by_source(state, in_space, scratch, emit);
+        }
         let effects = &self.effects;
         if effects.iter().any(|(_, _, vals)| vals.is_empty()) {
             return;
@@ -702,6 +1013,59 @@ impl RuleKernel {
                 }
                 scratch[k] += 1;
                 if scratch[k] < effects[k].2.len() {
+                    break;
+                }
+                scratch[k] = 0;
+                k += 1;
+            }
+        }
+    }
+}
+
+impl RuleKernel {
+    /// [`RuleKernel::successors`] for a rule with magnitude effects: the same odometer, over value
+    /// lists chosen by the state's current digits.
+    fn successors_by_source(
+        &self,
+        state: u64,
+        in_space: impl Fn(u64) -> bool,
+        scratch: &mut Vec<usize>,
+        emit: &mut impl FnMut(u64),
+    ) {
+        let lists: Vec<&[u64]> = (0..self.effects.len())
+            .map(|k| match &self.by_source[k] {
+                Some(by) => by[self.digit(k, state) as usize].as_slice(),
+                None => self.effects[k].2.as_slice(),
+            })
+            .collect();
+        if lists.iter().any(|l| l.is_empty()) {
+            return;
+        }
+        let mut base = state;
+        for (k, &(stride, _, _)) in self.effects.iter().enumerate() {
+            base -= self.digit(k, state) * stride;
+        }
+        scratch.clear();
+        scratch.resize(lists.len(), 0);
+        loop {
+            let next = base
+                + self
+                    .effects
+                    .iter()
+                    .zip(scratch.iter())
+                    .zip(&lists)
+                    .map(|(((stride, _, _), &p), list)| list[p] * stride)
+                    .sum::<u64>();
+            if next != state && in_space(next) {
+                emit(next);
+            }
+            let mut k = 0;
+            loop {
+                if k == scratch.len() {
+                    return;
+                }
+                scratch[k] += 1;
+                if scratch[k] < lists[k].len() {
                     break;
                 }
                 scratch[k] = 0;

@@ -83,7 +83,8 @@ fn verify_and_check_cert() {
         cert.to_str().unwrap(),
     ]);
     assert_eq!(code, 0);
-    assert!(out.contains("verdict: fair"), "{out}");
+    // The rover's progress (magnitudes and measures) breaks every cycle.
+    assert!(out.contains("verdict: terminating"), "{out}");
     let (code, out, _) = ranc(&[
         "check-cert",
         "specs/rover.bnet",
@@ -91,8 +92,8 @@ fn verify_and_check_cert() {
         cert.to_str().unwrap(),
     ]);
     assert_eq!(code, 0, "{out}");
-    assert!(out.contains("accepted"));
-    // A strong requirement fails a fair network, with a lasso.
+    assert!(out.contains("accepted: the network is terminating"), "{out}");
+    // A strong requirement fails a terminating network.
     let (code, out, _) = ranc(&[
         "verify",
         "specs/rover.bnet",
@@ -101,7 +102,10 @@ fn verify_and_check_cert() {
         "strong",
     ]);
     assert_eq!(code, 1);
-    assert!(out.contains("counterexample 1 (cycle)"), "{out}");
+    assert!(
+        out.contains("fail: --require strong, and the network is only terminating"),
+        "{out}"
+    );
     // A failing network exits 1 and shows its counterexample.
     let (code, out, _) = ranc(&["verify", "specs/arm.bnet", "specs/arm.ran.json", "--json"]);
     assert_eq!(code, 1);
@@ -198,7 +202,7 @@ fn compile_writes_a_network_that_verifies() {
     ]);
     assert_eq!(code, 0, "{text}{err}");
     assert!(
-        text.contains("verdict: fair") && text.contains("optimal:") && text.contains("LP solves"),
+        text.contains("verdict: terminating") && text.contains("optimal:") && text.contains("LP solves"),
         "{text}"
     );
     let (code, v, _) = ranc(&["verify", "specs/rover.bnet", out.to_str().unwrap()]);

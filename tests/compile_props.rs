@@ -27,6 +27,7 @@ fn small_model(seed: u64) -> Option<Model> {
             max_sensors: 3,
             max_actions: 3,
             max_rules: 2,
+            magnitudes: false,
         },
     );
     check_text("r.bnet", &text, &CheckOptions::default()).model
@@ -216,7 +217,9 @@ fn the_rover_compiles_to_the_papers_network() {
         .model
         .unwrap();
     let c = compile(&model, &CompileOptions::default()).expect("the rover compiles");
-    assert_eq!(c.report.verdict, Verdict::Fair);
+    // The fair class is searched, and the verifier proves the result terminating: the rover's
+    // magnitudes and measures break every cycle.
+    assert_eq!(c.report.verdict, Verdict::Terminating);
     assert_eq!(c.class, Class::Fair);
     let names: Vec<String> = c.ran.behaviours.iter().map(|b| b.name.clone()).collect();
     let pos = |n: &str| {

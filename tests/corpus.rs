@@ -169,7 +169,7 @@ fn rendered_diagnostics_match_snapshots() {
     assert!(mismatches.is_empty(), "{}", mismatches.join("\n"));
 }
 
-/// The expected compile outcome of a spec: a `// expect: strong|fair|
+/// The expected compile outcome of a spec: a `// expect: strong|terminating|fair|
 /// infeasible` header line, or a sidecar file `NAME.expect` (the rover's
 /// spec is kept exactly as the paper's example is written).
 fn compile_expectation(path: &Path, text: &str) -> Option<String> {
@@ -177,7 +177,7 @@ fn compile_expectation(path: &Path, text: &str) -> Option<String> {
         .lines()
         .filter_map(|l| l.strip_prefix("// expect: "))
         .map(|s| s.trim().to_string())
-        .find(|s| matches!(s.as_str(), "strong" | "fair" | "infeasible"));
+        .find(|s| matches!(s.as_str(), "strong" | "terminating" | "fair" | "infeasible"));
     header.or_else(|| {
         fs::read_to_string(path.with_extension("expect"))
             .ok()
@@ -185,9 +185,21 @@ fn compile_expectation(path: &Path, text: &str) -> Option<String> {
     })
 }
 
+/// The compiled network's counterexamples as `ranc compile` prints them.
+fn cycle_table(model: &ranc::Model, c: &ranc::compile::Compiled) -> String {
+    c.report
+        .counterexamples
+        .iter()
+        .enumerate()
+        .map(|(i, cex)| ranc::verify::render::counterexample(model, &c.ran, i + 1, cex))
+        .collect()
+}
+
 #[test]
 fn specs_compile_as_their_header_says() {
     let mut checked = 0;
+    // A fair network's cycle that no quantity breaks, snapshot beside the spec (`NAME.cycle`).
+    let mut fair_snapshots = Vec::new();
     for p in files("specs", ".bnet")
         .into_iter()
         .chain(files("tests/specs/compile", ".bnet"))
@@ -203,6 +215,9 @@ fn specs_compile_as_their_header_says() {
                     "{}: the compiled network must verify",
                     p.display()
                 );
+                if c.report.verdict == ranc::verify::Verdict::Fair {
+                    fair_snapshots.push((p.clone(), cycle_table(&model, &c)));
+                }
                 c.report.verdict.as_str().to_string()
             }
             Err(ranc::compile::Failure::NoPolicy { .. }) => "infeasible".to_string(),
@@ -212,4 +227,19 @@ fn specs_compile_as_their_header_says() {
         checked += 1;
     }
     assert!(checked >= 7);
+    let bless = std::env::var_os("RANC_BLESS").is_some();
+    let mut mismatches = Vec::new();
+    for (p, table) in fair_snapshots {
+        let snap = p.with_extension("cycle");
+        if bless {
+            fs::write(&snap, &table).unwrap();
+            continue;
+        }
+        let want = fs::read_to_string(&snap)
+            .unwrap_or_else(|_| panic!("missing snapshot {}; run with RANC_BLESS=1", snap.display()));
+        if want != table {
+            mismatches.push(format!("{}:\n--- want\n{want}\n--- got\n{table}", snap.display()));
+        }
+    }
+    assert!(mismatches.is_empty(), "{}", mismatches.join("\n"));
 }

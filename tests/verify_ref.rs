@@ -15,7 +15,16 @@ use ranc::Source;
 // ---- Generators ----
 
 fn model_and_ran(seed: u64, ran_seed: u64) -> Option<(Model, Ran)> {
-    let text = random_spec(seed, RandomSize::default());
+    model_and_ran_with(seed, ran_seed, false)
+}
+
+/// A random spec, with measures and magnitude effects when `magnitudes`, and a random network on it.
+fn model_and_ran_with(seed: u64, ran_seed: u64, magnitudes: bool) -> Option<(Model, Ran)> {
+    let size = RandomSize {
+        magnitudes,
+        ..RandomSize::default()
+    };
+    let text = random_spec(seed, size);
     let checked = check_text("random.bnet", &text, &CheckOptions::default());
     let model = checked.model?;
     let file = random_ran(&model, ran_seed, 5);
@@ -40,6 +49,16 @@ proptest! {
     #[test]
     fn verifier_agrees_with_the_reference(seed in any::<u64>(), ran_seed in any::<u64>()) {
         let pair = model_and_ran(seed, ran_seed);
+        prop_assume!(pair.is_some(), "the generator gave no spec");
+        let (model, ran) = pair.unwrap();
+        let report = verify(&model, &ran, &VerifyOptions::default()).unwrap();
+        prop_assert_eq!(report.verdict, reference(&model, &ran));
+    }
+
+    /// With measures and `dec`/`inc`/`keep` effects: the verdicts agree, `terminating` included.
+    #[test]
+    fn verifier_agrees_with_the_reference_on_magnitudes(seed in any::<u64>(), ran_seed in any::<u64>()) {
+        let pair = model_and_ran_with(seed, ran_seed, true);
         prop_assume!(pair.is_some(), "the generator gave no spec");
         let (model, ran) = pair.unwrap();
         let report = verify(&model, &ran, &VerifyOptions::default()).unwrap();
@@ -81,6 +100,35 @@ proptest! {
     }
 }
 
+proptest! {
+    // About 1 random network in 60 is terminating: 60 of them, found among up to 20 000 tries.
+    #![proptest_config(ProptestConfig {
+        cases: 60,
+        max_global_rejects: 20_000,
+        failure_persistence: Some(Box::new(proptest::test_runner::FileFailurePersistence::Direct(
+            "tests/proptest-regressions/verify_ref.txt"
+        ))),
+        ..ProptestConfig::default()
+    })]
+
+    /// A terminating network's certificate is accepted, and rejected without any one of its
+    /// SIEVE steps.
+    #[test]
+    fn termination_certificates_are_checked(seed in any::<u64>(), ran_seed in any::<u64>(), pick in any::<u64>()) {
+        let pair = model_and_ran_with(seed, ran_seed, true);
+        prop_assume!(pair.is_some(), "the generator gave no spec");
+        let (model, ran) = pair.unwrap();
+        let report = verify(&model, &ran, &VerifyOptions::default()).unwrap();
+        prop_assume!(report.verdict == Verdict::Terminating, "not a terminating network");
+        let mut c = cert::Certificate::from_report(&model, &ran, &report).unwrap();
+        prop_assert_eq!(cert::check(&model, &ran, &c), Ok(Verdict::Terminating));
+        prop_assert!(!c.sieve.is_empty());
+        let k = (pick % c.sieve.len() as u64) as usize;
+        c.sieve.remove(k);
+        prop_assert!(cert::check(&model, &ran, &c).is_err(), "accepted without step {}", k);
+    }
+}
+
 // ---- The rover ----
 
 fn rover() -> (Model, String) {
@@ -92,15 +140,34 @@ fn rover() -> (Model, String) {
 }
 
 #[test]
-fn the_hand_written_rover_network_is_fair_and_agrees_with_the_reference() {
+fn the_hand_written_rover_network_is_terminating_and_agrees_with_the_reference() {
     let (model, json) = rover();
     let ran = ranc::ran::load(&model, &Source::new("rover.ran.json", json)).unwrap();
     let report = verify(&model, &ran, &VerifyOptions::default()).unwrap();
-    assert_eq!(report.verdict, Verdict::Fair);
-    assert_eq!(reference(&model, &ran), Verdict::Fair);
+    assert_eq!(report.verdict, Verdict::Terminating);
+    assert_eq!(reference(&model, &ran), Verdict::Terminating);
     assert_eq!(report.n_states, 1512);
     let c = cert::Certificate::from_report(&model, &ran, &report).unwrap();
-    assert_eq!(cert::check(&model, &ran, &c), Ok(ranc::verify::Verdict::Fair));
+    assert_eq!(cert::check(&model, &ran, &c), Ok(ranc::verify::Verdict::Terminating));
+    // Without its measures the rover relies on fairness: the bump-and-recover cycle has nothing
+    // that only decreases.
+    let text = std::fs::read_to_string("specs/rover.bnet").unwrap();
+    let bare: String = text
+        .lines()
+        .filter(|l| !l.starts_with("measure "))
+        .map(|l| {
+            l.replace(", dec unknown_rocks", "")
+                .replace(", dec contact_overlap", "")
+                .replace(", inc contact_overlap", "")
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    let bare_model = check_text("bare.bnet", &bare, &CheckOptions::default()).model.unwrap();
+    let json = std::fs::read_to_string("specs/rover.ran.json").unwrap();
+    let ran = ranc::ran::load(&bare_model, &Source::new("rover.ran.json", json)).unwrap();
+    let report = verify(&bare_model, &ran, &VerifyOptions::default()).unwrap();
+    assert_eq!(report.verdict, Verdict::Fair);
+    assert_eq!(reference(&bare_model, &ran), Verdict::Fair);
 }
 
 #[test]

@@ -6,7 +6,7 @@ use super::common::{
 use ranc::compile::{self, CompileOptions, Compiled, Optimality};
 use ranc::model::Model;
 use ranc::spec;
-use ranc::verify::{cert, render};
+use ranc::verify::{cert, render, Verdict};
 use std::time::Duration;
 
 #[derive(clap::Args)]
@@ -21,6 +21,10 @@ pub struct CompileArgs {
     /// Write the verifier's certificate.
     #[arg(long, value_name = "FILE")]
     certificate: Option<String>,
+    /// The class the network must reach (strong > terminating > fair); a weaker network is an
+    /// error (exit 1), with the cycle that makes it weaker. Nothing is written then.
+    #[arg(long, value_enum, default_value = "fair")]
+    require: super::verify::Require,
     /// Print search statistics: nodes, pruning, LP solves, time per phase.
     #[arg(long)]
     stats: bool,
@@ -113,10 +117,18 @@ pub fn run(args: &CompileArgs) -> u8 {
         }
     };
     let file = c.ran.to_file(&model);
+    let verdict = c.report.verdict;
+    let meets = match args.require {
+        super::verify::Require::Strong => verdict == Verdict::Strong,
+        super::verify::Require::Terminating => matches!(verdict, Verdict::Strong | Verdict::Terminating),
+        super::verify::Require::Fair => verdict.is_pass(),
+    };
     if args.json {
         let j = serde_json::json!({
             "compiled": true,
-            "class": compile::class_name(c.class),
+            "meets_require": meets,
+            "class": if verdict.is_pass() { verdict.as_str() } else { compile::class_name(c.class) },
+            "searched_class": compile::class_name(c.class),
             "optimality": c.optimality,
             "optimal_steps": c.optimal_steps,
             "steps": c.steps,
@@ -129,6 +141,26 @@ pub fn run(args: &CompileArgs) -> u8 {
         println!("{}", serde_json::to_string_pretty(&j).expect("serializes"));
     } else {
         print_network(&model, &c, args.stats);
+        if verdict == Verdict::Fair {
+            println!("WARNING: this network relies on fairness: a run can cycle forever unless every outcome eventually happens; this cycle is not broken by any decreasing quantity:");
+            for (i, cex) in c.report.counterexamples.iter().enumerate() {
+                print!("{}", render::counterexample(&model, &c.ran, i + 1, cex));
+            }
+            println!("  help: state the progress the abstraction hides (`dec`, `keep`, `measure`; docs/language.md), or restructure the rules");
+        }
+    }
+    if !meets {
+        let needed = match args.require {
+            super::verify::Require::Strong => "strong",
+            super::verify::Require::Terminating => "terminating",
+            super::verify::Require::Fair => "fair",
+        };
+        eprintln!(
+            "error: --require {needed}, and the best network found is {} (nothing written)",
+            verdict.as_str()
+        );
+        eprintln!("  note: the search optimises the fair class's expected steps and verifies the result; it does not yet search further for a terminating network when the fair optimum is not one");
+        return EXIT_FAIL;
     }
     let ran_text = serde_json::to_string_pretty(&file).expect("RAN serializes") + "\n";
     if let Some(p) = &args.output {

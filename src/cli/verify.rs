@@ -13,6 +13,7 @@ use std::time::Duration;
 #[derive(Clone, Copy, ValueEnum, PartialEq, Eq)]
 pub enum Require {
     Strong,
+    Terminating,
     Fair,
 }
 
@@ -23,7 +24,8 @@ pub struct VerifyArgs {
     /// Write the certificate (a rank per state) as JSON.
     #[arg(long, value_name = "FILE")]
     certificate: Option<String>,
-    /// The verdict needed to pass: `strong` fails a fair network.
+    /// The verdict needed to pass (strong > terminating > fair): `terminating` fails a network that
+    /// relies on fairness, `strong` also one that only terminates.
     #[arg(long, value_enum, default_value = "fair")]
     require: Require,
     /// One counterexample per failing region, not just the shortest.
@@ -91,6 +93,7 @@ pub fn run(args: &VerifyArgs) -> u8 {
     };
     let pass = match require {
         Require::Fair => report.verdict.is_pass(),
+        Require::Terminating => matches!(report.verdict, Verdict::Strong | Verdict::Terminating),
         Require::Strong => report.verdict == Verdict::Strong,
     };
     if json {
@@ -107,8 +110,16 @@ pub fn run(args: &VerifyArgs) -> u8 {
                 print!("{}", render::counterexample(&model, &ran, i + 1, c));
             }
         }
-        if !pass && report.verdict == Verdict::Fair {
-            println!("fail: --require strong, and the network is only fair");
+        if !pass && report.verdict.is_pass() {
+            let needed = if require == Require::Strong {
+                "strong"
+            } else {
+                "terminating"
+            };
+            println!(
+                "fail: --require {needed}, and the network is only {}",
+                report.verdict.as_str()
+            );
         }
     }
     if let Some(path) = &args.certificate {

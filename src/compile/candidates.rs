@@ -64,11 +64,11 @@ pub fn variants(model: &Model) -> Vec<Variant> {
         // An anomaly is not a purpose: only the action's own rules give
         // variants (events still shape every transition).
         for r in a.rules.iter().filter(|r| r.origin == Origin::Action) {
-            for e in &r.effects {
-                for v in e.values.iter() {
+            for sensor in r.changed_sensors() {
+                for v in r.values_given(model, sensor).iter().flat_map(|vs| vs.iter()) {
                     out.insert(Variant {
                         action: ActionId(ai as u32),
-                        sensor: e.sensor,
+                        sensor,
                         value: v,
                     });
                 }
@@ -116,10 +116,7 @@ pub fn regression(model: &Model, max_pool: usize) -> Vec<(Variant, Vec<Literal>)
     let pre = |v: &Variant| -> Vec<Literal> {
         let mut out = Vec::new();
         for r in &model.action(v.action).rules {
-            if r.effects
-                .iter()
-                .any(|e| e.sensor == v.sensor && e.values.contains(v.value))
-            {
+            if r.gives(model, v.sensor, v.value) {
                 literals(&r.cond, &mut out);
             }
         }
@@ -206,10 +203,7 @@ pub fn candidates(
             .iter()
             .filter(|r| r.origin == Origin::Action)
         {
-            if r.effects
-                .iter()
-                .any(|e| e.sensor == v.sensor && e.values.contains(v.value))
-            {
+            if r.gives(model, v.sensor, v.value) {
                 progress.or_with(&model.eval_set(&r.cond));
             }
         }

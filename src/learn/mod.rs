@@ -156,6 +156,7 @@ impl Hypothesis {
                     })
                 })
                 .collect(),
+            magnitudes: Vec::new(),
             origin,
             span: Default::default(),
         }

@@ -13,7 +13,7 @@ pub fn rules_text(model: &Model, la: &LearnedAction, indent: &str) -> String {
         out.push_str(&format!(
             "{indent}when {} then {}  // support: {} of {} samples\n",
             model.formula_text(&rule.cond),
-            model.effects_text(&rule.effects),
+            model.rule_effects_text(&rule),
             r.support,
             r.relevant
         ));

@@ -21,6 +21,8 @@ pub enum Item {
     Goal(Expr, Span),
     Action(ActionDecl),
     Event(EventDecl),
+    /// `measure NAME`: a quantity no stimulus reads, ordered by `dec NAME` / `inc NAME` effects.
+    Measure(Ident, Span),
 }
 
 impl Item {
@@ -30,6 +32,7 @@ impl Item {
             Item::Invariant(_, s) | Item::Goal(_, s) => *s,
             Item::Action(a) => a.span,
             Item::Event(e) => e.span,
+            Item::Measure(_, s) => *s,
         }
     }
 }
@@ -153,6 +156,12 @@ pub enum EffectKind {
     NotHolds,
     /// `x = *`.
     Any,
+    /// `dec x`: the magnitude of a numeric sensor (or a measure) strictly decreases.
+    Dec,
+    /// `inc x`: it strictly increases.
+    Inc,
+    /// `keep x`: its magnitude (and so its value class) does not change.
+    Keep,
 }
 
 #[derive(Clone, Debug, PartialEq, Eq)]

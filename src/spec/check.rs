@@ -3,7 +3,10 @@
 
 use super::ast::{self, CmpOp, EffectKind, Expr, Item, Lit, LitS, Test, TypeExpr};
 use crate::diag::{Code, Diagnostic, Span};
-use crate::model::{Action, ActionId, Domain, Effect, Formula, Model, Origin, Rule, Sensor, SensorId, ValueSet};
+use crate::model::{
+    Action, ActionId, Direction, Domain, Effect, Formula, Magnitude, Model, Origin, Quantity, Rule, Sensor, SensorId,
+    ValueSet,
+};
 use std::collections::BTreeMap;
 
 /// Checker options; each has a default and a range.
@@ -20,6 +23,8 @@ pub struct CheckOptions {
 }
 
 pub const DEFAULT_MAX_STATES: u64 = 1 << 26;
+/// The widest integer range a `dec`/`inc` effect takes: its successor lists are built per value.
+pub const MAX_MAGNITUDE_RANGE: u64 = 4096;
 pub const HARD_MAX_STATES: u64 = 1 << 32;
 
 impl Default for CheckOptions {
@@ -47,18 +52,35 @@ pub fn check(
         strides.push(acc);
         acc = acc.saturating_mul(s.domain.size());
     }
+    let (measures, measure_spans) = declare_measures(file, &sensors, diags);
     let mut lower = Lowerer {
         sensors: &sensors,
         diags: &mut *diags,
         used: vec![false; sensors.len()],
         max_domain: limit,
+        measure_decreased: vec![false; measures.len()],
+        measures,
     };
     let (invariants, invariant_spans, goal) = lower_invariants_and_goal(file, &mut lower);
     // Actions first, then events join the actions they happen during.
     let (mut actions, mut names) = declare_actions(file, &mut lower);
     join_events(file, &mut lower, &mut actions, &mut names);
     let used = std::mem::take(&mut lower.used);
+    let measures = std::mem::take(&mut lower.measures);
+    let measure_decreased = std::mem::take(&mut lower.measure_decreased);
     drop(lower);
+    for (k, decreased) in measure_decreased.iter().enumerate() {
+        if !decreased {
+            diags.push(
+                Diagnostic::warning(
+                    Code::MeasureNeverDecreased,
+                    format!("measure `{}` is never decreased", measures[k]),
+                )
+                .with_label(measure_spans[k], "no rule says `dec` of it")
+                .with_note("a measure breaks only the cycles on which some rule decreases it"),
+            );
+        }
+    }
     usage_warnings(file, goal.is_none(), &actions, &sensors, &used, diags);
     let errors_now = diags.iter().filter(|d| d.is_error()).count();
     if errors_now > errors_before || too_large {
@@ -74,8 +96,36 @@ pub fn check(
         actions,
         strides,
         n_valuations: n_valuations as u64,
+        measures,
     };
     space_checks(&model, &invariant_spans, goal_span, opts.deadline, diags).then_some(model)
+}
+
+/// The measure declarations, in order, with their spans; a name taken by a sensor or another
+/// measure is an error.
+fn declare_measures(file: &ast::SpecFile, sensors: &[Sensor], diags: &mut Vec<Diagnostic>) -> (Vec<String>, Vec<Span>) {
+    let mut names: Vec<String> = Vec::new();
+    let mut spans: Vec<Span> = Vec::new();
+    for item in &file.items {
+        if let Item::Measure(id, _) = item {
+            let taken = sensors
+                .iter()
+                .find(|s| s.name == id.name)
+                .map(|s| s.span)
+                .or_else(|| names.iter().position(|n| *n == id.name).map(|k| spans[k]));
+            if let Some(prev) = taken {
+                diags.push(
+                    Diagnostic::error(Code::Duplicate, format!("the name `{}` is declared twice", id.name))
+                        .with_label(id.span, "measure declared here")
+                        .with_secondary(prev, "the name is taken here"),
+                );
+                continue;
+            }
+            names.push(id.name.clone());
+            spans.push(id.span);
+        }
+    }
+    (names, spans)
 }
 
 /// The sensor declarations, in order, and the span of each one's type.
@@ -439,6 +489,10 @@ pub struct Lowerer<'a> {
     /// Sensors with larger domains were reported as too large already;
     /// their value sets are not built.
     pub max_domain: u64,
+    /// The measures' names, in declaration order (targets of `dec`/`inc` only).
+    pub measures: Vec<String>,
+    /// Whether some rule decreases each measure (a measure never decreased orders nothing).
+    pub measure_decreased: Vec<bool>,
 }
 
 impl<'a> Lowerer<'a> {
@@ -448,6 +502,8 @@ impl<'a> Lowerer<'a> {
             diags,
             used: vec![false; sensors.len()],
             max_domain: u64::MAX,
+            measures: Vec::new(),
+            measure_decreased: Vec::new(),
         }
     }
 
@@ -456,6 +512,16 @@ impl<'a> Lowerer<'a> {
             Some(i) => {
                 self.used[i] = true;
                 Some(SensorId(i as u32))
+            }
+            None if self.measures.contains(&id.name) => {
+                let d = Diagnostic::error(Code::Unknown, format!("`{}` is a measure, not a sensor", id.name))
+                    .with_label(id.span, "a measure cannot be read or set")
+                    .with_note(format!(
+                        "a measure only orders cycles: write `dec {0}` or `inc {0}` among a rule's effects",
+                        id.name
+                    ));
+                self.diags.push(d);
+                None
             }
             None => {
                 let d = Diagnostic::error(Code::Unknown, format!("unknown sensor `{}`", id.name))
@@ -517,8 +583,13 @@ impl<'a> Lowerer<'a> {
         let cond = self.formula(&r.cond);
         let mut effects: Vec<Effect> = Vec::new();
         let mut effect_spans: Vec<Span> = Vec::new();
+        let mut magnitudes: Vec<(Magnitude, Span)> = Vec::new();
         let mut ok = true;
         for eff in &r.effects {
+            if let EffectKind::Dec | EffectKind::Inc | EffectKind::Keep = eff.kind {
+                ok &= self.magnitude(eff, &mut magnitudes);
+                continue;
+            }
             let Some(id) = self.resolve(&eff.sensor) else {
                 ok = false;
                 continue;
@@ -552,6 +623,9 @@ impl<'a> Lowerer<'a> {
                     }
                 }
                 EffectKind::Test(t) => self.test(id, t, eff.span),
+                EffectKind::Dec | EffectKind::Inc | EffectKind::Keep => {
+                    unreachable!("magnitude effects are lowered above")
+                }
             };
             match values {
                 Some(values) => {
@@ -567,12 +641,123 @@ impl<'a> Lowerer<'a> {
         if !ok {
             return None;
         }
+        for (m, span) in &magnitudes {
+            ok &= self.check_possible(m, span, &effects);
+        }
+        if !ok {
+            return None;
+        }
         Some(Rule {
             cond: cond?,
             effects,
+            magnitudes: magnitudes.into_iter().map(|(m, _)| m).collect(),
             origin,
             span: r.span,
         })
+    }
+
+    /// Lowers `dec x` / `inc x` into `out`; false (with the error reported) when it cannot be.
+    fn magnitude(&mut self, eff: &ast::Effect, out: &mut Vec<(Magnitude, Span)>) -> bool {
+        let dir = match eff.kind {
+            EffectKind::Dec => Direction::Dec,
+            EffectKind::Inc => Direction::Inc,
+            _ => Direction::Keep,
+        };
+        let word = dir.word();
+        let quantity = match self.measures.iter().position(|m| *m == eff.sensor.name) {
+            Some(k) => {
+                if dir == Direction::Dec {
+                    self.measure_decreased[k] = true;
+                }
+                Quantity::Measure(k as u32)
+            }
+            None => {
+                let Some(id) = self.resolve(&eff.sensor) else {
+                    return false;
+                };
+                let s = &self.sensors[id.idx()];
+                let too_wide = matches!(s.domain, Domain::Int { .. }) && s.domain.size() > MAX_MAGNITUDE_RANGE;
+                if s.domain == Domain::Bool || too_wide {
+                    let why = if too_wide {
+                        format!(
+                            "`{}` has {} values; `{word}` takes ranges of at most {MAX_MAGNITUDE_RANGE}",
+                            s.name,
+                            s.domain.size()
+                        )
+                    } else {
+                        format!("`{}` is a bool: it has no magnitude", s.name)
+                    };
+                    self.diags.push(
+                        Diagnostic::error(
+                            Code::MagnitudeType,
+                            format!("`{word}` needs a numeric sensor or a measure"),
+                        )
+                        .with_label(eff.span, why)
+                        .with_note(
+                            "magnitudes are for `real`, `real >= 0` and integer-range sensors, and for measures",
+                        ),
+                    );
+                    return false;
+                }
+                Quantity::Sensor(id)
+            }
+        };
+        if let Some((prev, span)) = out.iter().find(|(m, _)| m.quantity == quantity) {
+            let (code, msg, help) = if prev.dir == dir {
+                (
+                    Code::EffectTwice,
+                    format!("`{word} {}` is written twice in one rule", eff.sensor.name),
+                    "help: write it once",
+                )
+            } else {
+                (
+                    Code::MagnitudeConflict,
+                    format!("`{}` is given two magnitude directions in one rule", eff.sensor.name),
+                    "help: one rule states one direction; write two rules for two outcomes",
+                )
+            };
+            self.diags.push(
+                Diagnostic::error(code, msg)
+                    .with_label(eff.span, "here")
+                    .with_secondary(*span, "and here")
+                    .with_note(help),
+            );
+            return false;
+        }
+        out.push((Magnitude { quantity, dir }, eff.span));
+        true
+    }
+
+    /// A magnitude effect that no current value allows together with the rule's value effect on the
+    /// same sensor (`dist = 0, inc dist`) is an error: the rule could never apply.
+    fn check_possible(&mut self, m: &Magnitude, span: &Span, effects: &[Effect]) -> bool {
+        let Quantity::Sensor(id) = m.quantity else { return true };
+        let Some(e) = effects.iter().find(|e| e.sensor == id) else {
+            return true;
+        };
+        let domain = &self.sensors[id.idx()].domain;
+        let possible = (0..domain.size() as u32).any(|v| {
+            domain
+                .magnitude_successors(v, m.dir)
+                .iter()
+                .any(|&w| e.values.contains(w))
+        });
+        if !possible {
+            let word = m.dir.word();
+            self.diags.push(
+                Diagnostic::error(
+                    Code::MagnitudeImpossible,
+                    format!(
+                        "`{word} {}` contradicts the rule's value for it",
+                        self.sensors[id.idx()].name
+                    ),
+                )
+                .with_label(*span, "no value can change this way into the values the rule allows")
+                .with_note("the rule would never apply; drop one of the two effects"),
+            );
+            return false;
+        }
+        true
     }
 
     fn not_bool(&self, id: SensorId, span: Span) -> Diagnostic {

@@ -195,6 +195,10 @@ impl Formatter<'_> {
                 self.line("", &format!("{v}sensor {}: {ty}", s.name.name));
                 self.trailing(s.span.end);
             }
+            Item::Measure(name, span) => {
+                self.line("", &format!("measure {}", name.name));
+                self.trailing(span.end);
+            }
             Item::Invariant(e, span) => {
                 self.line("", &format!("invariant {}", expr_text(e)));
                 self.trailing(span.end);
@@ -276,6 +280,9 @@ fn effect_text(e: &Effect) -> String {
         EffectKind::Any => format!("{} = *", e.sensor.name),
         EffectKind::NotHolds => format!("!{}", e.sensor.name),
         EffectKind::Test(t) => test_text(&e.sensor.name, t),
+        EffectKind::Dec => format!("dec {}", e.sensor.name),
+        EffectKind::Inc => format!("inc {}", e.sensor.name),
+        EffectKind::Keep => format!("keep {}", e.sensor.name),
     }
 }
 

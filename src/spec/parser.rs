@@ -209,6 +209,15 @@ impl<'a> Parser<'a> {
                     span: start.to(self.prev_span()),
                 }))
             }
+            // `measure` is a contextual keyword: a word like any other unless a name follows it at
+            // the start of an item, so that specs using it as a name still read.
+            Tok::Ident(w)
+                if w == "measure" && matches!(self.toks.get(self.pos + 1).map(|t| &t.tok), Some(Tok::Ident(_))) =>
+            {
+                self.bump();
+                let name = self.ident("a measure name")?;
+                Ok(Item::Measure(name, start.to(self.prev_span())))
+            }
             Tok::Spec => {
                 self.diags.push(
                     Diagnostic::error(Code::Syntax, "a second `spec` line")
@@ -216,7 +225,7 @@ impl<'a> Parser<'a> {
                 );
                 Err(Reported)
             }
-            _ => Err(self.expected("`sensor`, `invariant`, `goal`, `action` or `event`")),
+            _ => Err(self.expected("`sensor`, `invariant`, `goal`, `action`, `event` or `measure`")),
         }
     }
 
@@ -331,7 +340,27 @@ impl<'a> Parser<'a> {
                 kind: EffectKind::NotHolds,
             });
         }
-        let sensor = self.ident("an effect (`x`, `!x`, `x = v`, `x in ...` or `x = *`)")?;
+        // `dec x`, `inc x` and `keep x`: contextual keywords, recognised only when a name follows.
+        if let Tok::Ident(w) = self.peek() {
+            let kind = match w.as_str() {
+                "dec" => Some(EffectKind::Dec),
+                "inc" => Some(EffectKind::Inc),
+                "keep" => Some(EffectKind::Keep),
+                _ => None,
+            };
+            if let Some(kind) = kind {
+                if matches!(self.toks.get(self.pos + 1).map(|t| &t.tok), Some(Tok::Ident(_))) {
+                    self.bump();
+                    let sensor = self.ident("a sensor or measure name")?;
+                    return Ok(Effect {
+                        span: start.to(sensor.span),
+                        sensor,
+                        kind,
+                    });
+                }
+            }
+        }
+        let sensor = self.ident("an effect (`x`, `!x`, `x = v`, `x in ...`, `x = *`, `dec x` or `inc x`)")?;
         if self.peek() == &Tok::Eq && self.toks.get(self.pos + 1).map(|t| &t.tok) == Some(&Tok::Star) {
             self.bump();
             let end = self.bump().span;

@@ -6,7 +6,7 @@
 //! state's digits and finds the firing behaviour with [`Ran::firing`].
 
 use super::{Report, Verdict, NO_RANK};
-use crate::model::Model;
+use crate::model::{EdgeLabel, Model, QuantityIndex};
 use crate::ran::Ran;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -26,6 +26,17 @@ pub struct Certificate {
     /// Indexed by valuation (the model's mixed-radix encoding); `null` for
     /// valuations outside the state space.
     pub ranks: Vec<Option<u32>>,
+    /// `terminating`: the SIEVE steps in order; each names the quantities that no edge within its
+    /// states increases, whose decreasing edges it removes.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub sieve: Vec<CertStep>,
+}
+
+/// One step of a termination proof.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct CertStep {
+    pub quantities: Vec<String>,
+    pub states: Vec<u64>,
 }
 
 impl Certificate {
@@ -42,6 +53,17 @@ impl Certificate {
             verdict: report.verdict.as_str().to_string(),
             n_valuations: model.n_valuations,
             ranks: report.ranks.iter().map(|&r| (r != NO_RANK).then_some(r)).collect(),
+            sieve: match QuantityIndex::new(model) {
+                Some(qi) => report
+                    .sieve
+                    .iter()
+                    .map(|st| CertStep {
+                        quantities: qi.names(model, st.quantities),
+                        states: st.states.clone(),
+                    })
+                    .collect(),
+                None => Vec::new(),
+            },
         })
     }
 }
@@ -101,10 +123,15 @@ pub fn check_within(
             "the certificate is for another network (ran_hash differs)".into(),
         ));
     }
-    let strong = match cert.verdict.as_str() {
-        "strong" => true,
-        "fair" => false,
-        v => return Err(whole(format!("unknown verdict `{v}` (expected `strong` or `fair`)"))),
+    let (strong, terminating) = match cert.verdict.as_str() {
+        "strong" => (true, false),
+        "terminating" => (false, true),
+        "fair" => (false, false),
+        v => {
+            return Err(whole(format!(
+                "unknown verdict `{v}` (expected `strong`, `terminating` or `fair`)"
+            )))
+        }
     };
     if cert.n_valuations != model.n_valuations || cert.ranks.len() as u64 != model.n_valuations {
         return Err(whole(format!(
@@ -178,8 +205,167 @@ pub fn check_within(
             fail(format!("rank {rank}, but no successor has a smaller rank"))
         }
     });
-    match failure {
-        Some(r) => Err(r),
-        None => Ok(if strong { Verdict::Strong } else { Verdict::Fair }),
+    if let Some(r) = failure {
+        return Err(r);
     }
+    if terminating {
+        check_sieve(model, ran, cert).map_err(|reason| whole(format!("termination proof: {reason}")))?;
+        return Ok(Verdict::Terminating);
+    }
+    Ok(if strong { Verdict::Strong } else { Verdict::Fair })
+}
+
+/// Replays a termination proof on the closed loop among the ranked non-goal states, built here
+/// from the spec and the network: each step's states must be a union of strongly connected
+/// components of what is left, no edge among them may increase a named quantity, and the edges
+/// among them that decrease one are removed; at the end no cycle may be left.
+fn check_sieve(model: &Model, ran: &Ran, cert: &Certificate) -> Result<(), String> {
+    let qi = QuantityIndex::new(model).ok_or("the spec has too many quantities for a termination proof")?;
+    // The nodes: ranked states that are not goals.
+    let mut digits = Vec::new();
+    let mut nodes: Vec<u64> = Vec::new();
+    for s in 0..model.n_valuations {
+        if cert.ranks[s as usize].is_some() {
+            model.decode(s, &mut digits);
+            if !model.goal.eval(&digits) {
+                nodes.push(s);
+            }
+        }
+    }
+    let local = |t: u64| nodes.binary_search(&t).ok();
+    let in_space = |t: u64| {
+        let mut d = Vec::new();
+        model.decode(t, &mut d);
+        model.in_space(&d)
+    };
+    // Edges (from, to, label), from every rule of the firing action that applies.
+    let mut edges: Vec<(usize, usize, EdgeLabel)> = Vec::new();
+    let mut to_digits = Vec::new();
+    for (i, &s) in nodes.iter().enumerate() {
+        model.decode(s, &mut digits);
+        let Some(b) = ran.firing(&digits) else { continue };
+        for r in &model.action(ran.behaviours[b].action).rules {
+            if !r.cond.eval(&digits) {
+                continue;
+            }
+            let mut succ = Vec::new();
+            model.rule_successors(r, s, in_space, &mut succ);
+            for t in succ {
+                if let Some(j) = local(t) {
+                    model.decode(t, &mut to_digits);
+                    edges.push((i, j, qi.label(model, r, &digits, &to_digits)));
+                }
+            }
+        }
+    }
+    let mut alive = vec![true; edges.len()];
+    let mut in_step = vec![false; nodes.len()];
+    for (k, step) in cert.sieve.iter().enumerate() {
+        let mut mask = 0u64;
+        for name in &step.quantities {
+            let p = (0..qi.quantities.len())
+                .find(|&p| model.quantity_name(qi.quantities[p]) == name)
+                .ok_or_else(|| format!("step {k} names `{name}`, not a quantity of the spec"))?;
+            mask |= 1 << p;
+        }
+        if mask == 0 {
+            return Err(format!("step {k} names no quantity"));
+        }
+        in_step.iter_mut().for_each(|x| *x = false);
+        for &s in &step.states {
+            let i = local(s).ok_or_else(|| format!("step {k} holds state {s}, not a ranked non-goal state"))?;
+            in_step[i] = true;
+        }
+        let comp = scc_ids(nodes.len(), &edges, &alive);
+        // A union of components: every component meeting the step lies inside it.
+        let mut meets = vec![false; nodes.len()];
+        for i in 0..nodes.len() {
+            if in_step[i] {
+                meets[comp[i]] = true;
+            }
+        }
+        if let Some(i) = (0..nodes.len()).find(|&i| meets[comp[i]] && !in_step[i]) {
+            return Err(format!(
+                "step {k} splits a strongly connected component (state {} is in it but not in the step)",
+                nodes[i]
+            ));
+        }
+        for (e, &(u, v, l)) in edges.iter().enumerate() {
+            if alive[e] && in_step[u] && in_step[v] && l.inc & mask != 0 {
+                return Err(format!(
+                    "step {k}: the edge {} -> {} may increase a quantity the step relies on",
+                    nodes[u], nodes[v]
+                ));
+            }
+        }
+        for (e, &(u, v, l)) in edges.iter().enumerate() {
+            if alive[e] && in_step[u] && in_step[v] && l.dec & mask != 0 {
+                alive[e] = false;
+            }
+        }
+    }
+    let comp = scc_ids(nodes.len(), &edges, &alive);
+    let mut size = vec![0usize; nodes.len()];
+    for &c in &comp {
+        size[c] += 1;
+    }
+    match (0..nodes.len()).find(|&i| size[comp[i]] > 1) {
+        Some(i) => Err(format!(
+            "a cycle through state {} is left after the last step",
+            nodes[i]
+        )),
+        None => Ok(()),
+    }
+}
+
+/// Component ids of the alive edges' graph by Kosaraju's two passes (written apart from the
+/// verifier's Tarjan on purpose): a forward pass ordering nodes by finish time, then a pass over
+/// the reverse graph in reverse finish order.
+fn scc_ids(n: usize, edges: &[(usize, usize, EdgeLabel)], alive: &[bool]) -> Vec<usize> {
+    let mut fwd = vec![Vec::new(); n];
+    let mut rev = vec![Vec::new(); n];
+    for (e, &(u, v, _)) in edges.iter().enumerate() {
+        if alive[e] {
+            fwd[u].push(v);
+            rev[v].push(u);
+        }
+    }
+    let mut seen = vec![false; n];
+    let mut order = Vec::with_capacity(n);
+    for root in 0..n {
+        if seen[root] {
+            continue;
+        }
+        seen[root] = true;
+        let mut stack = vec![(root, 0usize)];
+        while let Some((v, i)) = stack.pop() {
+            if i < fwd[v].len() {
+                stack.push((v, i + 1));
+                let w = fwd[v][i];
+                if !seen[w] {
+                    seen[w] = true;
+                    stack.push((w, 0));
+                }
+            } else {
+                order.push(v);
+            }
+        }
+    }
+    let mut comp = vec![usize::MAX; n];
+    for &root in order.iter().rev() {
+        if comp[root] != usize::MAX {
+            continue;
+        }
+        comp[root] = root;
+        let mut stack = vec![root];
+        while let Some(v) = stack.pop() {
+            for &w in &rev[v] {
+                if comp[w] == usize::MAX {
+                    comp[w] = root;
+                    stack.push(w);
+                }
+            }
+        }
+    }
+    comp
 }

@@ -7,6 +7,7 @@
 
 pub mod cert;
 pub mod render;
+pub mod sieve;
 
 use crate::bitset::Bitset;
 use crate::model::{Model, RuleKernel};
@@ -65,6 +66,10 @@ impl Default for VerifyOptions {
 pub enum Verdict {
     /// From every state every path reaches the goal.
     Strong,
+    /// The loop can cycle, but every cycle is broken by a quantity that decreases on it and
+    /// increases nowhere in its component (SIEVE), and no state is a dead end: every run reaches
+    /// the goal, given that no quantity decreases forever.
+    Terminating,
     /// From every state the goal stays reachable (strong-cyclic).
     Fair,
     /// A non-goal state where no behaviour is active.
@@ -77,11 +82,12 @@ pub enum Verdict {
 
 impl Verdict {
     pub fn is_pass(self) -> bool {
-        matches!(self, Verdict::Strong | Verdict::Fair)
+        matches!(self, Verdict::Strong | Verdict::Terminating | Verdict::Fair)
     }
     pub fn as_str(self) -> &'static str {
         match self {
             Verdict::Strong => "strong",
+            Verdict::Terminating => "terminating",
             Verdict::Fair => "fair",
             Verdict::Uncovered => "uncovered",
             Verdict::Stuck => "stuck",
@@ -150,10 +156,21 @@ pub struct Counterexample {
     pub steps: Vec<Step>,
     /// For a lasso: the index of the step the last step returns to.
     pub loop_start: Option<usize>,
+    /// For a cycle the termination check could not break: per edge (step i to step i + 1), the
+    /// quantities it decreases and those it may increase.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub labels: Vec<EdgeQuantities>,
     /// How many states the failing region has.
     pub region_states: u64,
     /// The region as formulas (a cover by conjunctions), when small enough.
     pub region: Vec<String>,
+}
+
+/// The quantities a counterexample's edge decreases and those it may increase, by name.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+pub struct EdgeQuantities {
+    pub dec: Vec<String>,
+    pub inc: Vec<String>,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -177,6 +194,12 @@ pub struct Report {
     /// Sum of the ranks over all states (strong ranks are worst-case steps).
     pub sum_rank: u64,
     pub counterexamples: Vec<Counterexample>,
+    /// Why the termination check did not run, when it did not (the verdict is then `fair` at best).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub termination_unchecked: Option<String>,
+    /// The SIEVE steps that prove a `terminating` verdict (for the certificate).
+    #[serde(skip)]
+    pub sieve: Vec<sieve::SieveStep>,
     #[serde(skip)]
     pub ranks: Vec<u32>,
     pub timings_ms: Vec<(String, f64)>,
@@ -312,6 +335,8 @@ pub fn verify(model: &Model, ran: &Ran, opts: &VerifyOptions) -> Result<Report, 
         max_rank: 0,
         sum_rank: 0,
         counterexamples: Vec::new(),
+        termination_unchecked: None,
+        sieve: Vec::new(),
         ranks: Vec::new(),
         timings_ms: Vec::new(),
     };
@@ -326,9 +351,29 @@ pub fn verify(model: &Model, ran: &Ran, opts: &VerifyOptions) -> Result<Report, 
         clock.lap("fair fixpoint")?;
         report.n_unreachable = n_states - reached;
         if reached == n_states {
-            report.verdict = Verdict::Fair;
-            report.counterexamples = vec![cycle_counterexample(&graph, &strong_rank, &goal, &scope, &firing)];
+            // Phase 6: the termination check on the states that can still avoid the goal.
+            let mut unsolved = scope.clone();
+            unsolved.and_not_with(&goal);
+            for s in scope.ones().filter(|&s| strong_rank[s as usize] != NO_RANK) {
+                unsolved.clear(s);
+            }
             report.ranks = dist;
+            match sieve::check(model, ran, &space, &unsolved, &firing) {
+                sieve::Termination::Terminates(steps) => {
+                    report.verdict = Verdict::Terminating;
+                    report.sieve = steps;
+                }
+                sieve::Termination::Livelock(walk) => {
+                    report.verdict = Verdict::Fair;
+                    report.counterexamples = vec![livelock_counterexample(model, &walk, &firing)];
+                }
+                sieve::Termination::Unchecked(why) => {
+                    report.verdict = Verdict::Fair;
+                    report.termination_unchecked = Some(why);
+                    report.counterexamples = vec![cycle_counterexample(&graph, &strong_rank, &goal, &scope, &firing)];
+                }
+            }
+            clock.lap("termination")?;
         } else {
             report.verdict = if n_uncovered > 0 {
                 Verdict::Uncovered
@@ -593,6 +638,26 @@ fn step(firing: &[u16], s: usize) -> Step {
 /// A lasso among states outside the strong attractor: each has a successor
 /// outside it too (otherwise it would be solved), so following the first
 /// such successor must repeat a state.
+/// The termination check's closed walk as a counterexample, with each edge's quantities by name.
+fn livelock_counterexample(model: &Model, walk: &sieve::Livelock, firing: &[u16]) -> Counterexample {
+    let qi = crate::model::QuantityIndex::new(model).expect("the check ran, so the index exists");
+    Counterexample {
+        kind: CexKind::Cycle,
+        steps: walk.states.iter().map(|&s| step(firing, s as usize)).collect(),
+        loop_start: Some(0),
+        labels: walk
+            .labels
+            .iter()
+            .map(|l| EdgeQuantities {
+                dec: qi.names(model, l.dec),
+                inc: qi.names(model, l.inc),
+            })
+            .collect(),
+        region_states: walk.component_states,
+        region: Vec::new(),
+    }
+}
+
 fn cycle_counterexample(
     g: &Graph,
     strong_rank: &[u32],
@@ -613,6 +678,7 @@ fn cycle_counterexample(
                 kind: CexKind::Cycle,
                 steps,
                 loop_start: Some(at),
+                labels: Vec::new(),
                 region_states,
                 region: Vec::new(),
             };
@@ -628,6 +694,7 @@ fn cycle_counterexample(
                     kind: CexKind::Cycle,
                     steps,
                     loop_start: None,
+                    labels: Vec::new(),
                     region_states,
                     region: Vec::new(),
                 };
@@ -675,6 +742,7 @@ fn failure_counterexamples(
             kind: *kind,
             steps: vec![step(firing, first)],
             loop_start: None,
+            labels: Vec::new(),
             region_states: set.count(),
             region: describe(model, set, space, 4),
         });
@@ -696,6 +764,7 @@ fn failure_counterexamples(
             kind: CexKind::Trap,
             steps,
             loop_start: Some(0),
+            labels: Vec::new(),
             region_states: set.count(),
             region: describe(model, &set, space, 4),
         });

@@ -20,10 +20,23 @@ pub fn summary(model: &Model, report: &Report) -> String {
             "every path reaches the goal from every state, in at most {} steps (sum of worst-case steps over all states: {})\n",
             report.max_rank, report.sum_rank
         )),
-        Verdict::Fair => out.push_str(&format!(
-            "the goal stays reachable from every state (shortest path at most {} steps), but {} states can loop without reaching it\n",
-            report.max_rank, report.n_not_strong
+        Verdict::Terminating => out.push_str(&format!(
+            "every run reaches the goal: {} states can cycle, and every cycle is broken by a quantity that decreases on it and never increases ({} SIEVE steps)\n",
+            report.n_not_strong,
+            report.sieve.len()
         )),
+        Verdict::Fair => {
+            out.push_str(&format!(
+                "the goal stays reachable from every state (shortest path at most {} steps), but {} states can loop without reaching it\n",
+                report.max_rank, report.n_not_strong
+            ));
+            match &report.termination_unchecked {
+                Some(why) => out.push_str(&format!("termination not checked: {why}\n")),
+                None => out.push_str(
+                    "not terminating: a cycle that no decreasing quantity breaks; the network relies on fairness (every outcome eventually happens)\n",
+                ),
+            }
+        }
         _ => out.push_str(&format!(
             "failure: {} states cannot reach the goal ({} uncovered, {} stuck)\n",
             report.n_unreachable, report.n_uncovered, report.n_stuck
@@ -65,6 +78,10 @@ pub fn counterexample(model: &Model, ran: &Ran, number: usize, c: &Counterexampl
     }
     let mut header = vec!["step".to_string(), "behaviour".to_string(), "action".to_string()];
     header.extend(model.sensors.iter().map(|s| s.name.clone()));
+    let labelled = !c.labels.is_empty();
+    if labelled {
+        header.push("next edge: dec / may inc".to_string());
+    }
     let mut rows: Vec<Vec<String>> = vec![header];
     let mut digits = Vec::new();
     let mut prev: Option<Vec<u32>> = None;
@@ -90,6 +107,24 @@ pub fn counterexample(model: &Model, ran: &Ran, number: usize, c: &Counterexampl
                 if changed { "*" } else { "" }
             ));
         }
+        if labelled {
+            row.push(match c.labels.get(i) {
+                Some(l) => format!(
+                    "{} / {}",
+                    if l.dec.is_empty() {
+                        "-".to_string()
+                    } else {
+                        l.dec.join(" ")
+                    },
+                    if l.inc.is_empty() {
+                        "-".to_string()
+                    } else {
+                        l.inc.join(" ")
+                    }
+                ),
+                None => String::new(),
+            });
+        }
         rows.push(row);
         prev = Some(digits.clone());
     }
@@ -98,6 +133,12 @@ pub fn counterexample(model: &Model, ran: &Ran, number: usize, c: &Counterexampl
         CexKind::Uncovered => "no behaviour is active in the last state, and it is not a goal".to_string(),
         CexKind::Stuck => "the last state's action has no successor: nothing can happen any more".to_string(),
         CexKind::Trap | CexKind::Cycle => match c.loop_start {
+            Some(ls) if labelled && c.labels.iter().all(|l| l.dec.is_empty()) => format!(
+                "the last step returns to step {ls}; no quantity decreases on this walk, so nothing stops it from repeating"
+            ),
+            Some(ls) if labelled => format!(
+                "the last step returns to step {ls}; every quantity this walk decreases it may also increase, so SIEVE cannot break it"
+            ),
             Some(ls) => format!("the last step returns to step {ls}"),
             None => String::new(),
         },

@@ -4,7 +4,7 @@
 //! the model's data).
 #![allow(dead_code)]
 
-use ranc::model::{Formula, Model};
+use ranc::model::{Direction, Domain, Formula, Model, Quantity};
 use ranc::ran::Ran;
 use ranc::verify::Verdict;
 use std::collections::{BTreeSet, VecDeque};
@@ -45,6 +45,64 @@ pub struct Loop {
     pub goal: Vec<bool>,
     pub decided: Vec<Option<usize>>,
     pub succ: Vec<BTreeSet<usize>>,
+    /// Each transition with the names of the quantities it decreases and of those it may increase.
+    pub labelled: Vec<(usize, usize, BTreeSet<String>, BTreeSet<String>)>,
+}
+
+/// A value as a number with a sign: reals by their sign class, integers exactly.
+fn signed(d: &Domain, v: u32) -> i64 {
+    match d {
+        Domain::Bool => i64::from(v),
+        Domain::Real => i64::from(v) - 1,
+        Domain::RealNonNeg => i64::from(v),
+        Domain::Int { lo, .. } => lo + i64::from(v),
+    }
+}
+
+/// Whether `from -> to` can be a change of the magnitude in direction `dir`, from the semantics as
+/// docs/semantics.md states it: no crossing of 0; a real may change within its sign class.
+fn magnitude_ok(d: &Domain, from: u32, to: u32, dir: Direction) -> bool {
+    let (a, b) = (signed(d, from), signed(d, to));
+    let same_side = b == 0 || a.signum() == b.signum();
+    let exact = matches!(d, Domain::Int { .. });
+    match dir {
+        Direction::Keep => a == b,
+        Direction::Dec if exact => b.abs() < a.abs() && same_side,
+        Direction::Dec => a != 0 && same_side,
+        Direction::Inc if exact => b.abs() > a.abs() && (a == 0 || a.signum() == b.signum()),
+        Direction::Inc => b != 0 && (a == 0 || a.signum() == b.signum()),
+    }
+}
+
+/// The label of a transition of rule `r` from `v` to `w`.
+fn label(m: &Model, r: &ranc::model::Rule, v: &[u32], w: &[u32]) -> (BTreeSet<String>, BTreeSet<String>) {
+    let (mut dec, mut inc) = (BTreeSet::new(), BTreeSet::new());
+    let mut explicit = BTreeSet::new();
+    for mag in &r.magnitudes {
+        let name = match mag.quantity {
+            Quantity::Sensor(s) => m.sensors[s.0 as usize].name.clone(),
+            Quantity::Measure(k) => m.measures[k as usize].clone(),
+        };
+        explicit.insert(name.clone());
+        match mag.dir {
+            Direction::Dec => dec.insert(name),
+            Direction::Inc => inc.insert(name),
+            Direction::Keep => false,
+        };
+    }
+    for (i, s) in m.sensors.iter().enumerate() {
+        if s.domain == Domain::Bool || explicit.contains(&s.name) {
+            continue;
+        }
+        let (a, b) = (signed(&s.domain, v[i]).abs(), signed(&s.domain, w[i]).abs());
+        let exact = matches!(s.domain, Domain::Int { .. });
+        if b < a || (!exact && a != 0 && b == 0) {
+            dec.insert(s.name.clone());
+        } else if (exact && b > a) || (!exact && b != 0) {
+            inc.insert(s.name.clone());
+        }
+    }
+    (dec, inc)
 }
 
 pub fn closed_loop(m: &Model, ran: &Ran) -> Loop {
@@ -55,6 +113,7 @@ pub fn closed_loop(m: &Model, ran: &Ran) -> Loop {
     let index = |v: &Vec<u32>| states.iter().position(|w| w == v);
     let goal: Vec<bool> = states.iter().map(|v| eval(&m.goal, v)).collect();
     let mut succ: Vec<BTreeSet<usize>> = vec![BTreeSet::new(); states.len()];
+    let mut labelled = BTreeSet::new();
     let mut decided = vec![None; states.len()];
     for (i, v) in states.iter().enumerate() {
         if goal[i] {
@@ -70,23 +129,49 @@ pub fn closed_loop(m: &Model, ran: &Ran) -> Loop {
             if !eval(&r.cond, v) {
                 continue;
             }
-            // All combinations of the effects' values.
+            // All combinations of the effects' values; a sensor with a magnitude effect and no
+            // value effect may take any value, then the magnitudes filter.
             let mut outs = vec![v.clone()];
-            for e in &r.effects {
+            let mag_sensors: Vec<(usize, Direction)> = r
+                .magnitudes
+                .iter()
+                .filter_map(|mg| match mg.quantity {
+                    Quantity::Sensor(s) => Some((s.0 as usize, mg.dir)),
+                    Quantity::Measure(_) => None,
+                })
+                .collect();
+            let mut choices: Vec<(usize, Vec<u32>)> = r
+                .effects
+                .iter()
+                .map(|e| (e.sensor.0 as usize, e.values.iter().collect()))
+                .collect();
+            for &(k, _) in &mag_sensors {
+                if !choices.iter().any(|(s, _)| *s == k) {
+                    choices.push((k, (0..m.sensors[k].domain.size() as u32).collect()));
+                }
+            }
+            for (k, values) in &choices {
                 let mut next = Vec::new();
                 for o in &outs {
-                    for x in e.values.iter() {
+                    for &x in values {
                         let mut w = o.clone();
-                        w[e.sensor.0 as usize] = x;
+                        w[*k] = x;
                         next.push(w);
                     }
                 }
                 outs = next;
             }
+            outs.retain(|w| {
+                mag_sensors
+                    .iter()
+                    .all(|&(k, dir)| magnitude_ok(&m.sensors[k].domain, v[k], w[k], dir))
+            });
             for o in outs {
                 if o != *v {
                     if let Some(j) = index(&o) {
                         succ[i].insert(j);
+                        let (dec, inc) = label(m, r, v, &o);
+                        labelled.insert((i, j, dec, inc));
                     }
                 }
             }
@@ -97,6 +182,7 @@ pub fn closed_loop(m: &Model, ran: &Ran) -> Loop {
         goal,
         decided,
         succ,
+        labelled: labelled.into_iter().collect(),
     }
 }
 
@@ -135,10 +221,12 @@ fn verdict(l: &Loop) -> Verdict {
                 break;
             }
         }
-        return if alive.iter().any(|&a| a) {
-            Verdict::Fair
-        } else {
+        return if !alive.iter().any(|&a| a) {
             Verdict::Strong
+        } else if sieve_terminates(l, &alive) {
+            Verdict::Terminating
+        } else {
+            Verdict::Fair
         };
     }
     if (0..n).any(|i| !goal[i] && l.decided[i].is_none()) {
@@ -147,6 +235,64 @@ fn verdict(l: &Loop) -> Verdict {
         Verdict::Stuck
     } else {
         Verdict::Trap
+    }
+}
+
+/// Naive SIEVE among the states that can cycle: in rounds, every strongly connected component
+/// (by pairwise reachability) with an edge inside loses the edges that decrease a quantity no edge
+/// inside increases; a component with none fails. Terminates iff no component with an edge is left.
+fn sieve_terminates(l: &Loop, cyclic: &[bool]) -> bool {
+    let n = l.states.len();
+    let edges: Vec<&(usize, usize, BTreeSet<String>, BTreeSet<String>)> = l
+        .labelled
+        .iter()
+        .filter(|(i, j, _, _)| cyclic[*i] && cyclic[*j])
+        .collect();
+    let mut removed = vec![false; edges.len()];
+    loop {
+        let reach: Vec<Vec<bool>> = (0..n)
+            .map(|s| {
+                let mut seen = vec![false; n];
+                let mut queue = VecDeque::from([s]);
+                while let Some(u) = queue.pop_front() {
+                    for (e, (a, b, _, _)) in edges.iter().enumerate() {
+                        if !removed[e] && *a == u && !seen[*b] {
+                            seen[*b] = true;
+                            queue.push_back(*b);
+                        }
+                    }
+                }
+                seen
+            })
+            .collect();
+        let same = |a: usize, b: usize| a == b || (reach[a][b] && reach[b][a]);
+        let inside = |e: usize| {
+            let (a, b, _, _) = edges[e];
+            !removed[e] && same(*a, *b) && reach[*b][*a]
+        };
+        let inner: Vec<usize> = (0..edges.len()).filter(|&e| inside(e)).collect();
+        if inner.is_empty() {
+            return true;
+        }
+        // Group the inner edges by their component's smallest member.
+        let rep = |s: usize| (0..n).find(|&t| same(s, t)).unwrap();
+        let mut groups: std::collections::BTreeMap<usize, Vec<usize>> = Default::default();
+        for &e in &inner {
+            groups.entry(rep(edges[e].0)).or_default().push(e);
+        }
+        for es in groups.values() {
+            let dec: BTreeSet<&String> = es.iter().flat_map(|&e| edges[e].2.iter()).collect();
+            let inc: BTreeSet<&String> = es.iter().flat_map(|&e| edges[e].3.iter()).collect();
+            let only_dec: BTreeSet<&String> = dec.difference(&inc).copied().collect();
+            if only_dec.is_empty() {
+                return false;
+            }
+            for &e in es {
+                if edges[e].2.iter().any(|q| only_dec.contains(q)) {
+                    removed[e] = true;
+                }
+            }
+        }
     }
 }
 
@@ -186,7 +332,7 @@ pub fn evaluate(m: &Model, ran: &Ran) -> Evaluation {
             }
             rank.iter().map(|r| r.unwrap_or(f64::INFINITY)).sum()
         }
-        Verdict::Fair => {
+        Verdict::Terminating | Verdict::Fair => {
             let mut e = vec![0.0f64; n];
             for _ in 0..200_000 {
                 let mut delta: f64 = 0.0;

@@ -1,0 +1,348 @@
+//! The termination check: SIEVE (Srivastava, Zilberstein, Immerman & Geffner, AAAI 2011) on the
+//! closed loop's cycles, with each transition labelled by the quantities it decreases and those it
+//! may increase.
+//!
+//! Within each strongly connected component, a quantity that some edge decreases and no edge
+//! increases cannot be decreased forever, so its decreasing edges cannot all lie on an infinite
+//! path: they are removed, and the components recomputed. The loop terminates iff no cycle is
+//! left. When a component has no such quantity, a closed walk through it on which every decreased
+//! quantity is also increased is the counterexample: it can be followed forever.
+
+use crate::bitset::Bitset;
+use crate::model::{EdgeLabel, Model, QuantityIndex, RuleKernel};
+use crate::ran::Ran;
+
+/// One SIEVE step: in the component `states` (valuations), no edge increases any quantity of the
+/// mask `quantities`, and the edges that decrease one of them were removed.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct SieveStep {
+    pub states: Vec<u64>,
+    pub quantities: u64,
+}
+
+/// A closed walk that no quantity breaks: `states[0] -> states[1] -> ... -> states[0]`, with each
+/// edge's label.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Livelock {
+    pub states: Vec<u64>,
+    pub labels: Vec<EdgeLabel>,
+    /// How many states the component holds.
+    pub component_states: u64,
+}
+
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Termination {
+    /// Every cycle is broken; the steps, in the order SIEVE took them, are the certificate.
+    Terminates(Vec<SieveStep>),
+    Livelock(Livelock),
+    /// Not checked, and why (the verdict stays `fair`).
+    Unchecked(String),
+}
+
+/// The labelled closed loop restricted to a set of states, in compressed rows over local indices.
+pub struct LabelledGraph {
+    /// The valuation of each local node.
+    pub nodes: Vec<u64>,
+    off: Vec<usize>,
+    dst: Vec<u32>,
+    label: Vec<EdgeLabel>,
+}
+
+impl LabelledGraph {
+    /// The transitions of the network's firing behaviours between the states of `within`, one edge
+    /// per (successor, label) pair: a successor two rules reach with different labels gets two
+    /// edges, since either may be what happens. `firing(s)` is the action that runs in `s`.
+    pub fn build(
+        model: &Model,
+        qi: &QuantityIndex,
+        within: &Bitset,
+        in_space: impl Fn(u64) -> bool + Copy,
+        firing: impl Fn(u64) -> Option<usize>,
+    ) -> LabelledGraph {
+        let nodes: Vec<u64> = within.ones().collect();
+        let local = |t: u64| nodes.binary_search(&t).ok();
+        let kernels: Vec<Vec<RuleKernel>> = model
+            .actions
+            .iter()
+            .map(|a| a.rules.iter().map(|r| RuleKernel::new(model, r)).collect())
+            .collect();
+        let mut off = Vec::with_capacity(nodes.len() + 1);
+        off.push(0);
+        let mut dst = Vec::new();
+        let mut label = Vec::new();
+        let (mut from, mut to) = (Vec::new(), Vec::new());
+        let mut scratch = Vec::new();
+        let mut row: Vec<(u32, EdgeLabel)> = Vec::new();
+        for &s in &nodes {
+            row.clear();
+            if let Some(a) = firing(s) {
+                model.decode(s, &mut from);
+                for (r, k) in model.actions[a].rules.iter().zip(&kernels[a]) {
+                    if !r.cond.eval(&from) {
+                        continue;
+                    }
+                    k.successors(s, in_space, &mut scratch, &mut |t| {
+                        if let Some(j) = local(t) {
+                            model.decode(t, &mut to);
+                            row.push((j as u32, qi.label(model, r, &from, &to)));
+                        }
+                    });
+                }
+            }
+            row.sort_unstable();
+            row.dedup();
+            for &(j, l) in &row {
+                dst.push(j);
+                label.push(l);
+            }
+            off.push(dst.len());
+        }
+        LabelledGraph { nodes, off, dst, label }
+    }
+
+    fn edges(&self, v: usize) -> std::ops::Range<usize> {
+        self.off[v]..self.off[v + 1]
+    }
+
+    pub fn n_edges(&self) -> usize {
+        self.dst.len()
+    }
+}
+
+/// SIEVE on the labelled graph.
+pub fn sieve(g: &LabelledGraph) -> Termination {
+    let n = g.nodes.len();
+    let mut alive = vec![true; g.n_edges()];
+    // `member[v] == stamp` marks the component being looked at.
+    let mut member = vec![0u32; n];
+    let mut stamp = 1u32;
+    let all: Vec<u32> = (0..n as u32).collect();
+    let mut tarjan = Tarjan {
+        index: vec![UNSEEN; n],
+        low: vec![0; n],
+        on_stack: vec![false; n],
+    };
+    let mut stack = components(g, &alive, &all, &mut member, &mut stamp, &mut tarjan);
+    let mut steps = Vec::new();
+    while let Some(comp) = stack.pop() {
+        stamp += 1;
+        for &v in &comp {
+            member[v as usize] = stamp;
+        }
+        let internal = |e: usize| member[g.dst[e] as usize] == stamp;
+        let (mut dec, mut inc) = (0u64, 0u64);
+        for &v in &comp {
+            for e in g.edges(v as usize).filter(|&e| alive[e] && internal(e)) {
+                dec |= g.label[e].dec;
+                inc |= g.label[e].inc;
+            }
+        }
+        let cand = dec & !inc;
+        if cand == 0 {
+            return Termination::Livelock(livelock(g, &alive, &comp, &member, stamp));
+        }
+        for &v in &comp {
+            for e in g.edges(v as usize) {
+                if alive[e] && internal(e) && g.label[e].dec & cand != 0 {
+                    alive[e] = false;
+                }
+            }
+        }
+        steps.push(SieveStep {
+            states: comp.iter().map(|&v| g.nodes[v as usize]).collect(),
+            quantities: cand,
+        });
+        let sub = components(g, &alive, &comp, &mut member, &mut stamp, &mut tarjan);
+        stack.extend(sub);
+    }
+    Termination::Terminates(steps)
+}
+
+/// Scratch arrays of Tarjan's algorithm, sized once for the whole graph and reset per call only on
+/// the nodes looked at, so that recomputing the components of many small parts stays linear.
+struct Tarjan {
+    index: Vec<u32>,
+    low: Vec<u32>,
+    on_stack: Vec<bool>,
+}
+
+const UNSEEN: u32 = u32::MAX;
+
+/// The strongly connected components with a cycle (two or more nodes: the graph has no self
+/// loops) of the subgraph on `nodes` with the alive edges, by Tarjan's algorithm without recursion.
+/// Nodes are visited in the order given, so the result is deterministic.
+fn components(
+    g: &LabelledGraph,
+    alive: &[bool],
+    nodes: &[u32],
+    member: &mut [u32],
+    stamp: &mut u32,
+    t: &mut Tarjan,
+) -> Vec<Vec<u32>> {
+    *stamp += 1;
+    let inside = *stamp;
+    for &v in nodes {
+        member[v as usize] = inside;
+        t.index[v as usize] = UNSEEN;
+        t.on_stack[v as usize] = false;
+    }
+    let mut scc_stack: Vec<u32> = Vec::new();
+    let mut out = Vec::new();
+    let mut next_index = 0u32;
+    let mut call: Vec<(u32, usize)> = Vec::new(); // (node, next edge position)
+    for &root in nodes {
+        if t.index[root as usize] != UNSEEN {
+            continue;
+        }
+        let visit = |v: u32, t: &mut Tarjan, next_index: &mut u32, scc_stack: &mut Vec<u32>| {
+            t.index[v as usize] = *next_index;
+            t.low[v as usize] = *next_index;
+            *next_index += 1;
+            scc_stack.push(v);
+            t.on_stack[v as usize] = true;
+        };
+        visit(root, t, &mut next_index, &mut scc_stack);
+        call.push((root, g.off[root as usize]));
+        while let Some(&mut (v, ref mut pos)) = call.last_mut() {
+            let end = g.off[v as usize + 1];
+            let mut child = None;
+            while *pos < end {
+                let e = *pos;
+                *pos += 1;
+                let w = g.dst[e];
+                if !alive[e] || member[w as usize] != inside {
+                    continue;
+                }
+                if t.index[w as usize] == UNSEEN {
+                    child = Some(w);
+                    break;
+                }
+                if t.on_stack[w as usize] {
+                    t.low[v as usize] = t.low[v as usize].min(t.index[w as usize]);
+                }
+            }
+            if let Some(w) = child {
+                visit(w, t, &mut next_index, &mut scc_stack);
+                call.push((w, g.off[w as usize]));
+                continue;
+            }
+            call.pop();
+            if let Some(&(parent, _)) = call.last() {
+                t.low[parent as usize] = t.low[parent as usize].min(t.low[v as usize]);
+            }
+            if t.low[v as usize] == t.index[v as usize] {
+                let mut comp = Vec::new();
+                while let Some(w) = scc_stack.pop() {
+                    t.on_stack[w as usize] = false;
+                    comp.push(w);
+                    if w == v {
+                        break;
+                    }
+                }
+                if comp.len() > 1 {
+                    comp.sort_unstable();
+                    out.push(comp);
+                }
+            }
+        }
+    }
+    out
+}
+
+/// A closed walk in the component on which every decreased quantity is also increased: a cycle,
+/// extended by a detour through an increasing edge for each quantity that only decreases on it.
+fn livelock(g: &LabelledGraph, alive: &[bool], comp: &[u32], member: &[u32], stamp: u32) -> Livelock {
+    let usable = |e: usize| alive[e] && member[g.dst[e] as usize] == stamp;
+    let start = comp[0] as usize;
+    let first = g
+        .edges(start)
+        .find(|&e| usable(e))
+        .expect("a component with a cycle has an edge");
+    let mut walk: Vec<usize> = vec![first];
+    walk.extend(path(g, &usable, g.dst[first] as usize, start));
+    loop {
+        let dec = walk.iter().fold(0, |m, &e| m | g.label[e].dec);
+        let inc = walk.iter().fold(0, |m, &e| m | g.label[e].inc);
+        let missing = dec & !inc;
+        if missing == 0 {
+            break;
+        }
+        let q = missing & missing.wrapping_neg();
+        // The component has no quantity that only decreases, so some edge in it increases q.
+        let Some((u, e)) = comp
+            .iter()
+            .flat_map(|&u| g.edges(u as usize).map(move |e| (u as usize, e)))
+            .find(|&(_, e)| usable(e) && g.label[e].inc & q != 0)
+        else {
+            break;
+        };
+        walk.extend(path(g, &usable, start, u));
+        walk.push(e);
+        walk.extend(path(g, &usable, g.dst[e] as usize, start));
+    }
+    let mut states = vec![g.nodes[start]];
+    states.extend(walk.iter().map(|&e| g.nodes[g.dst[e] as usize]));
+    Livelock {
+        states,
+        labels: walk.iter().map(|&e| g.label[e]).collect(),
+        component_states: comp.len() as u64,
+    }
+}
+
+/// The edges of a shortest path from `from` to `to` over usable edges (empty when they are one node).
+fn path(g: &LabelledGraph, usable: &impl Fn(usize) -> bool, from: usize, to: usize) -> Vec<usize> {
+    if from == to {
+        return Vec::new();
+    }
+    let mut via: std::collections::BTreeMap<usize, usize> = std::collections::BTreeMap::new();
+    let mut queue = std::collections::VecDeque::from([from]);
+    while let Some(v) = queue.pop_front() {
+        for e in g.edges(v).filter(|&e| usable(e)) {
+            let w = g.dst[e] as usize;
+            if w == from || via.contains_key(&w) {
+                continue;
+            }
+            via.insert(w, e);
+            if w == to {
+                let mut edges = vec![e];
+                let mut at = v;
+                while at != from {
+                    let back = via[&at];
+                    edges.push(back);
+                    at = src_of(g, back);
+                }
+                edges.reverse();
+                return edges;
+            }
+            queue.push_back(w);
+        }
+    }
+    Vec::new()
+}
+
+/// The source node of edge `e` (a binary search over the row offsets).
+fn src_of(g: &LabelledGraph, e: usize) -> usize {
+    g.off.partition_point(|&o| o <= e) - 1
+}
+
+/// The termination check of a network over the states that can still avoid the goal (`unsolved`:
+/// in scope, not a goal, not strongly solved).
+pub fn check(model: &Model, ran: &Ran, space: &Bitset, unsolved: &Bitset, firing: &[u16]) -> Termination {
+    let Some(qi) = QuantityIndex::new(model) else {
+        return Termination::Unchecked(format!(
+            "the spec has more than {} numeric sensors and measures",
+            QuantityIndex::MAX
+        ));
+    };
+    let g = LabelledGraph::build(
+        model,
+        &qi,
+        unsolved,
+        |t| space.get(t),
+        |s| {
+            let b = firing[s as usize] as usize;
+            ran.behaviours.get(b).map(|b| b.action.idx())
+        },
+    );
+    sieve(&g)
+}
