@@ -8,7 +8,7 @@
 //! definition the verifier's certificate checker uses.
 
 use crate::bitset::Bitset;
-use crate::model::{ActionId, Model};
+use crate::model::{ActionId, Direction, Model, Quantity, Rule};
 use crate::ran::Ran;
 use crate::rng::Rng;
 use serde::Serialize;
@@ -28,7 +28,63 @@ pub trait Plant {
         let _ = action;
         false
     }
+    /// The continuous readings behind the abstract state, one per sensor of the model (any number
+    /// for a bool), if the plant knows them: the monitor checks `dec`/`inc`/`keep` claims against
+    /// them, and the livelock alarm looks for a repeated pose. Default: unknown.
+    fn readings(&self) -> Option<Vec<f64>> {
+        None
+    }
+    /// The value of the measure `name`, if the plant can count it. Default: unknown.
+    fn measure(&self, name: &str) -> Option<f64> {
+        let _ = name;
+        None
+    }
 }
+
+/// What a plant reports beside the abstract state: its sensors' readings and its measures.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Readings {
+    pub sensors: Vec<f64>,
+    pub measures: Vec<Option<f64>>,
+}
+
+impl Readings {
+    fn of(plant: &dyn Plant, model: &Model) -> Option<Readings> {
+        Some(Readings {
+            sensors: plant.readings()?,
+            measures: model.measures.iter().map(|m| plant.measure(m)).collect(),
+        })
+    }
+
+    /// The magnitude of a quantity, where it is known.
+    fn magnitude(&self, q: Quantity) -> Option<f64> {
+        match q {
+            Quantity::Sensor(s) => self.sensors.get(s.idx()).map(|v| v.abs()),
+            Quantity::Measure(m) => self.measures.get(m as usize).copied().flatten(),
+        }
+    }
+
+    /// Whether every reading and measure is within `tol` of the other's.
+    fn same(&self, other: &Readings, tol: f64) -> bool {
+        let close = |a: f64, b: f64| (a - b).abs() <= tol;
+        self.sensors.iter().zip(&other.sensors).all(|(a, b)| close(*a, *b))
+            && self.measures.iter().zip(&other.measures).all(|(a, b)| match (a, b) {
+                (Some(a), Some(b)) => close(*a, *b),
+                _ => a == b,
+            })
+    }
+}
+
+/// Tolerance of the magnitude checks: a `dec` must shrink the magnitude by more than this, a
+/// `keep` must leave it within it.
+pub const MAGNITUDE_TOLERANCE: f64 = 1e-6;
+
+/// The livelock alarm: a run ends as [`Outcome::Livelock`] when one (abstract state, behaviour)
+/// is entered again with every reading and measure within [`MAGNITUDE_TOLERANCE`] of an earlier
+/// entry this many times (the plant has come back to where it was and will do the same again).
+pub const LIVELOCK_REPEATS: u32 = 3;
+/// Earlier entries of each (state, behaviour) remembered for the comparison.
+const LIVELOCK_MEMORY: usize = 8;
 
 /// A source of exploration episodes: a plant placed in a start state that
 /// the plant itself draws (for the rover, a generated world and a pose), so
@@ -60,6 +116,13 @@ pub struct Monitor {
     pub unpredicted: Vec<Unpredicted>,
     /// Unpredicted transitions per action name.
     pub per_action: BTreeMap<String, u64>,
+    /// Predicted transitions whose predicting rules claim magnitudes the readings could check.
+    pub magnitude_checked: u64,
+    /// Of those, the transitions that no predicting rule's claims fit (every such rule has a
+    /// `dec`/`inc`/`keep` the readings contradict).
+    pub magnitude_contradictions: u64,
+    /// Contradicted claims per rule (`action: when ... then ...`).
+    pub magnitude_per_rule: BTreeMap<String, u64>,
 }
 
 impl Monitor {
@@ -76,6 +139,64 @@ impl Monitor {
             self.record(model, tick, action, from, to);
         }
         unpredicted
+    }
+
+    /// Checks the magnitude claims of the rules that predict `from -> to` under `action` against
+    /// the readings at the start and at the end of the action's run.
+    pub fn check_magnitudes(
+        &mut self,
+        model: &Model,
+        space: &Bitset,
+        action: ActionId,
+        (from, to): (u64, u64),
+        (start, end): (&Readings, &Readings),
+    ) {
+        let mut digits = Vec::new();
+        model.decode(from, &mut digits);
+        let mut succ = Vec::new();
+        let mut any_claim = false;
+        let mut failing: Vec<&Rule> = Vec::new();
+        for r in model.action(action).rules.iter().filter(|r| r.cond.eval(&digits)) {
+            succ.clear();
+            model.rule_successors(r, from, |t| space.get(t), &mut succ);
+            if !succ.contains(&to) {
+                continue;
+            }
+            let checkable: Vec<_> = r
+                .magnitudes
+                .iter()
+                .filter_map(|m| Some((m.dir, start.magnitude(m.quantity)?, end.magnitude(m.quantity)?)))
+                .collect();
+            if checkable.is_empty() {
+                // A predicting rule with nothing to check: the transition fits it.
+                return;
+            }
+            any_claim = true;
+            let holds = checkable.iter().all(|&(dir, a, b)| match dir {
+                Direction::Dec => b < a - MAGNITUDE_TOLERANCE,
+                Direction::Inc => b > a + MAGNITUDE_TOLERANCE,
+                Direction::Keep => (b - a).abs() <= MAGNITUDE_TOLERANCE,
+            });
+            if holds {
+                self.magnitude_checked += 1;
+                return;
+            }
+            failing.push(r);
+        }
+        if !any_claim {
+            return;
+        }
+        self.magnitude_checked += 1;
+        self.magnitude_contradictions += 1;
+        for r in failing {
+            let key = format!(
+                "{}: when {} then {}",
+                model.action(action).name,
+                model.formula_text(&r.cond),
+                model.rule_effects_text(r)
+            );
+            *self.magnitude_per_rule.entry(key).or_insert(0) += 1;
+        }
     }
 
     /// Records a stall of `action` in `state`: it ran without a change
@@ -109,6 +230,9 @@ pub enum Outcome {
     /// exists any more): the robot stopped.
     #[serde(rename = "gave_up")]
     GaveUp,
+    /// The livelock alarm: the plant came back to the same readings in the same state under the
+    /// same behaviour [`LIVELOCK_REPEATS`] times.
+    Livelock,
 }
 
 /// One tick of a run, for traces.
@@ -269,8 +393,12 @@ pub fn run_supervised(
         trace: Vec::new(),
     };
     let mut last_behaviour: Option<usize> = None;
-    // The running action, the state where it started, and the tick.
+    // The running action, the state where it started, and the tick; and the readings then.
     let mut started: Option<(u64, ActionId, u64)> = None;
+    let mut start_readings: Option<Readings> = None;
+    // The livelock alarm's memory: per (state, behaviour), the repeats seen and recent entries.
+    let mut entries: BTreeMap<(u64, usize), (u32, std::collections::VecDeque<Readings>)> = BTreeMap::new();
+    let mut last_entry: Option<(u64, usize)> = None;
     let mut tick = 0u64;
     while tick < max_ticks {
         let digits = plant.observe();
@@ -288,6 +416,12 @@ pub fn run_supervised(
             None => None,
         };
         if let Some((ev, stalled)) = event {
+            if !stalled {
+                if let (Some(a), Some(b)) = (&start_readings, Readings::of(&*plant, &model)) {
+                    run.monitor
+                        .check_magnitudes(&model, &space, ev.action, (ev.from, ev.to), (a, &b));
+                }
+            }
             started = if stalled {
                 Some((ev.from, ev.action, tick))
             } else {
@@ -328,6 +462,8 @@ pub fn run_supervised(
                         last_behaviour = None;
                     }
                     started = None;
+                    entries.clear();
+                    last_entry = None;
                     tick = after;
                     continue;
                 }
@@ -355,9 +491,28 @@ pub fn run_supervised(
             run.switches += 1;
         }
         last_behaviour = Some(b);
+        if last_entry != Some((state, b)) {
+            last_entry = Some((state, b));
+            if let Some(now) = Readings::of(&*plant, &model) {
+                let (repeats, seen) = entries.entry((state, b)).or_default();
+                if seen.iter().any(|r| r.same(&now, MAGNITUDE_TOLERANCE)) {
+                    *repeats += 1;
+                    if *repeats >= LIVELOCK_REPEATS {
+                        run.outcome = Outcome::Livelock;
+                        run.ticks = tick;
+                        return Supervised { run, model, ran };
+                    }
+                }
+                if seen.len() == LIVELOCK_MEMORY {
+                    seen.pop_front();
+                }
+                seen.push_back(now);
+            }
+        }
         let action = ran.behaviours[b].action;
         if !matches!(started, Some((_, a, _)) if a == action) {
             started = Some((state, action, tick));
+            start_readings = Readings::of(&*plant, &model);
         }
         plant.apply(action);
         tick += 1;
@@ -434,6 +589,7 @@ impl Plant for SpecPlant<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::{Formula, ValueSet};
     use crate::spec::{check_text, CheckOptions};
 
     fn rover() -> (Model, Ran) {
@@ -492,5 +648,82 @@ mod tests {
         assert_eq!(r.monitor.per_action.len(), 1, "only the broken action is flagged");
         model.decode(r.monitor.unpredicted[0].to, &mut digits);
         assert_eq!(digits[touch.idx()], 6);
+    }
+
+    /// A plant over `d: real >= 0` and `aligned: bool` whose drive knocks the rover off its
+    /// bearing and aligning restores it; `shrink` says whether a drive shortens the distance (real
+    /// progress) or leaves the pose where it was (a livelock).
+    struct Toggle {
+        dist: f64,
+        aligned: bool,
+        shrink: bool,
+    }
+
+    impl Plant for Toggle {
+        fn observe(&mut self) -> Vec<u32> {
+            vec![u32::from(self.dist > 0.0), u32::from(self.aligned)]
+        }
+        fn apply(&mut self, action: ActionId) {
+            if action.0 == 0 {
+                if self.shrink {
+                    self.dist = (self.dist - 1.0).max(0.0);
+                }
+                self.aligned = false;
+            } else {
+                self.aligned = true;
+            }
+        }
+        fn readings(&self) -> Option<Vec<f64>> {
+            Some(vec![self.dist, f64::from(u8::from(self.aligned))])
+        }
+    }
+
+    fn toggle_model() -> (Model, Ran) {
+        let text = "spec t\nsensor d: real >= 0\nsensor aligned: bool\ngoal d = 0\n\
+            action drive {\n  when aligned & d > 0 then d = 0\n  when aligned & d > 0 then !aligned, d > 0, dec d\n}\n\
+            action align {\n  when !aligned then aligned, keep d\n}\n";
+        let model = check_text("t.bnet", text, &CheckOptions::default()).model.unwrap();
+        let ran = Ran {
+            behaviours: vec![
+                crate::ran::Behaviour {
+                    name: "drive".into(),
+                    action: ActionId(0),
+                    until: Formula::Const(false),
+                    stimulus: Formula::In(model.sensor_by_name("aligned").unwrap(), ValueSet::single(2, 1)),
+                },
+                crate::ran::Behaviour {
+                    name: "align".into(),
+                    action: ActionId(1),
+                    until: Formula::Const(false),
+                    stimulus: Formula::Const(true),
+                },
+            ],
+            domain: None,
+        };
+        (model, ran)
+    }
+
+    #[test]
+    fn a_pose_that_comes_back_raises_the_livelock_alarm_and_progress_does_not() {
+        let (model, ran) = toggle_model();
+        let mut stuck = Toggle {
+            dist: 5.0,
+            aligned: true,
+            shrink: false,
+        };
+        let r = run(&model, &ran, &mut stuck, 10_000, false);
+        assert_eq!(r.outcome, Outcome::Livelock);
+        assert!(r.ticks < 20, "{}", r.ticks);
+        // The drive's `dec d` is contradicted by the readings every time.
+        assert!(r.monitor.magnitude_contradictions > 0);
+        let mut moving = Toggle {
+            dist: 5.0,
+            aligned: true,
+            shrink: true,
+        };
+        let r = run(&model, &ran, &mut moving, 10_000, false);
+        assert_eq!(r.outcome, Outcome::Success);
+        assert_eq!(r.monitor.magnitude_contradictions, 0);
+        assert!(r.monitor.magnitude_checked > 0);
     }
 }

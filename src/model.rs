@@ -398,6 +398,14 @@ pub struct EdgeLabel {
     pub inc: u64,
 }
 
+/// A rule's explicit magnitude labels: what it decreases, increases, and every quantity it names.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct RuleLabel {
+    pub dec: u64,
+    pub inc: u64,
+    pub explicit: u64,
+}
+
 /// The quantities a termination argument can use: the numeric sensors in declaration order, then the
 /// measures. At most [`QuantityIndex::MAX`], so that a label is two words.
 #[derive(Clone, Debug)]
@@ -457,6 +465,47 @@ impl QuantityIndex {
                 continue;
             }
             match s.domain.magnitude_order(from[i], to[i]) {
+                std::cmp::Ordering::Less => l.dec |= b,
+                std::cmp::Ordering::Greater => l.inc |= b,
+                std::cmp::Ordering::Equal => {}
+            }
+        }
+        l
+    }
+
+    /// The part of a rule's labels that its magnitude effects fix, computed once per rule for
+    /// [`QuantityIndex::label_states`].
+    pub fn rule_label(&self, rule: &Rule) -> RuleLabel {
+        let bit = |p: usize| 1u64.checked_shl(p as u32).unwrap_or(0);
+        let mut l = RuleLabel::default();
+        for m in &rule.magnitudes {
+            let b = bit(self.pos(m.quantity));
+            l.explicit |= b;
+            match m.dir {
+                Direction::Dec => l.dec |= b,
+                Direction::Inc => l.inc |= b,
+                Direction::Keep => {}
+            }
+        }
+        l
+    }
+
+    /// [`QuantityIndex::label`] from the two states' indices: only the numeric sensors' digits are
+    /// read (the verifier labels millions of edges; the certificate checker uses `label`).
+    pub fn label_states(&self, model: &Model, rule: &RuleLabel, from: u64, to: u64) -> EdgeLabel {
+        let mut l = EdgeLabel {
+            dec: rule.dec,
+            inc: rule.inc,
+        };
+        for (i, p) in self.sensor_pos.iter().enumerate() {
+            let Some(p) = p else { continue };
+            let b = 1u64 << p;
+            if rule.explicit & b != 0 {
+                continue;
+            }
+            let (stride, size) = (model.strides[i], model.sensors[i].domain.size());
+            let (a, z) = ((from / stride % size) as u32, (to / stride % size) as u32);
+            match model.sensors[i].domain.magnitude_order(a, z) {
                 std::cmp::Ordering::Less => l.dec |= b,
                 std::cmp::Ordering::Greater => l.inc |= b,
                 std::cmp::Ordering::Equal => {}

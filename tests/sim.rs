@@ -240,6 +240,19 @@ fn no_alarm_over_1000_fault_free_runs() {
         .filter(|(r, _)| r.summary.outcome == ranc::exec::Outcome::Success)
         .count();
     assert!(ok >= 980, "{ok}");
+    // The spec's progress claims hold in the simulator, and nothing livelocks.
+    let livelocks = runs
+        .iter()
+        .filter(|(r, _)| r.summary.outcome == ranc::exec::Outcome::Livelock)
+        .count();
+    assert_eq!(livelocks, 0);
+    let checked: u64 = runs.iter().map(|(r, _)| r.summary.magnitude_checked).sum();
+    let contradicted: Vec<_> = runs
+        .iter()
+        .flat_map(|(r, _)| r.summary.magnitude_per_rule.iter())
+        .collect();
+    assert!(checked > 10_000, "{checked}");
+    assert!(contradicted.is_empty(), "{contradicted:#?}");
 }
 
 /// Driving at half speed changes no abstract transition: no alarm.

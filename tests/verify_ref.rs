@@ -156,7 +156,7 @@ fn the_hand_written_rover_network_is_terminating_and_agrees_with_the_reference()
         .lines()
         .filter(|l| !l.starts_with("measure "))
         .map(|l| {
-            l.replace(", dec unknown_rocks", "")
+            l.replace(", dec map_lessons_left", "")
                 .replace(", dec contact_overlap", "")
                 .replace(", inc contact_overlap", "")
         })

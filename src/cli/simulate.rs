@@ -164,6 +164,19 @@ pub fn run(args: &SimArgs) -> u8 {
     u8::from(r.summary.outcome != Outcome::Success)
 }
 
+/// The magnitude claims the readings checked and contradicted, with the rules most often wrong.
+fn print_magnitudes(checked: u64, contradicted: u64, per_rule: &std::collections::BTreeMap<String, u64>) {
+    if checked == 0 {
+        return;
+    }
+    println!("magnitude claims (dec/inc/keep) checked against the readings: {checked} transitions, {contradicted} contradicted");
+    let mut worst: Vec<(&String, &u64)> = per_rule.iter().collect();
+    worst.sort_by(|a, b| b.1.cmp(a.1).then(a.0.cmp(b.0)));
+    for (rule, k) in worst.into_iter().take(5) {
+        println!("  {k} x {}", ranc::text::shorten(rule, 160));
+    }
+}
+
 fn print_run(model: &Model, r: &sim::SimRun, adaptations: &[ranc::adapt::Adaptation], args: &SimArgs) {
     let s = &r.summary;
     if args.json {
@@ -180,6 +193,7 @@ fn print_run(model: &Model, r: &sim::SimRun, adaptations: &[ranc::adapt::Adaptat
         "outcome: {:?}; ticks: {}; distance: {:.1} m; collisions: {}; re-plans: {}; behaviour switches: {}; unpredicted transitions: {}",
         s.outcome, s.ticks, s.distance, s.collisions, s.replans, s.switches, s.unpredicted
     );
+    print_magnitudes(s.magnitude_checked, s.magnitude_contradictions, &s.magnitude_per_rule);
     for u in r.run.monitor.unpredicted.iter().take(5) {
         println!(
             "  unpredicted at tick {}: {} from {} to {}",
@@ -266,9 +280,10 @@ fn simulate_many(model: &Model, ran: &Ran, seed: u64, n: u64, args: &SimArgs) ->
         return u8::from(b.successes == 0);
     }
     println!(
-        "runs: {}; successes: {} ({:.1}%); timeouts: {}; stuck: {}; ticks (successful runs): mean {:.0}, median {}; collisions per run: {:.2}; unpredicted transitions: {}",
-        b.runs, b.successes, b.success_rate * 100.0, b.timeouts, b.stuck, b.mean_ticks, b.median_ticks, b.collisions_per_run, b.unpredicted
+        "runs: {}; successes: {} ({:.1}%); timeouts: {}; stuck: {}; livelocks: {}; ticks (successful runs): mean {:.0}, median {}; collisions per run: {:.2}; unpredicted transitions: {}",
+        b.runs, b.successes, b.success_rate * 100.0, b.timeouts, b.stuck, b.livelocks, b.mean_ticks, b.median_ticks, b.collisions_per_run, b.unpredicted
     );
+    print_magnitudes(b.magnitude_checked, b.magnitude_contradictions, &b.magnitude_per_rule);
     if args.adapt || b.gave_up > 0 {
         println!(
             "adaptations: {} in {} runs; gave up (no network any more): {}",

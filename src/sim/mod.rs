@@ -62,6 +62,11 @@ pub struct Summary {
     pub adaptations: u64,
     /// Why the rover stopped, when the supervisor stopped it.
     pub gave_up: Option<String>,
+    /// Transitions whose magnitude claims the readings could check, and of them those no
+    /// predicting rule's claims fit; per rule.
+    pub magnitude_checked: u64,
+    pub magnitude_contradictions: u64,
+    pub magnitude_per_rule: BTreeMap<String, u64>,
 }
 
 pub struct SimRun {
@@ -125,6 +130,9 @@ pub fn simulate_with(
         unpredicted_by_action: run.monitor.per_action.clone(),
         adaptations: run.interventions.len() as u64,
         gave_up: run.stopped.clone(),
+        magnitude_checked: run.monitor.magnitude_checked,
+        magnitude_contradictions: run.monitor.magnitude_contradictions,
+        magnitude_per_rule: run.monitor.magnitude_per_rule.clone(),
         first_unpredicted: run.monitor.unpredicted.first().map(|u| {
             format!(
                 "{}: {} -> {}",
@@ -145,6 +153,11 @@ pub struct Batch {
     pub success_rate: f64,
     pub timeouts: u64,
     pub stuck: u64,
+    /// Runs ended by the livelock alarm.
+    pub livelocks: u64,
+    pub magnitude_checked: u64,
+    pub magnitude_contradictions: u64,
+    pub magnitude_per_rule: BTreeMap<String, u64>,
     /// Ticks of the successful runs: mean and median.
     pub mean_ticks: f64,
     pub median_ticks: u64,
@@ -181,9 +194,13 @@ impl Batch {
             ticks.iter().sum::<u64>() as f64 / ticks.len() as f64
         };
         let mut unpredicted_by_action = BTreeMap::new();
+        let mut magnitude_per_rule = BTreeMap::new();
         for r in results {
             for (a, k) in &r.unpredicted_by_action {
                 *unpredicted_by_action.entry(a.clone()).or_insert(0) += k;
+            }
+            for (a, k) in &r.magnitude_per_rule {
+                *magnitude_per_rule.entry(a.clone()).or_insert(0) += k;
             }
         }
         Batch {
@@ -192,6 +209,10 @@ impl Batch {
             success_rate: successes as f64 / n.max(1) as f64,
             timeouts: count(Outcome::Timeout),
             stuck: count(Outcome::Stuck),
+            livelocks: count(Outcome::Livelock),
+            magnitude_checked: results.iter().map(|r| r.magnitude_checked).sum(),
+            magnitude_contradictions: results.iter().map(|r| r.magnitude_contradictions).sum(),
+            magnitude_per_rule,
             mean_ticks,
             median_ticks: ticks.get(ticks.len() / 2).copied().unwrap_or(0),
             collisions_per_run: results.iter().map(|r| r.collisions).sum::<u64>() as f64 / n.max(1) as f64,

@@ -510,9 +510,82 @@ impl RoverPlant<'_> {
     }
 }
 
+/// Clearance the planner adds around a known rock touched again, and the most it adds (m).
+pub const EXTRA_CLEARANCE_STEP: f64 = 0.2;
+pub const MAX_EXTRA_CLEARANCE: f64 = 1.0;
+
+impl RoverPlant<'_> {
+    /// The length of the planned path still to drive to the target: to the next waypoint, then
+    /// along the rest (the straight line when there is no path).
+    fn path_left(&self) -> f64 {
+        let mut at = self.pos;
+        let mut len = 0.0;
+        for &w in &self.path {
+            len += (w - at).norm();
+            at = w;
+        }
+        len + (self.target() - at).norm()
+    }
+
+    /// The measure `map_lessons_left`: what writing contacts to the map can still teach, one per
+    /// rock not on the map and one per clearance step a known rock can still earn.
+    pub fn map_lessons_left(&self) -> f64 {
+        let steps = (MAX_EXTRA_CLEARANCE / EXTRA_CLEARANCE_STEP).round();
+        self.known
+            .iter()
+            .zip(&self.extra)
+            .map(|(&k, &e)| {
+                let widenings = (e / EXTRA_CLEARANCE_STEP).round();
+                f64::from(u8::from(!k)) + (steps - widenings).max(0.0)
+            })
+            .sum()
+    }
+
+    /// The continuous readings behind [`RoverPlant::observe_pure`], in the same sensor order:
+    /// bearings in radians (+ to the right) toward what the rover aims at; the distance to the
+    /// current target as the planned path still to drive (what driving at the next waypoint
+    /// shortens), the other distance as the crow flies; in metres.
+    pub fn readings_pure(&self) -> Vec<f64> {
+        let straight = |p: Point2<f64>| (self.pos - p).norm();
+        let (goal_dist, obj_dist) = if self.carrying {
+            (self.path_left(), 0.0)
+        } else {
+            (straight(self.world.goal), self.path_left())
+        };
+        let (gh, oh) = if self.carrying {
+            (bearing_right(self.pos, self.heading, self.aim()), 0.0)
+        } else {
+            (
+                bearing_right(self.pos, self.heading, self.world.goal),
+                bearing_right(self.pos, self.heading, self.aim()),
+            )
+        };
+        let values = [
+            gh,
+            goal_dist,
+            oh,
+            obj_dist,
+            f64::from(self.touch()),
+            f64::from(u8::from(self.carrying)),
+            f64::from(u8::from(self.path_valid)),
+            f64::from(u8::from(self.map_updated)),
+        ];
+        self.sensors.iter().map(|&k| values[k]).collect()
+    }
+}
+
 impl Plant for RoverPlant<'_> {
     fn observe(&mut self) -> Vec<u32> {
         self.observe_pure()
+    }
+
+    fn readings(&self) -> Option<Vec<f64>> {
+        Some(self.readings_pure())
+    }
+
+    /// `map_lessons_left` ([`RoverPlant::map_lessons_left`]); other measures are unknown here.
+    fn measure(&self, name: &str) -> Option<f64> {
+        (name == "map_lessons_left").then(|| self.map_lessons_left())
     }
 
     fn is_instant(&self, action: ActionId) -> bool {
@@ -581,10 +654,11 @@ impl Plant for RoverPlant<'_> {
             }
             Act::WriteObstacle => {
                 if let Some(r) = self.unwritten.take() {
-                    if self.known[r] {
+                    if self.known[r] && self.extra[r] < MAX_EXTRA_CLEARANCE - 1e-9 {
                         // Touched although on the map: keep further away
-                        // from it next time.
-                        self.extra[r] += 0.2;
+                        // from it next time (up to a limit, so that what the
+                        // map can still learn is finite: the spec's measure).
+                        self.extra[r] += EXTRA_CLEARANCE_STEP;
                     }
                     self.known[r] = true;
                 }

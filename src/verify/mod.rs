@@ -372,6 +372,10 @@ pub fn verify(model: &Model, ran: &Ran, opts: &VerifyOptions) -> Result<Report, 
                     report.termination_unchecked = Some(why);
                     report.counterexamples = vec![cycle_counterexample(&graph, &strong_rank, &goal, &scope, &firing)];
                 }
+                sieve::Termination::NoQuantities => {
+                    report.verdict = Verdict::Fair;
+                    report.counterexamples = vec![cycle_counterexample(&graph, &strong_rank, &goal, &scope, &firing)];
+                }
             }
             clock.lap("termination")?;
         } else {

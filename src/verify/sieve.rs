@@ -9,8 +9,9 @@
 //! quantity is also increased is the counterexample: it can be followed forever.
 
 use crate::bitset::Bitset;
-use crate::model::{EdgeLabel, Model, QuantityIndex, RuleKernel};
+use crate::model::{EdgeLabel, Model, QuantityIndex, RuleKernel, RuleLabel};
 use crate::ran::Ran;
+use rayon::prelude::*;
 
 /// One SIEVE step: in the component `states` (valuations), no edge increases any quantity of the
 /// mask `quantities`, and the edges that decrease one of them were removed.
@@ -37,6 +38,8 @@ pub enum Termination {
     Livelock(Livelock),
     /// Not checked, and why (the verdict stays `fair`).
     Unchecked(String),
+    /// The spec has no numeric sensor and no measure: every cycle of the loop runs forever.
+    NoQuantities,
 }
 
 /// The labelled closed loop restricted to a set of states, in compressed rows over local indices.
@@ -45,7 +48,9 @@ pub struct LabelledGraph {
     pub nodes: Vec<u64>,
     off: Vec<usize>,
     dst: Vec<u32>,
-    label: Vec<EdgeLabel>,
+    /// Per edge, its label's index in `labels`: the distinct labels are few, the edges many.
+    label: Vec<u32>,
+    labels: Vec<EdgeLabel>,
 }
 
 impl LabelledGraph {
@@ -56,52 +61,105 @@ impl LabelledGraph {
         model: &Model,
         qi: &QuantityIndex,
         within: &Bitset,
-        in_space: impl Fn(u64) -> bool + Copy,
-        firing: impl Fn(u64) -> Option<usize>,
+        in_space: impl Fn(u64) -> bool + Copy + Sync,
+        firing: impl Fn(u64) -> Option<usize> + Sync,
     ) -> LabelledGraph {
         let nodes: Vec<u64> = within.ones().collect();
-        let local = |t: u64| nodes.binary_search(&t).ok();
-        let kernels: Vec<Vec<RuleKernel>> = model
+        // A dense index from valuation to node: one look-up per successor.
+        let mut local = vec![u32::MAX; model.n_valuations as usize];
+        for (i, &s) in nodes.iter().enumerate() {
+            local[s as usize] = i as u32;
+        }
+        // Per rule: where it applies (a bitset, so no state is decoded), its kernel and its label.
+        let kernels: Vec<Vec<(Bitset, RuleKernel, RuleLabel)>> = model
             .actions
             .iter()
-            .map(|a| a.rules.iter().map(|r| RuleKernel::new(model, r)).collect())
+            .map(|a| {
+                a.rules
+                    .iter()
+                    .map(|r| (model.eval_set(&r.cond), RuleKernel::new(model, r), qi.rule_label(r)))
+                    .collect()
+            })
+            .collect();
+        const CHUNK: usize = 1 << 12;
+        // Rows in parallel, by chunks of nodes, concatenated in node order (deterministic).
+        type Chunk = (Vec<usize>, Vec<u32>, Vec<u32>, Vec<EdgeLabel>);
+        let chunks: Vec<Chunk> = nodes
+            .par_chunks(CHUNK)
+            .map(|part| {
+                let (mut lens, mut dst, mut label) = (Vec::with_capacity(part.len()), Vec::new(), Vec::new());
+                let mut table: Vec<EdgeLabel> = Vec::new();
+                let mut index: std::collections::BTreeMap<EdgeLabel, u32> = Default::default();
+                let mut scratch = Vec::new();
+                let mut row: Vec<(u32, EdgeLabel)> = Vec::new();
+                for &s in part {
+                    row.clear();
+                    if let Some(a) = firing(s) {
+                        for (cond, k, rl) in &kernels[a] {
+                            if !cond.get(s) {
+                                continue;
+                            }
+                            k.successors(s, in_space, &mut scratch, &mut |t| {
+                                let j = local[t as usize];
+                                if j != u32::MAX {
+                                    row.push((j, qi.label_states(model, rl, s, t)));
+                                }
+                            });
+                        }
+                    }
+                    row.sort_unstable();
+                    row.dedup();
+                    lens.push(row.len());
+                    for &(j, l) in &row {
+                        dst.push(j);
+                        let k = *index.entry(l).or_insert_with(|| {
+                            table.push(l);
+                            (table.len() - 1) as u32
+                        });
+                        label.push(k);
+                    }
+                }
+                (lens, dst, label, table)
+            })
             .collect();
         let mut off = Vec::with_capacity(nodes.len() + 1);
         off.push(0);
-        let mut dst = Vec::new();
-        let mut label = Vec::new();
-        let (mut from, mut to) = (Vec::new(), Vec::new());
-        let mut scratch = Vec::new();
-        let mut row: Vec<(u32, EdgeLabel)> = Vec::new();
-        for &s in &nodes {
-            row.clear();
-            if let Some(a) = firing(s) {
-                model.decode(s, &mut from);
-                for (r, k) in model.actions[a].rules.iter().zip(&kernels[a]) {
-                    if !r.cond.eval(&from) {
-                        continue;
-                    }
-                    k.successors(s, in_space, &mut scratch, &mut |t| {
-                        if let Some(j) = local(t) {
-                            model.decode(t, &mut to);
-                            row.push((j as u32, qi.label(model, r, &from, &to)));
-                        }
-                    });
-                }
+        let n_edges: usize = chunks.iter().map(|c| c.1.len()).sum();
+        let (mut dst, mut label) = (Vec::with_capacity(n_edges), Vec::with_capacity(n_edges));
+        let mut labels: Vec<EdgeLabel> = Vec::new();
+        let mut index: std::collections::BTreeMap<EdgeLabel, u32> = Default::default();
+        for (lens, d, l, table) in chunks {
+            for len in lens {
+                off.push(off.last().copied().unwrap_or(0) + len);
             }
-            row.sort_unstable();
-            row.dedup();
-            for &(j, l) in &row {
-                dst.push(j);
-                label.push(l);
-            }
-            off.push(dst.len());
+            dst.extend_from_slice(&d);
+            drop(d);
+            let remap: Vec<u32> = table
+                .iter()
+                .map(|t| {
+                    *index.entry(*t).or_insert_with(|| {
+                        labels.push(*t);
+                        (labels.len() - 1) as u32
+                    })
+                })
+                .collect();
+            label.extend(l.into_iter().map(|k| remap[k as usize]));
         }
-        LabelledGraph { nodes, off, dst, label }
+        LabelledGraph {
+            nodes,
+            off,
+            dst,
+            label,
+            labels,
+        }
     }
 
     fn edges(&self, v: usize) -> std::ops::Range<usize> {
         self.off[v]..self.off[v + 1]
+    }
+
+    fn lab(&self, e: usize) -> EdgeLabel {
+        self.labels[self.label[e] as usize]
     }
 
     pub fn n_edges(&self) -> usize {
@@ -133,8 +191,8 @@ pub fn sieve(g: &LabelledGraph) -> Termination {
         let (mut dec, mut inc) = (0u64, 0u64);
         for &v in &comp {
             for e in g.edges(v as usize).filter(|&e| alive[e] && internal(e)) {
-                dec |= g.label[e].dec;
-                inc |= g.label[e].inc;
+                dec |= g.lab(e).dec;
+                inc |= g.lab(e).inc;
             }
         }
         let cand = dec & !inc;
@@ -143,7 +201,7 @@ pub fn sieve(g: &LabelledGraph) -> Termination {
         }
         for &v in &comp {
             for e in g.edges(v as usize) {
-                if alive[e] && internal(e) && g.label[e].dec & cand != 0 {
+                if alive[e] && internal(e) && g.lab(e).dec & cand != 0 {
                     alive[e] = false;
                 }
             }
@@ -261,8 +319,8 @@ fn livelock(g: &LabelledGraph, alive: &[bool], comp: &[u32], member: &[u32], sta
     let mut walk: Vec<usize> = vec![first];
     walk.extend(path(g, &usable, g.dst[first] as usize, start));
     loop {
-        let dec = walk.iter().fold(0, |m, &e| m | g.label[e].dec);
-        let inc = walk.iter().fold(0, |m, &e| m | g.label[e].inc);
+        let dec = walk.iter().fold(0, |m, &e| m | g.lab(e).dec);
+        let inc = walk.iter().fold(0, |m, &e| m | g.lab(e).inc);
         let missing = dec & !inc;
         if missing == 0 {
             break;
@@ -272,7 +330,7 @@ fn livelock(g: &LabelledGraph, alive: &[bool], comp: &[u32], member: &[u32], sta
         let Some((u, e)) = comp
             .iter()
             .flat_map(|&u| g.edges(u as usize).map(move |e| (u as usize, e)))
-            .find(|&(_, e)| usable(e) && g.label[e].inc & q != 0)
+            .find(|&(_, e)| usable(e) && g.lab(e).inc & q != 0)
         else {
             break;
         };
@@ -284,7 +342,7 @@ fn livelock(g: &LabelledGraph, alive: &[bool], comp: &[u32], member: &[u32], sta
     states.extend(walk.iter().map(|&e| g.nodes[g.dst[e] as usize]));
     Livelock {
         states,
-        labels: walk.iter().map(|&e| g.label[e]).collect(),
+        labels: walk.iter().map(|&e| g.lab(e)).collect(),
         component_states: comp.len() as u64,
     }
 }
@@ -334,6 +392,10 @@ pub fn check(model: &Model, ran: &Ran, space: &Bitset, unsolved: &Bitset, firing
             QuantityIndex::MAX
         ));
     };
+    // With nothing to decrease, no cycle can be broken: the caller's cycle is the counterexample.
+    if qi.quantities.is_empty() {
+        return Termination::NoQuantities;
+    }
     let g = LabelledGraph::build(
         model,
         &qi,
