@@ -21,13 +21,17 @@ use ranc::verify::Verdict;
 const MAX_LEN: usize = 3;
 
 fn small_model(seed: u64) -> Option<Model> {
+    small_model_with(seed, false)
+}
+
+fn small_model_with(seed: u64, magnitudes: bool) -> Option<Model> {
     let text = random_spec(
         seed,
         RandomSize {
             max_sensors: 3,
             max_actions: 3,
             max_rules: 2,
-            magnitudes: false,
+            magnitudes,
         },
     );
     check_text("r.bnet", &text, &CheckOptions::default()).model
@@ -75,6 +79,28 @@ fn better(a: &Obj, b: &Obj) -> bool {
 /// Every list of distinct candidates up to MAX_LEN whose decisions respect
 /// the space (each behaviour decides only where it can progress).
 fn brute_force(model: &Model, cands: &[Candidate]) -> Option<(Obj, Vec<usize>)> {
+    brute_force_by(model, cands, |v| match v {
+        Verdict::Strong => Some(0),
+        Verdict::Terminating | Verdict::Fair => Some(1),
+        _ => None,
+    })
+}
+
+/// [`brute_force`] with the class order of the termination issue: strong, terminating, fair.
+fn brute_force_three(model: &Model, cands: &[Candidate]) -> Option<(Obj, Vec<usize>)> {
+    brute_force_by(model, cands, |v| match v {
+        Verdict::Strong => Some(0),
+        Verdict::Terminating => Some(1),
+        Verdict::Fair => Some(2),
+        _ => None,
+    })
+}
+
+fn brute_force_by(
+    model: &Model,
+    cands: &[Candidate],
+    class_of: impl Fn(Verdict) -> Option<u8>,
+) -> Option<(Obj, Vec<usize>)> {
     let mut best: Option<(Obj, Vec<usize>)> = None;
     let mut lists: Vec<Vec<usize>> = vec![vec![]];
     for _ in 0..MAX_LEN {
@@ -101,11 +127,7 @@ fn brute_force(model: &Model, cands: &[Candidate]) -> Option<(Obj, Vec<usize>)> 
     for l in lists {
         let ran = ran_of(model, cands, &l);
         let e = evaluate(model, &ran);
-        let class = match e.verdict {
-            Verdict::Strong => 0,
-            Verdict::Fair => 1,
-            _ => continue,
-        };
+        let Some(class) = class_of(e.verdict) else { continue };
         if !e.decided_by.iter().all(|&(s, b)| cands[l[b]].progress.get(s)) {
             continue;
         }
@@ -178,6 +200,34 @@ proptest! {
             }
             Err(Failure::NoPolicy { .. }) => prop_assert!(false, "brute force found a network, so a policy exists"),
             Err(_) => prop_assert!(false, "unexpected failure"),
+        }
+    }
+
+    /// With magnitudes and measures: the compiler's verdict is the best class (strong >
+    /// terminating > fair) any network of the space reaches, and a terminating network replacing
+    /// a fair one has the fewest expected steps among the terminating networks.
+    #[test]
+    fn compile_prefers_the_best_class_like_brute_force(seed in any::<u64>()) {
+        let model = small_model_with(seed, true);
+        prop_assume!(model.is_some(), "the generator gave no spec");
+        let model = model.unwrap();
+        let (_, _, cands) = setup(&model);
+        prop_assume!(cands.len() <= 14, "too many candidates for brute force");
+        let brute = brute_force_three(&model, &cands);
+        prop_assume!(brute.is_some(), "no network of the space passes");
+        let brute = brute.unwrap();
+        let Ok(c) = compile(&model, &opts()) else {
+            prop_assert!(false, "brute force found {:?}, the compiler nothing", brute);
+            unreachable!()
+        };
+        let class = match c.report.verdict {
+            Verdict::Strong => 0,
+            Verdict::Terminating => 1,
+            _ => 2,
+        };
+        prop_assert_eq!(class, brute.0.0, "class: {:?} vs brute force {:?}", c.report.verdict, brute);
+        if let Optimality::Terminating { proven: true, .. } = c.optimality {
+            prop_assert!((c.steps - brute.0.1).abs() < 1e-6, "steps {} vs {}", c.steps, brute.0.1);
         }
     }
 

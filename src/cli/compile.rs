@@ -135,6 +135,7 @@ pub fn run(args: &CompileArgs) -> u8 {
             "behaviours": c.n_behaviours,
             "literals": c.n_literals,
             "verdict": c.report.verdict,
+            "termination_note": c.termination_note,
             "network": file,
             "stats": c.stats,
         });
@@ -159,7 +160,9 @@ pub fn run(args: &CompileArgs) -> u8 {
             "error: --require {needed}, and the best network found is {} (nothing written)",
             verdict.as_str()
         );
-        eprintln!("  note: the search optimises the fair class's expected steps and verifies the result; it does not yet search further for a terminating network when the fair optimum is not one");
+        if let Some(n) = &c.termination_note {
+            eprintln!("  note: {n}");
+        }
         return EXIT_FAIL;
     }
     let ran_text = serde_json::to_string_pretty(&file).expect("RAN serializes") + "\n";
@@ -230,6 +233,15 @@ fn print_network(model: &Model, c: &Compiled, stats: bool) {
                 None => String::new(),
             }
         ),
+        Optimality::Terminating { proven, reason, fair_steps } => println!(
+            "the fair class's best network ({fair_steps:.3} expected steps summed over all states) relies on fairness; this is the {} terminating network: {:.3} expected steps{}",
+            if *proven { "best" } else { "best found (NOT PROVEN)" },
+            c.steps,
+            match reason {
+                Some(r) => format!(" (the search stopped by the {r})"),
+                None => String::new(),
+            }
+        ),
         Optimality::Unproven { lower_bound, reason } => println!(
             "NOT PROVEN OPTIMAL: stopped by the {reason}; best found has {} behaviours, at least {lower_bound} are needed (gap {})",
             c.n_behaviours,
@@ -238,6 +250,9 @@ fn print_network(model: &Model, c: &Compiled, stats: bool) {
     }
     if let Some(n) = &c.strong_note {
         println!("{n}");
+    }
+    if let Some(n) = &c.termination_note {
+        println!("no terminating network: {n}");
     }
     if let Some(vi) = c.stats.value_iteration.filter(|vi| !vi.converged()) {
         println!(

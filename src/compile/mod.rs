@@ -40,6 +40,9 @@ pub struct CompileOptions {
     /// When some states have no policy: compile for the others, and mark
     /// the network's domain (`--partial`). Default off.
     pub partial: bool,
+    /// When the fair class's best network is not `terminating`, search the fair class again for
+    /// the best network that is (every complete network of that search is verified). Default on.
+    pub search_terminating: bool,
     /// Stop (with the memory limit) when the action graph and the candidates together would hold
     /// more than this many bytes. Default [`crate::verify::DEFAULT_MAX_MEMORY`] (8 GiB); range 1 up.
     pub max_memory: u64,
@@ -52,13 +55,14 @@ impl Default for CompileOptions {
             max_pool: 16,
             search: SearchOptions::default(),
             partial: false,
+            search_terminating: true,
             max_memory: crate::verify::DEFAULT_MAX_MEMORY,
         }
     }
 }
 
 /// Whether the optimum was proven.
-#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 #[serde(tag = "status", rename_all = "snake_case")]
 pub enum Optimality {
     /// No network of the search space is better.
@@ -75,6 +79,15 @@ pub enum Optimality {
     /// and can get closer to it) costing at most `slack` expected steps
     /// more than the optimal decision (`None`: any correct decision).
     Relaxed { slack: Option<u32>, proven: bool },
+    /// The fair class's best network relies on fairness (it is not `terminating`): this is the
+    /// network with the fewest expected steps among the terminating ones whose decisions respect
+    /// progress (proven, or the best found before `reason` stopped the search).
+    Terminating {
+        proven: bool,
+        reason: Option<search::SearchStop>,
+        /// The expected steps of the fair network it replaces.
+        fair_steps: f64,
+    },
 }
 
 /// The slacks tried, in order, when no network realises an optimal policy.
@@ -126,6 +139,8 @@ pub struct Compiled {
     pub stats: Stats,
     /// Why the strong class was not used, when the network is fair.
     pub strong_note: Option<String>,
+    /// Why no terminating network replaced a fair one that relies on fairness, when none did.
+    pub termination_note: Option<String>,
 }
 
 #[derive(Clone, Debug, Default, serde::Serialize)]
@@ -380,8 +395,44 @@ pub fn compile(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failure
         };
         let mut ran = to_ran(model, &p.cands, &list);
         ran.domain = domain.clone();
-        let report = verify::verify(model, &ran, &VerifyOptions::default()).map_err(Failure::Verify)?;
+        let mut report = verify::verify(model, &ran, &VerifyOptions::default()).map_err(Failure::Verify)?;
         lap(&mut stats, "verify");
+        // Class order strong > terminating > fair: a fair network that relies on fairness gives way
+        // to the best terminating one, if the space has one.
+        let (mut list, mut optimality, mut termination_note) = (list, optimality, None);
+        let relies_on_fairness = report.verdict == verify::Verdict::Fair && report.termination_unchecked.is_none();
+        let has_quantities = crate::model::QuantityIndex::new(model).is_some_and(|q| !q.quantities.is_empty());
+        if opt.class == Class::Fair && relies_on_fairness {
+            if !opts.search_terminating {
+                termination_note = Some("the search for a terminating network is off".to_string());
+            } else if !has_quantities {
+                termination_note =
+                    Some("the spec has no numeric sensor and no measure, so no network of it terminates".to_string());
+            } else {
+                let fair_steps = policy::evaluate(
+                    &p.graph,
+                    opt.class,
+                    &actions_of(&p.cands, &list, &p.live),
+                    &p.live,
+                    &p.goal,
+                )
+                .unwrap_or(f64::INFINITY);
+                match terminating_search(&p, opt, &domain, &mut stats, &mut lap) {
+                    Ok((better, proven, reason)) => {
+                        list = better;
+                        ran = to_ran(model, &p.cands, &list);
+                        ran.domain = domain.clone();
+                        report = verify::verify(model, &ran, &VerifyOptions::default()).map_err(Failure::Verify)?;
+                        optimality = Optimality::Terminating {
+                            proven,
+                            reason,
+                            fair_steps,
+                        };
+                    }
+                    Err(note) => termination_note = Some(note),
+                }
+            }
+        }
         let (n_behaviours, n_literals) = search::cost(&p.cands, &list);
         let optimal_steps = match opt.class {
             Class::Strong => p.solvable.ones().map(|s| f64::from(opt.value[s as usize])).sum(),
@@ -407,9 +458,68 @@ pub fn compile(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failure
             report,
             stats,
             strong_note,
+            termination_note,
         });
     }
     Err(last_failure.unwrap_or(Failure::Unsupported("no class to compile".into())))
+}
+
+/// The best terminating network of the fair class: the second phase's search (decisions that
+/// respect progress, bounded by the Bellman optimum), with every complete network verified and
+/// kept only when it is `terminating` or `strong`. The list, whether the search finished, and the
+/// limit that stopped it; or, when none is found, why.
+fn terminating_search(
+    p: &Problem<'_>,
+    opt: &Optimum,
+    domain: &Option<crate::model::Formula>,
+    stats: &mut Stats,
+    lap: &mut dyn FnMut(&mut Stats, &str),
+) -> Result<(Vec<usize>, bool, Option<search::SearchStop>), String> {
+    let progress: Vec<Bitset> = p
+        .cands
+        .iter()
+        .map(|c| {
+            let mut pr = c.active.clone();
+            pr.and_with(&c.progress);
+            pr
+        })
+        .collect();
+    let (qa, v) = policy::lookahead(&p.graph, opt);
+    let evaluate = |list: &[usize]| {
+        let steps = policy::evaluate(
+            &p.graph,
+            Class::Fair,
+            &actions_of(&p.cands, list, &p.live),
+            &p.live,
+            &p.goal,
+        )?;
+        let mut ran = to_ran(p.model, &p.cands, list);
+        ran.domain = domain.clone();
+        let report = verify::verify(p.model, &ran, &VerifyOptions::default()).ok()?;
+        matches!(report.verdict, verify::Verdict::Terminating | verify::Verdict::Strong).then_some(steps)
+    };
+    let general = search::General {
+        cands: &p.cands,
+        progress: &progress,
+        qa: &qa,
+        v: &v,
+        evaluate: &evaluate,
+    };
+    let mut gstats = SearchStats::default();
+    let (best, stop) = search::search_general(&general, &p.live, &p.search_options(), &mut gstats);
+    stats.search.second_phase_nodes += gstats.second_phase_nodes;
+    lap(stats, "search (terminating)");
+    match (best, stop) {
+        (Some((_, list)), reason) => Ok((list, reason.is_none(), reason)),
+        (None, Some(reason)) => Err(format!(
+            "the search for a terminating network stopped by the {reason} after {} nodes before finding one",
+            gstats.second_phase_nodes
+        )),
+        (None, None) => Err(format!(
+            "no network of the search space terminates ({} nodes searched)",
+            gstats.second_phase_nodes
+        )),
+    }
 }
 
 /// The states some policy keeps the goal reachable from, and the domain of
