@@ -1042,15 +1042,31 @@ impl RuleKernel {
             }
             return;
         }
-        // An odometer over the product of the value lists.
+        // No list to allocate on this, the verifier's hot path.
+        self.odometer(state, base, |k| self.effects[k].2.as_slice(), in_space, scratch, emit);
+    }
+
+    /// Emits `base` plus every combination of one value per effect from `lists` (each times its
+    /// sensor's stride) that differs from `state` and is in the space.
+    fn odometer<'s>(
+        &'s self,
+        state: u64,
+        base: u64,
+        list: impl Fn(usize) -> &'s [u64],
+        in_space: impl Fn(u64) -> bool,
+        scratch: &mut Vec<usize>,
+        emit: &mut impl FnMut(u64),
+    ) {
         scratch.clear();
-        scratch.resize(effects.len(), 0);
+        scratch.resize(self.effects.len(), 0);
         loop {
             let next = base
-                + effects
+                + self
+                    .effects
                     .iter()
                     .zip(scratch.iter())
-                    .map(|((stride, _, vals), &p)| vals[p] * stride)
+                    .enumerate()
+                    .map(|(k, ((stride, _, _), &p))| list(k)[p] * stride)
                     .sum::<u64>();
             if next != state && in_space(next) {
                 emit(next);
@@ -1061,7 +1077,7 @@ impl RuleKernel {
                     return;
                 }
                 scratch[k] += 1;
-                if scratch[k] < effects[k].2.len() {
+                if scratch[k] < list(k).len() {
                     break;
                 }
                 scratch[k] = 0;
@@ -1094,33 +1110,7 @@ impl RuleKernel {
         for (k, &(stride, _, _)) in self.effects.iter().enumerate() {
             base -= self.digit(k, state) * stride;
         }
-        scratch.clear();
-        scratch.resize(lists.len(), 0);
-        loop {
-            let next = base
-                + self
-                    .effects
-                    .iter()
-                    .zip(scratch.iter())
-                    .zip(&lists)
-                    .map(|(((stride, _, _), &p), list)| list[p] * stride)
-                    .sum::<u64>();
-            if next != state && in_space(next) {
-                emit(next);
-            }
-            let mut k = 0;
-            loop {
-                if k == scratch.len() {
-                    return;
-                }
-                scratch[k] += 1;
-                if scratch[k] < lists[k].len() {
-                    break;
-                }
-                scratch[k] = 0;
-                k += 1;
-            }
-        }
+        self.odometer(state, base, |k| lists[k], in_space, scratch, emit);
     }
 }
 

@@ -47,6 +47,13 @@ fn edits() -> impl Strategy<Value = Vec<Edit>> {
                 "..",
                 "=>",
                 "*",
+                // Magnitude effects and measures, where they fit and where they do not.
+                ", dec obj_dist",
+                ", inc touch, dec touch",
+                " keep ",
+                "dec ",
+                "\nmeasure m\n",
+                "measure ",
             ])
         )
             .prop_map(|(i, t)| Edit::Insert(i, t.as_bytes().to_vec())),
@@ -76,11 +83,12 @@ fn mutate(base: &[u8], edits: &[Edit]) -> Vec<u8> {
     b
 }
 
-const SPECS: [&str; 4] = [
+const SPECS: [&str; 5] = [
     "specs/rover.bnet",
     "specs/arm.bnet",
     "specs/vacuum.bnet",
     "specs/learn/rover.bnet",
+    "tests/specs/compile/progress_measure.bnet",
 ];
 
 fn rover() -> ranc::Model {
@@ -99,7 +107,7 @@ proptest! {
 
     /// The spec front end (lexer, parser, checker) and the formatter.
     #[test]
-    fn mutated_specs_get_diagnostics_not_panics(pick in 0usize..4, e in edits()) {
+    fn mutated_specs_get_diagnostics_not_panics(pick in 0usize..5, e in edits()) {
         let base = std::fs::read(SPECS[pick]).unwrap();
         let bytes = mutate(&base, &e);
         let (src, diags) = source_from_bytes("m.bnet", bytes);

@@ -1,8 +1,7 @@
 //! Behaviour variants (the paper's rule 1), regression from the goal (rules
 //! 2 and 3), and the candidate behaviours the search chooses from.
 
-use super::search::SearchStop;
-use super::Budget;
+use super::budget::{Budget, SearchStop};
 use crate::bitset::Bitset;
 use crate::model::{ActionId, Formula, Model, Origin, SensorId, ValueSet};
 use std::collections::BTreeSet;

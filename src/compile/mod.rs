@@ -15,6 +15,7 @@
 //! 4. emit and verify: the network goes through the independent verifier.
 
 pub mod bound;
+pub mod budget;
 pub mod candidates;
 pub mod emit;
 pub mod policy;
@@ -24,6 +25,7 @@ use crate::bitset::Bitset;
 use crate::model::Model;
 use crate::ran::{Behaviour, Ran};
 use crate::verify::{self, Report, VerifyOptions};
+pub use budget::Budget;
 use candidates::Candidate;
 use policy::{ActionGraph, Class, Optimum};
 use search::{Found, SearchOptions, SearchStats};
@@ -261,35 +263,6 @@ impl Problem<'_> {
     }
 }
 
-/// The limits the phases before the search share: the compile's deadline and its memory budget. A
-/// phase calls [`Budget::check`] with the bytes it holds so far, at intervals of its own choosing.
-#[derive(Clone, Copy, Debug)]
-pub struct Budget {
-    pub deadline: Option<Instant>,
-    pub max_bytes: u64,
-}
-
-impl Budget {
-    /// No deadline and no memory limit (for tests and benchmarks).
-    pub fn unlimited() -> Budget {
-        Budget {
-            deadline: None,
-            max_bytes: u64::MAX,
-        }
-    }
-
-    /// Which limit `bytes` held now passes, if any.
-    pub fn check(&self, bytes: u64) -> Result<(), search::SearchStop> {
-        if bytes > self.max_bytes {
-            Err(search::SearchStop::MemoryLimit)
-        } else if self.deadline.is_some_and(|d| Instant::now() >= d) {
-            Err(search::SearchStop::TimeLimit)
-        } else {
-            Ok(())
-        }
-    }
-}
-
 /// Fails with the time limit when the deadline has passed, in `phase`.
 fn check_deadline(deadline: Option<Instant>, phase: &'static str) -> Result<(), Failure> {
     match deadline {
@@ -464,6 +437,19 @@ pub fn compile(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failure
     Err(last_failure.unwrap_or(Failure::Unsupported("no class to compile".into())))
 }
 
+/// Per candidate, where it is active and can make progress: the states it may decide in the
+/// second phase's space.
+fn progress_sets(p: &Problem<'_>) -> Vec<Bitset> {
+    p.cands
+        .iter()
+        .map(|c| {
+            let mut pr = c.active.clone();
+            pr.and_with(&c.progress);
+            pr
+        })
+        .collect()
+}
+
 /// The best terminating network of the fair class: the second phase's search (decisions that
 /// respect progress, bounded by the Bellman optimum), with every complete network verified and
 /// kept only when it is `terminating` or `strong`. The list, whether the search finished, and the
@@ -475,15 +461,7 @@ fn terminating_search(
     stats: &mut Stats,
     lap: &mut dyn FnMut(&mut Stats, &str),
 ) -> Result<(Vec<usize>, bool, Option<search::SearchStop>), String> {
-    let progress: Vec<Bitset> = p
-        .cands
-        .iter()
-        .map(|c| {
-            let mut pr = c.active.clone();
-            pr.and_with(&c.progress);
-            pr
-        })
-        .collect();
+    let progress = progress_sets(p);
     let (qa, v) = policy::lookahead(&p.graph, opt);
     let evaluate = |list: &[usize]| {
         let steps = policy::evaluate(
@@ -638,15 +616,7 @@ fn second_phase(
     stats: &mut Stats,
     lap: &mut dyn FnMut(&mut Stats, &str),
 ) -> Result<(Vec<usize>, Optimality), ClassMiss> {
-    let progress: Vec<Bitset> = p
-        .cands
-        .iter()
-        .map(|c| {
-            let mut pr = c.active.clone();
-            pr.and_with(&c.progress);
-            pr
-        })
-        .collect();
+    let progress = progress_sets(p);
     let (qa, v) = policy::lookahead(&p.graph, opt);
     let class = opt.class;
     let evaluate =

@@ -2,8 +2,7 @@
 //! do, state by state, by Bellman fixpoints. It gives the exact optimum of
 //! the steps objective and, per state, the set of actions that attain it.
 
-use super::search::SearchStop;
-use super::Budget;
+use super::budget::{Budget, SearchStop};
 use crate::bitset::Bitset;
 use crate::model::{Model, RuleKernel};
 

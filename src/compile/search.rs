@@ -69,24 +69,7 @@ pub struct SearchStats {
     pub second_phase_nodes: u64,
 }
 
-#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum SearchStop {
-    NodeLimit,
-    TimeLimit,
-    /// The memory estimate of a phase passed `CompileOptions::max_memory`.
-    MemoryLimit,
-}
-
-impl std::fmt::Display for SearchStop {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(match self {
-            SearchStop::NodeLimit => "node limit",
-            SearchStop::TimeLimit => "time limit",
-            SearchStop::MemoryLimit => "memory limit",
-        })
-    }
-}
+pub use super::budget::SearchStop;
 
 /// The search's answer.
 #[derive(Clone, Debug)]
