@@ -185,7 +185,7 @@ proptest! {
                 prop_assert!((got.1 - c.steps).abs() < 1e-6);
                 prop_assert!(c.steps >= c.optimal_steps - 1e-6, "the Bellman optimum bounds every network");
                 prop_assert!(got.1 >= brute.0.1 - 1e-6, "brute force has the best steps");
-                if let Optimality::Relaxed { .. } = c.optimality {
+                if let Optimality::Relaxed { .. } | Optimality::FoundByFairSearch { .. } = c.optimality {
                     // The relaxed search claims the smallest network whose
                     // decisions are near-optimal, not the fewest steps; its
                     // gap to the best steps is the compiler issue's to close

@@ -128,7 +128,7 @@ pub fn run(args: &CompileArgs) -> u8 {
             "compiled": true,
             "meets_require": meets,
             "class": if verdict.is_pass() { verdict.as_str() } else { compile::class_name(c.class) },
-            "searched_class": compile::class_name(c.class),
+            "searched_class": if matches!(c.optimality, Optimality::FoundByFairSearch { .. }) { "fair" } else { compile::class_name(c.class) },
             "optimality": c.optimality,
             "optimal_steps": c.optimal_steps,
             "steps": c.steps,
@@ -241,6 +241,10 @@ fn print_network(model: &Model, c: &Compiled, stats: bool) {
                 Some(r) => format!(" (the search stopped by the {r})"),
                 None => String::new(),
             }
+        ),
+        Optimality::FoundByFairSearch { strong_search } => println!(
+            "NOT PROVEN OPTIMAL: a strong network ({:.3} worst-case steps summed over all states; the least any policy takes is {:.3}), found by the fair class's search after the strong class's search ended without one ({strong_search})",
+            c.steps, c.optimal_steps
         ),
         Optimality::Unproven { lower_bound, reason } => println!(
             "NOT PROVEN OPTIMAL: stopped by the {reason}; best found has {} behaviours, at least {lower_bound} are needed (gap {})",

@@ -81,6 +81,9 @@ pub enum Optimality {
     /// and can get closer to it) costing at most `slack` expected steps
     /// more than the optimal decision (`None`: any correct decision).
     Relaxed { slack: Option<u32>, proven: bool },
+    /// The strong class's search ended without a network (`strong_search` says why), and the fair
+    /// class's search found one that verifies strong: a strong network, not proven the best one.
+    FoundByFairSearch { strong_search: String },
     /// The fair class's best network relies on fairness (it is not `terminating`): this is the
     /// network with the fewest expected steps among the terminating ones whose decisions respect
     /// progress (proven, or the best found before `reason` stopped the search).
@@ -406,23 +409,32 @@ pub fn compile(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failure
                 }
             }
         }
+        // A network the fair class's search found may verify strong, when the strong class's search
+        // ended without one (a limit stopped it): it is then a strong network, measured by
+        // worst-case steps, and not proven the best of its class.
+        let mut class = opt.class;
+        let mut class_opt = opt;
+        if opt.class == Class::Fair && report.verdict == verify::Verdict::Strong {
+            class = Class::Strong;
+            class_opt = &strong;
+            optimality = Optimality::FoundByFairSearch {
+                strong_search: last_failure.as_ref().map(|f| f.one_line()).unwrap_or_default(),
+            };
+            // The optimality line says why the strong search gave nothing; the note would contradict
+            // a strong result.
+            strong_note = None;
+        }
         let (n_behaviours, n_literals) = search::cost(&p.cands, &list);
-        let optimal_steps = match opt.class {
-            Class::Strong => p.solvable.ones().map(|s| f64::from(opt.value[s as usize])).sum(),
-            Class::Fair => p.solvable.ones().map(|s| opt.expected[s as usize]).sum(),
+        let optimal_steps = match class {
+            Class::Strong => p.solvable.ones().map(|s| f64::from(class_opt.value[s as usize])).sum(),
+            Class::Fair => p.solvable.ones().map(|s| class_opt.expected[s as usize]).sum(),
         };
-        let steps = policy::evaluate(
-            &p.graph,
-            opt.class,
-            &actions_of(&p.cands, &list, &p.live),
-            &p.live,
-            &p.goal,
-        )
-        .unwrap_or(f64::INFINITY);
+        let steps = policy::evaluate(&p.graph, class, &actions_of(&p.cands, &list, &p.live), &p.live, &p.goal)
+            .unwrap_or(f64::INFINITY);
         stats.value_iteration = fair.iteration;
         return Ok(Compiled {
             ran,
-            class: opt.class,
+            class,
             optimality,
             optimal_steps,
             steps,
