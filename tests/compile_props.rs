@@ -311,3 +311,34 @@ fn the_rover_compiles_to_the_papers_network() {
     assert!(c.ran.firing(&d).is_some());
     assert!(tr.stimulus.eval(&d) || !tl.stimulus.eval(&d));
 }
+
+/// docs/compiler.md: variants come from an action's own rules, literal pools from every rule that
+/// gives the value (events included), progress sets from the action's own rules.
+#[test]
+fn events_give_pool_literals_but_no_variants_and_no_progress() {
+    let text = "spec e\nsensor a: bool\nsensor b: bool\nsensor c: bool\ngoal a\n\
+        action go {\n  when b then a\n}\n\
+        event luck during go {\n  when c then a, b\n}\n";
+    let model = check_text("e.bnet", text, &CheckOptions::default()).model.unwrap();
+    let a = model.sensor_by_name("a").unwrap();
+    let b = model.sensor_by_name("b").unwrap();
+    let c = model.sensor_by_name("c").unwrap();
+    let variants = candidates::variants(&model);
+    assert!(
+        variants.iter().all(|v| v.sensor == a),
+        "no variant `go until b`: {variants:?}"
+    );
+    let pools = candidates::regression(&model, 16);
+    let (_, pool) = pools.iter().find(|(v, _)| v.sensor == a).unwrap();
+    assert!(
+        pool.iter().any(|(s, _)| *s == b) && pool.iter().any(|(s, _)| *s == c),
+        "{pool:?}"
+    );
+    let (_, _, cands) = setup(&model);
+    // Progress only where the action's own rule applies (b), not where only the event helps.
+    for cand in &cands {
+        let mut digits = vec![0u32; 3];
+        digits[c.idx()] = 1;
+        assert!(!cand.progress.get(model.encode(&digits)), "{}", cand.name(&model));
+    }
+}
