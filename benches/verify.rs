@@ -23,6 +23,22 @@ fn load(spec: &str, ran: &str) -> (ranc::Model, ranc::ran::Ran) {
     (model, ran)
 }
 
+/// The spec with `measure work` and `dec work` on every rule.
+fn with_measure(spec: &str) -> String {
+    spec.lines()
+        .map(|l| {
+            if l.starts_with("goal ") {
+                format!("measure work\n{l}")
+            } else if l.trim_start().starts_with("when ") {
+                format!("{l}, dec work")
+            } else {
+                l.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
 fn bench_chain(c: &mut Criterion) {
     let mut g = c.benchmark_group("verify_chain");
     g.sample_size(10)
@@ -32,9 +48,16 @@ fn bench_chain(c: &mut Criterion) {
         max_states: 1 << 28,
         ..Default::default()
     };
-    for (variant, label) in [(Chain::Strong, "strong"), (Chain::Fair, "fair")] {
+    for (variant, label, measure) in [
+        (Chain::Strong, "strong", false),
+        (Chain::Fair, "fair", false),
+        // The fair chain with a measure every rule decreases: terminating, so the termination check
+        // (labelled loop and SIEVE) runs in full.
+        (Chain::Fair, "fair_measure", true),
+    ] {
         for n in [12usize, 16, 20, 24] {
             let (spec, ran) = chain(n, variant);
+            let spec = if measure { with_measure(&spec) } else { spec };
             let (model, ran) = load(&spec, &ran);
             g.throughput(Throughput::Elements(1 << n));
             g.bench_with_input(BenchmarkId::new(label, n), &n, |b, _| {
