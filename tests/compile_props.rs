@@ -185,11 +185,10 @@ proptest! {
                 prop_assert!((got.1 - c.steps).abs() < 1e-6);
                 prop_assert!(c.steps >= c.optimal_steps - 1e-6, "the Bellman optimum bounds every network");
                 prop_assert!(got.1 >= brute.0.1 - 1e-6, "brute force has the best steps");
-                if let Optimality::Relaxed { .. } | Optimality::FoundByFairSearch { .. } = c.optimality {
-                    // The relaxed search claims the smallest network whose
-                    // decisions are near-optimal, not the fewest steps; its
-                    // gap to the best steps is the compiler issue's to close
-                    // (the committed regression seed is one such case).
+                if let Optimality::Relaxed { .. } | Optimality::FoundByFairSearch { .. } | Optimality::Unproven { .. } = c.optimality {
+                    // Not proven: a limit stopped the search (the relaxed list is kept only when the
+                    // second phase run from it was stopped; it used to be returned as it was, and the
+                    // committed regression seed is a case where its steps were not the best).
                     return Ok(());
                 }
                 prop_assert!((got.1 - brute.0.1).abs() < 1e-6, "steps {} vs {} ({:?})", got.1, brute.0.1, c.optimality);

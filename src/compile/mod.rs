@@ -101,6 +101,15 @@ pub const RELAXED_SLACKS: [Option<u32>; 2] = [Some(2), None];
 /// The node budget of each relaxed search.
 pub const RELAXED_MAX_NODES: u64 = 50_000;
 
+/// The node budget of the second phase run from the relaxed list (each complete list costs a policy
+/// evaluation and each node a pass over every candidate: on the learned rover, 6 686 candidates,
+/// about 56 ms a node).
+pub const RELAXED_IMPROVE_NODES: u64 = 300;
+
+/// The node budget of the search for a terminating network (each complete network is verified; the
+/// nodes cost as above).
+pub const TERMINATING_MAX_NODES: u64 = 300;
+
 /// The optimum with its best actions widened to every correct action whose
 /// one-step value is within `slack` of the optimal one.
 #[allow(clippy::needless_range_loop)] // indexes several per-state tables at once
@@ -496,7 +505,11 @@ fn terminating_search(
         evaluate: &evaluate,
     };
     let mut gstats = SearchStats::default();
-    let (best, stop) = search::search_general(&general, &p.live, &p.search_options(), &mut gstats);
+    let budget = search::SearchOptions {
+        max_second_phase_nodes: p.opts.search.max_second_phase_nodes.min(TERMINATING_MAX_NODES),
+        ..p.search_options()
+    };
+    let (best, stop) = search::search_general(&general, &p.live, &budget, &mut gstats);
     stats.search.second_phase_nodes += gstats.second_phase_nodes;
     lap(stats, "search (terminating)");
     match (best, stop) {
@@ -592,8 +605,8 @@ fn search_class(
         _ => None,
     };
     lap(stats, "relaxed search");
-    if let Some(r) = relaxed_found {
-        return Ok(r);
+    if let Some((list, relaxed)) = relaxed_found {
+        return Ok(improve_relaxed(p, opt, list, relaxed, root_lb, stats, lap));
     }
     match found {
         Found::Optimal(list) => Ok((list, Optimality::Proven)),
@@ -615,6 +628,61 @@ fn search_class(
             strong_note: None,
         }),
         Found::None => second_phase(p, opt, &corr, root_lb, stats, lap),
+    }
+}
+
+/// The relaxed search's list ranks size before steps; the objective ranks steps first. So the
+/// second phase's search runs from it as the incumbent: if it finishes, its best list is the
+/// optimum of the space of lists that respect progress (proven); if a limit stops it, the better
+/// of the two lists is returned, labelled as not proven.
+fn improve_relaxed(
+    p: &Problem<'_>,
+    opt: &Optimum,
+    list: Vec<usize>,
+    relaxed: Optimality,
+    root_lb: usize,
+    stats: &mut Stats,
+    lap: &mut dyn FnMut(&mut Stats, &str),
+) -> (Vec<usize>, Optimality) {
+    let actions = actions_of(&p.cands, &list, &p.live);
+    let Some(steps) = policy::evaluate(&p.graph, opt.class, &actions, &p.live, &p.goal) else {
+        return (list, relaxed);
+    };
+    let (n_behaviours, n_literals) = search::cost(&p.cands, &list);
+    let progress = progress_sets(p);
+    let (qa, v) = policy::lookahead(&p.graph, opt);
+    let class = opt.class;
+    let evaluate = |l: &[usize]| policy::evaluate(&p.graph, class, &actions_of(&p.cands, l, &p.live), &p.live, &p.goal);
+    let general = search::General {
+        cands: &p.cands,
+        progress: &progress,
+        qa: &qa,
+        v: &v,
+        evaluate: &evaluate,
+    };
+    let mut gstats = SearchStats::default();
+    let incumbent = ((steps, n_behaviours, n_literals), list.clone());
+    let budget = search::SearchOptions {
+        max_second_phase_nodes: p.opts.search.max_second_phase_nodes.min(RELAXED_IMPROVE_NODES),
+        ..p.search_options()
+    };
+    let (best, stop) = search::search_general_from(&general, &p.live, &budget, &mut gstats, Some(incumbent));
+    stats.search.second_phase_nodes += gstats.second_phase_nodes;
+    lap(
+        stats,
+        &format!("second phase from the relaxed list ({})", class_name(opt.class)),
+    );
+    let best = best.map(|(_, l)| l).unwrap_or_else(|| list.clone());
+    match stop {
+        None => (best, Optimality::Proven),
+        Some(_) if best == list => (list, relaxed),
+        Some(reason) => (
+            best,
+            Optimality::Unproven {
+                lower_bound: root_lb,
+                reason,
+            },
+        ),
     }
 }
 

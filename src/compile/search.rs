@@ -375,8 +375,20 @@ pub fn search_general(
     opts: &SearchOptions,
     stats: &mut SearchStats,
 ) -> (Option<(GeneralCost, Vec<usize>)>, Option<SearchStop>) {
+    search_general_from(g, u, opts, stats, None)
+}
+
+/// [`search_general`] starting from a known list and its cost (say, the relaxed search's): the
+/// bound prunes against it from the first node, and the result is never worse.
+pub fn search_general_from(
+    g: &General,
+    u: &Bitset,
+    opts: &SearchOptions,
+    stats: &mut SearchStats,
+    incumbent: Option<(GeneralCost, Vec<usize>)>,
+) -> (Option<(GeneralCost, Vec<usize>)>, Option<SearchStop>) {
     let start = Instant::now();
-    let mut best: Option<(GeneralCost, Vec<usize>)> = None;
+    let mut best: Option<(GeneralCost, Vec<usize>)> = incumbent;
     let mut stop = None;
     let base: f64 = u.ones().map(|s| g.v[s as usize]).sum();
     let mut prefix = Vec::new();
