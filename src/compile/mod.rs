@@ -458,6 +458,34 @@ pub fn compile(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failure
     Err(last_failure.unwrap_or(Failure::Unsupported("no class to compile".into())))
 }
 
+/// The second phase's search over the lists that respect progress, bounded by the Bellman optimum
+/// of `opt`, keeping the complete lists `evaluate` accepts (with their steps): at most
+/// `max_nodes` second-phase nodes (when given), from `incumbent` (when given). Returns the best
+/// list and the limit that stopped the search; its nodes are counted in `gstats`.
+fn general_search(
+    p: &Problem<'_>,
+    opt: &Optimum,
+    evaluate: &dyn Fn(&[usize]) -> Option<f64>,
+    max_nodes: Option<u64>,
+    incumbent: Option<(search::GeneralCost, Vec<usize>)>,
+    gstats: &mut SearchStats,
+) -> (Option<(search::GeneralCost, Vec<usize>)>, Option<search::SearchStop>) {
+    let progress = progress_sets(p);
+    let (qa, v) = policy::lookahead(&p.graph, opt);
+    let general = search::General {
+        cands: &p.cands,
+        progress: &progress,
+        qa: &qa,
+        v: &v,
+        evaluate,
+    };
+    let mut budget = p.search_options();
+    if let Some(n) = max_nodes {
+        budget.max_second_phase_nodes = budget.max_second_phase_nodes.min(n);
+    }
+    search::search_general_from(&general, &p.live, &budget, gstats, incumbent)
+}
+
 /// Per candidate, where it is active and can make progress: the states it may decide in the
 /// second phase's space.
 fn progress_sets(p: &Problem<'_>) -> Vec<Bitset> {
@@ -482,8 +510,6 @@ fn terminating_search(
     stats: &mut Stats,
     lap: &mut dyn FnMut(&mut Stats, &str),
 ) -> Result<(Vec<usize>, bool, Option<search::SearchStop>), String> {
-    let progress = progress_sets(p);
-    let (qa, v) = policy::lookahead(&p.graph, opt);
     let evaluate = |list: &[usize]| {
         let steps = policy::evaluate(
             &p.graph,
@@ -497,19 +523,8 @@ fn terminating_search(
         let report = verify::verify(p.model, &ran, &VerifyOptions::default()).ok()?;
         matches!(report.verdict, verify::Verdict::Terminating | verify::Verdict::Strong).then_some(steps)
     };
-    let general = search::General {
-        cands: &p.cands,
-        progress: &progress,
-        qa: &qa,
-        v: &v,
-        evaluate: &evaluate,
-    };
     let mut gstats = SearchStats::default();
-    let budget = search::SearchOptions {
-        max_second_phase_nodes: p.opts.search.max_second_phase_nodes.min(TERMINATING_MAX_NODES),
-        ..p.search_options()
-    };
-    let (best, stop) = search::search_general(&general, &p.live, &budget, &mut gstats);
+    let (best, stop) = general_search(p, opt, &evaluate, Some(TERMINATING_MAX_NODES), None, &mut gstats);
     stats.search.second_phase_nodes += gstats.second_phase_nodes;
     lap(stats, "search (terminating)");
     match (best, stop) {
@@ -649,24 +664,18 @@ fn improve_relaxed(
         return (list, relaxed);
     };
     let (n_behaviours, n_literals) = search::cost(&p.cands, &list);
-    let progress = progress_sets(p);
-    let (qa, v) = policy::lookahead(&p.graph, opt);
     let class = opt.class;
     let evaluate = |l: &[usize]| policy::evaluate(&p.graph, class, &actions_of(&p.cands, l, &p.live), &p.live, &p.goal);
-    let general = search::General {
-        cands: &p.cands,
-        progress: &progress,
-        qa: &qa,
-        v: &v,
-        evaluate: &evaluate,
-    };
     let mut gstats = SearchStats::default();
     let incumbent = ((steps, n_behaviours, n_literals), list.clone());
-    let budget = search::SearchOptions {
-        max_second_phase_nodes: p.opts.search.max_second_phase_nodes.min(RELAXED_IMPROVE_NODES),
-        ..p.search_options()
-    };
-    let (best, stop) = search::search_general_from(&general, &p.live, &budget, &mut gstats, Some(incumbent));
+    let (best, stop) = general_search(
+        p,
+        opt,
+        &evaluate,
+        Some(RELAXED_IMPROVE_NODES),
+        Some(incumbent),
+        &mut gstats,
+    );
     stats.search.second_phase_nodes += gstats.second_phase_nodes;
     lap(
         stats,
@@ -696,20 +705,11 @@ fn second_phase(
     stats: &mut Stats,
     lap: &mut dyn FnMut(&mut Stats, &str),
 ) -> Result<(Vec<usize>, Optimality), ClassMiss> {
-    let progress = progress_sets(p);
-    let (qa, v) = policy::lookahead(&p.graph, opt);
     let class = opt.class;
     let evaluate =
         |list: &[usize]| policy::evaluate(&p.graph, class, &actions_of(&p.cands, list, &p.live), &p.live, &p.goal);
-    let general = search::General {
-        cands: &p.cands,
-        progress: &progress,
-        qa: &qa,
-        v: &v,
-        evaluate: &evaluate,
-    };
     let mut gstats = stats.search.clone();
-    let (best, stop) = search::search_general(&general, &p.live, &p.search_options(), &mut gstats);
+    let (best, stop) = general_search(p, opt, &evaluate, None, None, &mut gstats);
     stats.search = gstats;
     lap(stats, &format!("second phase ({})", class_name(opt.class)));
     match (best, stop) {
