@@ -4,17 +4,8 @@
 
 use std::process::{Command, Stdio};
 
-fn ranc(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_ranc"))
-        .args(args)
-        .output()
-        .expect("runs");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+mod common;
+use common::ranc;
 
 fn dir() -> std::path::PathBuf {
     let d = std::env::temp_dir().join(format!("ranc-hostile-{}", std::process::id()));

@@ -1,4 +1,4 @@
-//! The reference (oracle) shared by the integration tests: a deliberately
+//! What the integration tests share: a runner for the `ranc` binary, and the reference (oracle): a deliberately
 //! simple explicit-graph evaluation of a network, with its own formula
 //! evaluation and successor enumeration (no bitsets, no library code beyond
 //! the model's data).
@@ -8,6 +8,19 @@ use ranc::model::{Direction, Domain, Formula, Model, Quantity};
 use ranc::ran::Ran;
 use ranc::verify::Verdict;
 use std::collections::{BTreeSet, VecDeque};
+
+/// Runs the `ranc` binary with `args`: its exit code, standard output and standard error.
+pub fn ranc(args: &[&str]) -> (i32, String, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_ranc"))
+        .args(args)
+        .output()
+        .expect("runs");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
 
 pub fn eval(f: &Formula, v: &[u32]) -> bool {
     match f {
