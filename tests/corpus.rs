@@ -150,20 +150,27 @@ fn failing_specs_report_the_expected_diagnostics() {
 
 #[test]
 fn rendered_diagnostics_match_snapshots() {
+    let outputs = files("tests/specs/fail", ".bnet").into_iter().map(|p| {
+        let c = check_file(&p);
+        (p.with_extension("stderr"), render_plain(&c.source, &c.diags))
+    });
+    match_snapshots(outputs);
+}
+
+/// Compares each output with the snapshot file beside it (or writes it, under `RANC_BLESS=1`),
+/// and fails with every mismatch.
+fn match_snapshots(outputs: impl IntoIterator<Item = (PathBuf, String)>) {
     let bless = std::env::var_os("RANC_BLESS").is_some();
     let mut mismatches = Vec::new();
-    for p in files("tests/specs/fail", ".bnet") {
-        let c = check_file(&p);
-        let rendered = render_plain(&c.source, &c.diags);
-        let snap = p.with_extension("stderr");
+    for (snap, got) in outputs {
         if bless {
-            fs::write(&snap, &rendered).unwrap();
+            fs::write(&snap, &got).unwrap();
             continue;
         }
         let want = fs::read_to_string(&snap)
             .unwrap_or_else(|_| panic!("missing snapshot {}; run with RANC_BLESS=1", snap.display()));
-        if want != rendered {
-            mismatches.push(format!("{}:\n--- want\n{want}\n--- got\n{rendered}", snap.display()));
+        if want != got {
+            mismatches.push(format!("{}:\n--- want\n{want}\n--- got\n{got}", snap.display()));
         }
     }
     assert!(mismatches.is_empty(), "{}", mismatches.join("\n"));
@@ -227,19 +234,9 @@ fn specs_compile_as_their_header_says() {
         checked += 1;
     }
     assert!(checked >= 7);
-    let bless = std::env::var_os("RANC_BLESS").is_some();
-    let mut mismatches = Vec::new();
-    for (p, table) in fair_snapshots {
-        let snap = p.with_extension("cycle");
-        if bless {
-            fs::write(&snap, &table).unwrap();
-            continue;
-        }
-        let want = fs::read_to_string(&snap)
-            .unwrap_or_else(|_| panic!("missing snapshot {}; run with RANC_BLESS=1", snap.display()));
-        if want != table {
-            mismatches.push(format!("{}:\n--- want\n{want}\n--- got\n{table}", snap.display()));
-        }
-    }
-    assert!(mismatches.is_empty(), "{}", mismatches.join("\n"));
+    match_snapshots(
+        fair_snapshots
+            .into_iter()
+            .map(|(p, table)| (p.with_extension("cycle"), table)),
+    );
 }
