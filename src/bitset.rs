@@ -138,11 +138,25 @@ impl Bitset {
     pub fn first_one(&self) -> Option<u64> {
         self.ones().next()
     }
+
+    pub fn last_one(&self) -> Option<u64> {
+        let (i, w) = self.words.iter().enumerate().rev().find(|(_, &w)| w != 0)?;
+        Some(i as u64 * 64 + 63 - u64::from(w.leading_zeros()))
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn first_and_last_ones() {
+        let mut b = Bitset::new(200);
+        assert_eq!((b.first_one(), b.last_one()), (None, None));
+        b.set(3);
+        b.set(130);
+        assert_eq!((b.first_one(), b.last_one()), (Some(3), Some(130)));
+    }
 
     #[test]
     fn ranges_and_negation() {

@@ -268,8 +268,8 @@ fn print_network(model: &Model, c: &Compiled, stats: bool) {
     print!("{}", render::summary(model, &c.report));
     if stats {
         let s = &c.stats;
-        println!("stats: {} variants, {} candidates; {} nodes, {} pruned by bound, {} pruned by dominance, {} LP solves, {} incumbents; root lower bound {}; second phase: {} nodes",
-            s.n_variants, s.n_candidates, s.search.nodes, s.search.pruned_by_bound, s.search.pruned_by_dominance, s.search.lp_solves, s.search.incumbents, s.root_lower_bound, s.search.second_phase_nodes);
+        println!("stats: {} variants, {} candidates ({} distinct); {} nodes, {} pruned by bound, {} pruned by dominance, {} LP solves, {} incumbents; root lower bound {}; second phase: {} nodes",
+            s.n_variants, s.n_candidates, s.search.distinct_candidates, s.search.nodes, s.search.pruned_by_bound, s.search.pruned_by_dominance, s.search.lp_solves, s.search.incumbents, s.root_lower_bound, s.search.second_phase_nodes);
         for (phase, ms) in &s.timings_ms {
             println!("  {phase}: {ms:.1} ms");
         }

@@ -27,8 +27,9 @@ impl Cover {
                 cols.push(c);
             }
         }
-        // Keep the maximal columns: a contained column never helps a cover.
-        cols.sort_by_key(|c| std::cmp::Reverse(c.count()));
+        // Keep the maximal columns: a contained column never helps a cover. (Each count once, not
+        // at every comparison.)
+        cols.sort_by_cached_key(|c| std::cmp::Reverse(c.count()));
         let mut kept: Vec<Bitset> = Vec::new();
         for c in cols {
             if !kept.iter().any(|k| c.is_subset_of(k)) {

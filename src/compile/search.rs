@@ -67,6 +67,8 @@ pub struct SearchStats {
     pub incumbents: u64,
     /// Nodes of the second phase (zero when the first found a network).
     pub second_phase_nodes: u64,
+    /// Candidates the first phase searched: correct somewhere, one of each group that acts alike.
+    pub distinct_candidates: u64,
 }
 
 pub use super::budget::SearchStop;
@@ -102,10 +104,98 @@ struct Search<'a> {
     stats: SearchStats,
     best: Option<(Cost, Vec<usize>)>,
     stopped: Option<SearchStop>,
-    /// Undecided sets seen before, with the cheapest prefix that reached
-    /// them: a later prefix that costs no less cannot do better from there.
+    /// Undecided sets seen before, with the cheapest prefix that reached them: a later prefix
+    /// that costs no less cannot do better from there.
     seen: HashMap<Vec<u64>, Cost>,
     lp_memo: HashMap<Vec<u64>, Option<usize>>,
+}
+
+/// What one pass over a candidate's words tells about it at a node.
+#[derive(Clone, Copy)]
+struct Probe {
+    /// States of `u` it is active in.
+    n_active: u64,
+    /// States of `u` it may decide.
+    n_correct: u64,
+}
+
+/// One pass over the words of `u`: the candidate's counts, its correct states ORed into
+/// `covered`. Pure (every active state correct) exactly when the two counts agree, because the
+/// correct set is part of the active set.
+#[inline]
+fn probe(active: &Bitset, corr: &Bitset, u: &Bitset, covered: &mut [u64]) -> Probe {
+    let (mut n_active, mut n_correct) = (0u64, 0u64);
+    for (((a, c), w), cov) in active
+        .words()
+        .iter()
+        .zip(corr.words())
+        .zip(u.words())
+        .zip(covered.iter_mut())
+    {
+        let (a, c) = (a & w, c & w);
+        n_active += u64::from(a.count_ones());
+        n_correct += u64::from(c.count_ones());
+        *cov |= c;
+    }
+    Probe { n_active, n_correct }
+}
+
+/// Whether `x ∩ u` is contained in `y`, without building the intersection.
+#[inline]
+fn subset_within(x: &Bitset, y: &Bitset, u: &Bitset) -> bool {
+    x.words()
+        .iter()
+        .zip(y.words())
+        .zip(u.words())
+        .all(|((x, y), w)| x & w & !y == 0)
+}
+
+/// The candidates correct somewhere in `u`, and of those that act alike there (the same active
+/// and the same correct states) only the first with the fewest literals: the others can at best
+/// tie with it, and the search would try it first anyway (children are ordered by states
+/// decided, then literals, then index).
+fn distinct_candidates(cands: &[Candidate], corr: &[Bitset], u: &Bitset) -> Vec<u32> {
+    let mix = |h: u64, w: u64| (h ^ w).wrapping_mul(0x9E37_79B9_7F4A_7C15).rotate_left(29);
+    let alike = |b: usize, c: usize| {
+        let same = |x: &Bitset, y: &Bitset| {
+            x.words()
+                .iter()
+                .zip(y.words())
+                .zip(u.words())
+                .all(|((x, y), w)| x & w == y & w)
+        };
+        same(&cands[b].active, &cands[c].active) && same(&corr[b], &corr[c])
+    };
+    // Buckets by a hash of the two sets, checked exactly within a bucket.
+    let mut buckets: HashMap<u64, Vec<u32>> = HashMap::new();
+    let mut order: Vec<u64> = Vec::new();
+    for b in 0..cands.len() {
+        if !meets(&corr[b], u) {
+            continue;
+        }
+        let mut h = 0u64;
+        for ((a, c), w) in cands[b].active.words().iter().zip(corr[b].words()).zip(u.words()) {
+            h = mix(mix(h, a & w), c & w);
+        }
+        let bucket = buckets.entry(h).or_insert_with(|| {
+            order.push(h);
+            Vec::new()
+        });
+        match bucket.iter_mut().find(|k| alike(**k as usize, b)) {
+            Some(k) if cands[b].n_literals() < cands[*k as usize].n_literals() => *k = b as u32,
+            Some(_) => {}
+            None => bucket.push(b as u32),
+        }
+    }
+    let mut out: Vec<u32> = order.iter().flat_map(|h| buckets[h].iter().copied()).collect();
+    out.sort_unstable();
+    out
+}
+
+/// Whether `x ∩ u` is not empty.
+#[inline]
+fn meets(x: &Bitset, u: &Bitset) -> bool {
+    x.intersects(u)
 }
 
 /// Finds the list of fewest behaviours (then literals) that decides every
@@ -122,12 +212,18 @@ pub fn search(cands: &[Candidate], corr: &[Bitset], u: &Bitset, opts: &SearchOpt
         seen: HashMap::new(),
         lp_memo: HashMap::new(),
     };
-    let root_lb = s.lower_bound(u).unwrap_or(usize::MAX);
+    let alive = distinct_candidates(cands, corr, u);
+    s.stats.distinct_candidates = alive.len() as u64;
+    let root_lb = match s.lower_bound(u, &alive, &mut Vec::new()) {
+        Some((lb, _)) if opts.use_bound => lb.max(s.packing_bound(u, &alive)),
+        Some((lb, _)) => lb,
+        None => usize::MAX,
+    };
     if root_lb == usize::MAX {
         return (Found::None, s.stats, 0);
     }
     let mut prefix = Vec::new();
-    s.dfs(u, &mut prefix, 0);
+    s.dfs(u, &alive, &mut prefix, 0);
     let found = match (s.stopped.clone(), s.best) {
         (None, Some((_, list))) => Found::Optimal(list),
         (None, None) => Found::None,
@@ -141,46 +237,72 @@ pub fn search(cands: &[Candidate], corr: &[Bitset], u: &Bitset, opts: &SearchOpt
 }
 
 impl Search<'_> {
-    /// A lower bound on the behaviours needed to decide all of `u`; `None`
-    /// when some state is correct for no candidate (no completion exists).
-    fn lower_bound(&mut self, u: &Bitset) -> Option<usize> {
+    /// A lower bound on the behaviours needed to decide all of `u` with the `alive` candidates,
+    /// and the largest number of states one of them can decide; `None` when some state is
+    /// correct for none of them (no completion exists). Each candidate's counts go to `probes`.
+    fn lower_bound(&mut self, u: &Bitset, alive: &[u32], probes: &mut Vec<Probe>) -> Option<(usize, u64)> {
+        probes.clear();
         if u.is_empty() {
-            return Some(0);
+            return Some((0, 0));
         }
         let mut max_cover = 0;
-        let mut covered = Bitset::new(u.len());
-        for c in self.corr {
-            let mut x = c.clone();
-            x.and_with(u);
-            max_cover = max_cover.max(x.count());
-            covered.or_with(&x);
+        let mut covered = vec![0u64; u.words().len()];
+        for &b in alive {
+            let b = b as usize;
+            let p = probe(&self.cands[b].active, &self.corr[b], u, &mut covered);
+            max_cover = max_cover.max(p.n_correct);
+            probes.push(p);
         }
-        if !u.is_subset_of(&covered) {
+        if u.words().iter().zip(&covered).any(|(w, c)| w & !c != 0) {
             return None;
         }
         if !self.opts.use_bound {
-            return Some(1);
+            return Some((1, max_cover));
         }
-        Some(u.count().div_ceil(max_cover.max(1)) as usize)
+        Some((u.count().div_ceil(max_cover.max(1)) as usize, max_cover))
     }
 
-    fn lp_bound(&mut self, u: &Bitset) -> Option<usize> {
+    /// The packing bound: states of `u` no two of which one candidate can decide together each
+    /// need a behaviour of their own. Picked greedily in index order (and in reverse, the larger
+    /// count wins); every candidate correct at a picked state blocks the states it is correct at.
+    fn packing_bound(&self, u: &Bitset, alive: &[u32]) -> usize {
+        let mut best = 0;
+        for reverse in [false, true] {
+            let mut open = u.clone();
+            let mut picked = 0;
+            loop {
+                let s = if reverse { open.last_one() } else { open.first_one() };
+                let Some(s) = s else { break };
+                picked += 1;
+                open.clear(s);
+                for &b in alive {
+                    let c = &self.corr[b as usize];
+                    if c.get(s) {
+                        open.and_not_with(c);
+                    }
+                }
+            }
+            best = best.max(picked);
+        }
+        best
+    }
+
+    fn lp_bound(&mut self, u: &Bitset, alive: &[u32]) -> Option<usize> {
+        // The alive candidates are a function of `u` (those correct somewhere in it), so `u` is
+        // the key.
         if let Some(&v) = self.lp_memo.get(u.words()) {
             return v;
         }
-        let v = self.lp_solve(u);
+        let sets: Vec<&Bitset> = alive.iter().map(|&b| &self.corr[b as usize]).collect();
+        let v = match Cover::new(u, &sets) {
+            Some(cover) if cover.size() <= 400_000 => {
+                self.stats.lp_solves += 1;
+                cover.lp_bound()
+            }
+            _ => None,
+        };
         self.lp_memo.insert(u.words().to_vec(), v);
         v
-    }
-
-    fn lp_solve(&mut self, u: &Bitset) -> Option<usize> {
-        let sets: Vec<&Bitset> = self.corr.iter().collect();
-        let cover = Cover::new(u, &sets)?;
-        if cover.size() > 400_000 {
-            return None;
-        }
-        self.stats.lp_solves += 1;
-        cover.lp_bound()
     }
 
     fn out_of_budget(&mut self) -> bool {
@@ -195,7 +317,10 @@ impl Search<'_> {
         self.stopped.is_some()
     }
 
-    fn dfs(&mut self, u: &Bitset, prefix: &mut Vec<usize>, lits: usize) {
+    /// The best completion of `prefix` that decides `u`; `parent_alive` holds the candidates
+    /// correct somewhere in the parent's undecided set (the others can never decide anything
+    /// below it).
+    fn dfs(&mut self, u: &Bitset, parent_alive: &[u32], prefix: &mut Vec<usize>, lits: usize) {
         if u.is_empty() {
             let c = (prefix.len(), lits);
             if self.best.as_ref().is_none_or(|(b, _)| c < *b) {
@@ -222,9 +347,18 @@ impl Search<'_> {
                 self.seen.insert(u.words().to_vec(), here);
             }
         }
-        let Some(mut lb) = self.lower_bound(u) else {
+        let mut probes = Vec::with_capacity(parent_alive.len());
+        let Some((mut lb, _)) = self.lower_bound(u, parent_alive, &mut probes) else {
             return;
         };
+        // The parent's candidates that are still correct somewhere here.
+        let (alive, probes): (Vec<u32>, Vec<Probe>) = parent_alive
+            .iter()
+            .zip(probes)
+            .filter(|(_, p)| p.n_correct > 0)
+            .map(|(&b, p)| (b, p))
+            .unzip();
+        let alive = &alive[..];
         let beats = |best: &Option<(Cost, Vec<usize>)>, lb: usize| {
             best.as_ref().is_none_or(|(b, _)| (prefix.len() + lb, lits) < *b)
         };
@@ -232,9 +366,16 @@ impl Search<'_> {
             self.stats.pruned_by_bound += 1;
             return;
         }
+        if self.opts.use_bound && self.best.is_some() {
+            lb = lb.max(self.packing_bound(u, alive));
+            if !beats(&self.best, lb) {
+                self.stats.pruned_by_bound += 1;
+                return;
+            }
+        }
         // The LP is worth solving only when the counting bound is one short.
         if self.opts.use_bound && self.best.is_some() && !beats(&self.best, lb + 1) {
-            if let Some(lp) = self.lp_bound(u) {
+            if let Some(lp) = self.lp_bound(u, alive) {
                 lb = lb.max(lp);
                 if !beats(&self.best, lb) {
                     self.stats.pruned_by_bound += 1;
@@ -242,39 +383,38 @@ impl Search<'_> {
                 }
             }
         }
-        // Children: pure candidates that decide something.
-        let mut children: Vec<(usize, Bitset, u64)> = Vec::new();
-        for (b, c) in self.cands.iter().enumerate() {
-            let mut d = c.active.clone();
-            d.and_with(u);
-            if d.is_empty() || !d.is_subset_of(&self.corr[b]) {
-                continue;
-            }
-            let n = d.count();
-            children.push((b, d, n));
-        }
+        // Children: pure candidates that decide something, the most states first.
+        let mut children: Vec<(usize, u64)> = alive
+            .iter()
+            .zip(&probes)
+            .filter(|(_, p)| p.n_active > 0 && p.n_active == p.n_correct)
+            .map(|(&b, p)| (b as usize, p.n_active))
+            .collect();
         children.sort_by(|x, y| {
-            y.2.cmp(&x.2)
+            y.1.cmp(&x.1)
                 .then(self.cands[x.0].n_literals().cmp(&self.cands[y.0].n_literals()))
                 .then(x.0.cmp(&y.0))
         });
-        let mut kept: Vec<(usize, Bitset)> = Vec::new();
-        for (b, d, _) in children {
-            let lb_lits = self.cands[b].n_literals();
+        // Dominance: a child that decides a subset of what an earlier (no smaller) child decides,
+        // with no fewer literals, leaves more to do for no saving.
+        let mut kept: Vec<usize> = Vec::new();
+        for (b, _) in children {
+            let lits_b = self.cands[b].n_literals();
+            let active_b = &self.cands[b].active;
             if kept
                 .iter()
-                .any(|(k, dk)| d.is_subset_of(dk) && self.cands[*k].n_literals() <= lb_lits)
+                .any(|&k| self.cands[k].n_literals() <= lits_b && subset_within(active_b, &self.cands[k].active, u))
             {
                 self.stats.pruned_by_dominance += 1;
                 continue;
             }
-            kept.push((b, d));
+            kept.push(b);
         }
-        for (b, d) in kept {
+        for b in kept {
             let mut rest = u.clone();
-            rest.and_not_with(&d);
+            rest.and_not_with(&self.cands[b].active);
             prefix.push(b);
-            self.dfs(&rest, prefix, lits + self.cands[b].n_literals());
+            self.dfs(&rest, alive, prefix, lits + self.cands[b].n_literals());
             prefix.pop();
             if self.stopped.is_some() {
                 return;
