@@ -258,11 +258,18 @@ fn print_network(model: &Model, c: &Compiled, stats: bool) {
     if let Some(n) = &c.termination_note {
         println!("no terminating network: {n}");
     }
-    if let Some(vi) = c.stats.value_iteration.filter(|vi| !vi.converged()) {
-        println!(
-            "note: the expected steps are lower bounds: value iteration stopped after {} sweeps (the limit) with a last change of {:e}",
-            vi.sweeps, vi.residual
-        );
+    if let Some(pi) = c.stats.expected_steps.filter(|pi| !pi.converged()) {
+        if !pi.stable {
+            println!(
+                "note: the expected steps may not be the optimum: policy iteration stopped after {} rounds (the limit)",
+                pi.rounds
+            );
+        } else {
+            println!(
+                "note: the expected steps are lower bounds: a component of {} states was solved by sweeps, stopped after {} sweeps (the limit) with a last change of {:e}",
+                pi.solve.largest_component, pi.solve.sweeps, pi.solve.residual
+            );
+        }
     }
     println!("verified independently:");
     print!("{}", render::summary(model, &c.report));

@@ -18,6 +18,7 @@ pub mod bound;
 pub mod budget;
 pub mod candidates;
 pub mod emit;
+pub mod expected;
 pub mod policy;
 pub mod search;
 
@@ -164,9 +165,10 @@ pub struct Stats {
     pub search: SearchStats,
     pub root_lower_bound: usize,
     pub timings_ms: Vec<(String, f64)>,
-    /// How the fair policy's value iteration ended (its stop reason, when
-    /// it hit [`policy::MAX_VALUE_SWEEPS`]).
-    pub value_iteration: Option<policy::ValueIteration>,
+    /// How the policy iteration of the fair expected steps ended (its stop reason, when it hit
+    /// [`policy::MAX_POLICY_ROUNDS`] or a component too large for the exact solve did not
+    /// converge).
+    pub expected_steps: Option<policy::PolicyIteration>,
 }
 
 /// Why no network came out. `Display` is the one wording of each failure
@@ -440,7 +442,7 @@ pub fn compile(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failure
         };
         let steps = policy::evaluate(&p.graph, class, &actions_of(&p.cands, &list, &p.live), &p.live, &p.goal)
             .unwrap_or(f64::INFINITY);
-        stats.value_iteration = fair.iteration;
+        stats.expected_steps = fair.iteration;
         return Ok(Compiled {
             ran,
             class,

@@ -3,6 +3,7 @@
 //! the steps objective and, per state, the set of actions that attain it.
 
 use super::budget::{Budget, SearchStop};
+use super::expected;
 use crate::bitset::Bitset;
 use crate::model::{Model, RuleKernel};
 
@@ -133,8 +134,8 @@ pub struct Optimum {
     /// For fair: the expected steps to the goal with every outcome equally
     /// likely, under the best policy (the fair objective). Empty for strong.
     pub expected: Vec<f64>,
-    /// For fair: how the value iteration of `expected` ended.
-    pub iteration: Option<ValueIteration>,
+    /// For fair: how the policy iteration of `expected` ended.
+    pub iteration: Option<PolicyIteration>,
 }
 
 impl Optimum {
@@ -263,8 +264,8 @@ pub fn fair(model: &Model, g: &ActionGraph, space: &Bitset, goal: &Bitset) -> Op
     }
     // The steps objective for fair networks: the expected number of steps
     // when every outcome of an action is equally likely (a stochastic
-    // shortest path), by Gauss-Seidel value iteration over the region.
-    let (expected, iteration) = expected_steps(g, &region, goal, &safe);
+    // shortest path), by policy iteration over the region.
+    let (expected, iteration) = expected_steps(g, &region, goal, &safe, &dist);
     let mut best = vec![0u64; n];
     for s in region.ones() {
         let s = s as usize;
@@ -296,74 +297,88 @@ fn q_expected(g: &ActionGraph, v: &[f64], s: usize, a: usize) -> f64 {
     1.0 + sum / succ.len() as f64
 }
 
-fn expected_steps(g: &ActionGraph, region: &Bitset, goal: &Bitset, safe: &[u64]) -> (Vec<f64>, ValueIteration) {
+/// Rounds of policy iteration at most. Default 1 000 (a round is one exact solve and one
+/// improvement; the rover needs a handful).
+pub const MAX_POLICY_ROUNDS: u32 = 1000;
+
+/// How the policy iteration of the fair expected steps ended: the rounds it took, whether it
+/// stopped because no state could improve (`converged`) or by [`MAX_POLICY_ROUNDS`], and how the
+/// last exact solve went.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct PolicyIteration {
+    pub rounds: u32,
+    /// No state's action could be improved: the values are the optimum.
+    pub stable: bool,
+    pub solve: expected::Solve,
+}
+
+impl PolicyIteration {
+    /// Stable, and the last solve exact or converged.
+    pub fn converged(&self) -> bool {
+        self.stable && self.solve.converged()
+    }
+}
+
+/// Policy iteration for the stochastic shortest path over the region: start from a proper policy
+/// (an action that can get closer to the goal, by the distances of the fair fixpoint), solve its
+/// expected steps exactly, switch every state to a strictly better action, until none is better.
+/// Each policy is proper (it reaches the goal with probability 1), so each solve is finite.
+fn expected_steps(
+    g: &ActionGraph,
+    region: &Bitset,
+    goal: &Bitset,
+    safe: &[u64],
+    dist: &[u32],
+) -> (Vec<f64>, PolicyIteration) {
     let n = safe.len();
-    let mut v = vec![f64::INFINITY; n];
     let states: Vec<usize> = region
         .ones()
         .map(|s| s as usize)
         .filter(|&s| !goal.get(s as u64))
         .collect();
-    // Start from 0 everywhere in the region (goals stay 0): value
-    // iteration for shortest paths converges upward from below.
-    for s in region.ones() {
-        v[s as usize] = 0.0;
+    let mut policy = vec![0u16; n];
+    for &s in &states {
+        let closer = (0..g.n_actions)
+            .find(|&a| safe[s] >> a & 1 == 1 && g.succ(s, a).iter().any(|&t| dist[t as usize] < dist[s]));
+        policy[s] = closer.unwrap_or(0) as u16;
     }
-    let iteration = value_iteration(&states, &mut v, |s, v| {
-        let mut best = f64::INFINITY;
-        for a in 0..g.n_actions {
-            if safe[s] >> a & 1 == 1 {
-                best = best.min(q_expected(g, v, s, a));
+    let mut v = vec![f64::INFINITY; n];
+    let mut report = PolicyIteration {
+        rounds: 0,
+        stable: false,
+        solve: expected::Solve::default(),
+    };
+    while report.rounds < MAX_POLICY_ROUNDS {
+        report.rounds += 1;
+        for s in region.ones() {
+            v[s as usize] = 0.0;
+        }
+        report.solve = expected::solve(&states, |s| g.succ(s, policy[s] as usize), &mut v);
+        let mut changed = false;
+        for &s in &states {
+            let current = q_expected(g, &v, s, policy[s] as usize);
+            let mut best = (current, policy[s]);
+            for a in 0..g.n_actions {
+                if safe[s] >> a & 1 == 1 {
+                    let q = q_expected(g, &v, s, a);
+                    if q < best.0 {
+                        best = (q, a as u16);
+                    }
+                }
+            }
+            // Only a clear improvement switches: rounding must not make two equal actions trade
+            // places forever.
+            if best.0 < current - 1e-9 * current.max(1.0) {
+                policy[s] = best.1;
+                changed = true;
             }
         }
-        best
-    });
-    (v, iteration)
-}
-
-/// Sweeps of value iteration at most (Gauss-Seidel). Default 100 000.
-pub const MAX_VALUE_SWEEPS: u32 = 100_000;
-/// Value iteration has converged when no value changed by more than this
-/// in a sweep. Default 1e-12.
-pub const VALUE_TOLERANCE: f64 = 1e-12;
-
-/// How a value iteration ended: converged, or stopped by
-/// [`MAX_VALUE_SWEEPS`] with the last change (the stop reason).
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
-pub struct ValueIteration {
-    pub sweeps: u32,
-    /// The largest change of the last sweep.
-    pub residual: f64,
-}
-
-impl ValueIteration {
-    pub fn converged(&self) -> bool {
-        self.residual < VALUE_TOLERANCE
-    }
-}
-
-/// The one value iteration: Gauss-Seidel sweeps of `update` over `states`
-/// until no value changes by [`VALUE_TOLERANCE`], or [`MAX_VALUE_SWEEPS`].
-fn value_iteration(states: &[usize], v: &mut [f64], update: impl Fn(usize, &[f64]) -> f64) -> ValueIteration {
-    let mut residual = f64::INFINITY;
-    for sweep in 1..=MAX_VALUE_SWEEPS {
-        residual = 0.0;
-        for &s in states {
-            let new = update(s, v);
-            residual = residual.max((new - v[s]).abs());
-            v[s] = new;
-        }
-        if residual < VALUE_TOLERANCE {
-            return ValueIteration {
-                sweeps: sweep,
-                residual,
-            };
+        if !changed {
+            report.stable = true;
+            break;
         }
     }
-    ValueIteration {
-        sweeps: MAX_VALUE_SWEEPS,
-        residual,
-    }
+    (v, report)
 }
 
 /// The one backward-rounds walk of the strong fixpoints: a state gets rank
@@ -456,13 +471,7 @@ pub fn evaluate(g: &ActionGraph, class: Class, action: &[u16], live: &Bitset, go
             }
             let states: Vec<usize> = live.ones().map(|s| s as usize).collect();
             let mut e = vec![0.0f64; n];
-            // A fixed policy whose every state reaches the goal converges
-            // geometrically; past the sweep limit the figure is a lower
-            // bound (value iteration rises from below).
-            value_iteration(&states, &mut e, |s, e| {
-                let ss = succ(s);
-                1.0 + ss.iter().map(|&t| e[t as usize]).sum::<f64>() / ss.len() as f64
-            });
+            expected::solve(&states, succ, &mut e);
             Some(states.iter().map(|&s| e[s]).sum())
         }
     }
