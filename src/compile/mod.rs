@@ -100,7 +100,7 @@ pub enum Optimality {
 pub const RELAXED_SLACKS: [Option<u32>; 2] = [Some(2), None];
 
 /// The node budget of each relaxed search.
-pub const RELAXED_MAX_NODES: u64 = 50_000;
+pub const RELAXED_MAX_NODES: u64 = 2_000;
 
 /// The node budget of the second phase run from the relaxed list (each complete list costs a policy
 /// evaluation and each node a pass over every candidate: on the learned rover, 6 686 candidates,
@@ -468,6 +468,7 @@ fn general_search(
     p: &Problem<'_>,
     opt: &Optimum,
     evaluate: &dyn Fn(&[usize]) -> Option<f64>,
+    accept: Option<search::Accept<'_>>,
     max_nodes: Option<u64>,
     incumbent: Option<(search::GeneralCost, Vec<usize>)>,
     gstats: &mut SearchStats,
@@ -480,6 +481,7 @@ fn general_search(
         qa: &qa,
         v: &v,
         evaluate,
+        accept,
     };
     let mut budget = p.search_options();
     if let Some(n) = max_nodes {
@@ -513,20 +515,31 @@ fn terminating_search(
     lap: &mut dyn FnMut(&mut Stats, &str),
 ) -> Result<(Vec<usize>, bool, Option<search::SearchStop>), String> {
     let evaluate = |list: &[usize]| {
-        let steps = policy::evaluate(
+        policy::evaluate(
             &p.graph,
             Class::Fair,
             &actions_of(&p.cands, list, &p.live),
             &p.live,
             &p.goal,
-        )?;
+        )
+    };
+    // The verifier runs only on a list that would be the best so far.
+    let terminates = |list: &[usize]| {
         let mut ran = to_ran(p.model, &p.cands, list);
         ran.domain = domain.clone();
-        let report = verify::verify(p.model, &ran, &VerifyOptions::default()).ok()?;
-        matches!(report.verdict, verify::Verdict::Terminating | verify::Verdict::Strong).then_some(steps)
+        verify::verify(p.model, &ran, &VerifyOptions::default())
+            .is_ok_and(|r| matches!(r.verdict, verify::Verdict::Terminating | verify::Verdict::Strong))
     };
     let mut gstats = SearchStats::default();
-    let (best, stop) = general_search(p, opt, &evaluate, Some(TERMINATING_MAX_NODES), None, &mut gstats);
+    let (best, stop) = general_search(
+        p,
+        opt,
+        &evaluate,
+        Some(&terminates),
+        Some(TERMINATING_MAX_NODES),
+        None,
+        &mut gstats,
+    );
     stats.search.second_phase_nodes += gstats.second_phase_nodes;
     lap(stats, "search (terminating)");
     match (best, stop) {
@@ -674,6 +687,7 @@ fn improve_relaxed(
         p,
         opt,
         &evaluate,
+        None,
         Some(RELAXED_IMPROVE_NODES),
         Some(incumbent),
         &mut gstats,
@@ -711,7 +725,7 @@ fn second_phase(
     let evaluate =
         |list: &[usize]| policy::evaluate(&p.graph, class, &actions_of(&p.cands, list, &p.live), &p.live, &p.goal);
     let mut gstats = stats.search.clone();
-    let (best, stop) = general_search(p, opt, &evaluate, None, None, &mut gstats);
+    let (best, stop) = general_search(p, opt, &evaluate, None, None, None, &mut gstats);
     stats.search = gstats;
     lap(stats, &format!("second phase ({})", class_name(opt.class)));
     match (best, stop) {

@@ -215,11 +215,13 @@ pub fn search(cands: &[Candidate], corr: &[Bitset], u: &Bitset, opts: &SearchOpt
     let alive = distinct_candidates(cands, corr, u);
     s.stats.distinct_candidates = alive.len() as u64;
     let root_lb = match s.lower_bound(u, &alive, &mut Vec::new()) {
+        Some(_) if !s.completable(u, &alive) => usize::MAX,
         Some((lb, _)) if opts.use_bound => lb.max(s.packing_bound(u, &alive)),
         Some((lb, _)) => lb,
         None => usize::MAX,
     };
-    if root_lb == usize::MAX {
+    // No list of any length, or none within the length limit.
+    if root_lb == usize::MAX || root_lb > opts.max_behaviours {
         return (Found::None, s.stats, 0);
     }
     let mut prefix = Vec::new();
@@ -260,6 +262,43 @@ impl Search<'_> {
             return Some((1, max_cover));
         }
         Some((u.count().div_ceil(max_cover.max(1)) as usize, max_cover))
+    }
+
+    /// Whether some list of the `alive` candidates decides all of `u`, of any length: the fixpoint
+    /// that adds a candidate once every state it is active but not correct in is decided, and
+    /// then counts its correct states as decided. It is exact both ways: every list decides
+    /// only states the fixpoint reaches (each of its behaviours fires only where the earlier ones
+    /// left it correct), and the candidates in the order the fixpoint adds them are such a list.
+    /// Any child of a completable node is completable (the same order works on a subset), so the
+    /// root is the only node that needs the check.
+    fn completable(&self, u: &Bitset, alive: &[u32]) -> bool {
+        let mut decided = Bitset::new(u.len());
+        let mut waiting: Vec<u32> = alive.to_vec();
+        loop {
+            let before = waiting.len();
+            waiting.retain(|&b| {
+                let (active, corr) = (&self.cands[b as usize].active, &self.corr[b as usize]);
+                let ready = active
+                    .words()
+                    .iter()
+                    .zip(corr.words())
+                    .zip(u.words())
+                    .zip(decided.words())
+                    .all(|(((a, c), w), d)| a & !c & w & !d == 0);
+                if ready {
+                    for ((d, c), w) in decided.words_mut().iter_mut().zip(corr.words()).zip(u.words()) {
+                        *d |= c & w;
+                    }
+                }
+                !ready
+            });
+            if u.is_subset_of(&decided) {
+                return true;
+            }
+            if waiting.len() == before {
+                return false;
+            }
+        }
     }
 
     /// The packing bound: states of `u` no two of which one candidate can decide together each
@@ -491,16 +530,22 @@ pub fn ilp_optimum(cands: &[Candidate], corr: &[Bitset], u: &Bitset, max_len: us
 /// whose decisions respect progress. `qa[a][s]` is the one-step lower bound
 /// of taking action `a` in `s` (infinite where it cannot work), `v[s]` the
 /// Bellman optimum, and `evaluate` the steps a complete list achieves (or
-/// `None` when its verdict is not of the class being compiled).
+/// `None` when its verdict is not of the class being compiled). `accept`, when
+/// given, is a costlier test run only on a complete list that would become the
+/// best so far (the terminating search verifies it there).
 pub struct General<'a> {
     pub cands: &'a [Candidate],
     pub progress: &'a [Bitset],
     pub qa: &'a [Vec<f64>],
     pub v: &'a [f64],
     pub evaluate: &'a dyn Fn(&[usize]) -> Option<f64>,
+    pub accept: Option<Accept<'a>>,
 }
 
 pub type GeneralCost = (f64, usize, usize);
+
+/// A test of a complete list (see [`General::accept`]).
+pub type Accept<'a> = &'a dyn Fn(&[usize]) -> bool;
 
 fn general_better(a: &GeneralCost, b: &GeneralCost) -> bool {
     if (a.0 - b.0).abs() > 1e-9 {
@@ -532,109 +577,129 @@ pub fn search_general_from(
     let mut stop = None;
     let base: f64 = u.ones().map(|s| g.v[s as usize]).sum();
     let mut prefix = Vec::new();
-    general_dfs(g, u, &mut prefix, 0, base, opts, stats, &start, &mut best, &mut stop);
+    let alive: Vec<u32> = (0..g.cands.len() as u32).collect();
+    let mut ctx = GeneralSearch {
+        g,
+        opts,
+        stats,
+        start,
+        best: &mut best,
+        stop: &mut stop,
+    };
+    ctx.dfs(u, &alive, &mut prefix, 0, base);
     (best, stop)
 }
 
-#[allow(clippy::too_many_arguments)]
-fn general_dfs(
-    g: &General,
-    u: &Bitset,
-    prefix: &mut Vec<usize>,
-    lits: usize,
-    lb_steps: f64,
-    opts: &SearchOptions,
-    stats: &mut SearchStats,
-    start: &Instant,
-    best: &mut Option<(GeneralCost, Vec<usize>)>,
-    stop: &mut Option<SearchStop>,
-) {
-    if stop.is_some() {
-        return;
-    }
-    if u.is_empty() {
-        // A complete list costs an evaluation: count it against the budget.
-        stats.second_phase_nodes += 1;
-        if let Some(steps) = (g.evaluate)(prefix) {
-            let c = (steps, prefix.len(), lits);
-            if best.as_ref().is_none_or(|(b, _)| general_better(&c, b)) {
-                stats.incumbents += 1;
-                *best = Some((c, prefix.clone()));
-            }
-        }
-        return;
-    }
-    if stats.second_phase_nodes >= opts.max_second_phase_nodes.min(opts.max_nodes) {
-        *stop = Some(SearchStop::NodeLimit);
-        return;
-    }
-    if opts.time_limit.is_some_and(|l| start.elapsed() > l) {
-        *stop = Some(SearchStop::TimeLimit);
-        return;
-    }
-    stats.second_phase_nodes += 1;
-    if prefix.len() >= opts.max_behaviours {
-        return;
-    }
-    // The bound: steps can only grow from the one-step lower bounds, and at
-    // least one more behaviour is needed.
-    let bound = (lb_steps, prefix.len() + 1, lits);
-    if best.as_ref().is_some_and(|(b, _)| !general_better(&bound, b)) {
-        stats.pruned_by_bound += 1;
-        return;
-    }
-    let mut children: Vec<(usize, Bitset, f64)> = Vec::new();
-    for (b, c) in g.cands.iter().enumerate() {
-        let mut d = c.active.clone();
-        d.and_with(u);
-        if d.is_empty() || !d.is_subset_of(&g.progress[b]) {
-            continue;
-        }
-        let a = c.variant.action.idx();
-        let mut delta = 0.0;
-        let mut finite = true;
-        for s in d.ones() {
-            let q = g.qa[a][s as usize];
-            if !q.is_finite() {
-                finite = false;
-                break;
-            }
-            delta += q - g.v[s as usize];
-        }
-        if finite {
-            children.push((b, d, delta));
-        }
-    }
-    // Cheapest per decided state first, then the widest: a behaviour that
-    // decides many states at little extra cost leads to a complete list
-    // (an incumbent for the bound) in few levels.
-    let per_state = |c: &(usize, Bitset, f64)| c.2 / c.1.count() as f64;
-    children.sort_by(|x, y| {
-        per_state(x)
-            .partial_cmp(&per_state(y))
-            .unwrap_or(std::cmp::Ordering::Equal)
-            .then(y.1.count().cmp(&x.1.count()))
-            .then(x.0.cmp(&y.0))
-    });
-    for (b, d, delta) in children {
-        let mut rest = u.clone();
-        rest.and_not_with(&d);
-        prefix.push(b);
-        general_dfs(
-            g,
-            &rest,
-            prefix,
-            lits + g.cands[b].n_literals(),
-            lb_steps + delta,
-            opts,
-            stats,
-            start,
-            best,
-            stop,
-        );
-        prefix.pop();
-        if stop.is_some() {
+/// The second phase's search state, borrowed for one run.
+struct GeneralSearch<'g, 'a> {
+    g: &'g General<'a>,
+    opts: &'g SearchOptions,
+    stats: &'g mut SearchStats,
+    start: Instant,
+    best: &'g mut Option<(GeneralCost, Vec<usize>)>,
+    stop: &'g mut Option<SearchStop>,
+}
+
+impl GeneralSearch<'_, '_> {
+    /// The best completion of `prefix` for `u`; `parent_alive` holds the candidates that can make
+    /// progress somewhere in the parent's undecided set (only they can be children below it).
+    fn dfs(&mut self, u: &Bitset, parent_alive: &[u32], prefix: &mut Vec<usize>, lits: usize, lb_steps: f64) {
+        let g = self.g;
+        if self.stop.is_some() {
             return;
+        }
+        if u.is_empty() {
+            // A complete list costs an evaluation: count it against the budget.
+            self.stats.second_phase_nodes += 1;
+            if let Some(steps) = (g.evaluate)(prefix) {
+                let c = (steps, prefix.len(), lits);
+                let better = self.best.as_ref().is_none_or(|(b, _)| general_better(&c, b));
+                if better && g.accept.is_none_or(|accept| accept(prefix)) {
+                    self.stats.incumbents += 1;
+                    *self.best = Some((c, prefix.clone()));
+                }
+            }
+            return;
+        }
+        if self.stats.second_phase_nodes >= self.opts.max_second_phase_nodes.min(self.opts.max_nodes) {
+            *self.stop = Some(SearchStop::NodeLimit);
+            return;
+        }
+        if self.opts.time_limit.is_some_and(|l| self.start.elapsed() > l) {
+            *self.stop = Some(SearchStop::TimeLimit);
+            return;
+        }
+        self.stats.second_phase_nodes += 1;
+        if prefix.len() >= self.opts.max_behaviours {
+            return;
+        }
+        // The bound: steps can only grow from the one-step lower bounds, and at
+        // least one more behaviour is needed.
+        let bound = (lb_steps, prefix.len() + 1, lits);
+        if self.best.as_ref().is_some_and(|(b, _)| !general_better(&bound, b)) {
+            self.stats.pruned_by_bound += 1;
+            return;
+        }
+        // One pass per candidate: whether it can still make progress somewhere here (alive),
+        // and whether it is a child (active somewhere, and only where it makes progress).
+        let mut alive: Vec<u32> = Vec::with_capacity(parent_alive.len());
+        let mut children: Vec<(usize, u64, f64)> = Vec::new();
+        for &b in parent_alive {
+            let (active, progress) = (&g.cands[b as usize].active, &g.progress[b as usize]);
+            let (mut any_progress, mut pure, mut n_active) = (false, true, 0u64);
+            for ((a, p), w) in active.words().iter().zip(progress.words()).zip(u.words()) {
+                let (a, p) = (a & w, p & w);
+                any_progress |= p != 0;
+                pure &= a & !p == 0;
+                n_active += u64::from(a.count_ones());
+            }
+            if !any_progress {
+                continue;
+            }
+            alive.push(b);
+            if !pure || n_active == 0 {
+                continue;
+            }
+            let act = g.cands[b as usize].variant.action.idx();
+            let mut delta = 0.0;
+            let mut finite = true;
+            'states: for (i, (a, w)) in active.words().iter().zip(u.words()).enumerate() {
+                let mut x = a & w;
+                while x != 0 {
+                    let s = i * 64 + x.trailing_zeros() as usize;
+                    x &= x - 1;
+                    let q = g.qa[act][s];
+                    if !q.is_finite() {
+                        finite = false;
+                        break 'states;
+                    }
+                    delta += q - g.v[s];
+                }
+            }
+            if finite {
+                children.push((b as usize, n_active, delta));
+            }
+        }
+        // Cheapest per decided state first, then the widest: a behaviour that
+        // decides many states at little extra cost leads to a complete list
+        // (an incumbent for the bound) in few levels.
+        let per_state = |c: &(usize, u64, f64)| c.2 / c.1 as f64;
+        children.sort_by(|x, y| {
+            per_state(x)
+                .partial_cmp(&per_state(y))
+                .unwrap_or(std::cmp::Ordering::Equal)
+                .then(y.1.cmp(&x.1))
+                .then(x.0.cmp(&y.0))
+        });
+        for (b, _, delta) in children {
+            let mut rest = u.clone();
+            rest.and_not_with(&g.cands[b].active);
+            prefix.push(b);
+            self.dfs(&rest, &alive, prefix, lits + g.cands[b].n_literals(), lb_steps + delta);
+            prefix.pop();
+            if self.stop.is_some() {
+                return;
+            }
         }
     }
 }
