@@ -336,10 +336,11 @@ pub fn compile(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failure
     check_deadline(deadline, "the policy phase")?;
     let strong = policy::strong(model, &graph, &space, &goal);
     check_deadline(deadline, "the policy phase")?;
-    let fair = policy::fair(model, &graph, &space, &goal);
+    // The fair class's expected steps are solved only when that class is searched.
+    let fair_region = policy::fair_region(model, &graph, &space, &goal);
     lap(&mut stats, "policy");
     check_deadline(deadline, "the policy phase")?;
-    let (solvable, domain) = solvable_region(model, opts, &space, &fair)?;
+    let (solvable, domain) = solvable_region(model, opts, &space, &fair_region)?;
     // The candidates' bitsets share the budget with the action graph, which is kept.
     let cand_budget = Budget {
         max_bytes: budget.max_bytes.saturating_sub(graph.bytes()),
@@ -365,13 +366,22 @@ pub fn compile(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failure
         live,
     };
     let mut strong_note = no_strong_note(&p, &strong);
-    let classes: Vec<&Optimum> = if strong_note.is_none() {
-        vec![&strong, &fair]
+    let classes: Vec<Class> = if strong_note.is_none() {
+        vec![Class::Strong, Class::Fair]
     } else {
-        vec![&fair]
+        vec![Class::Fair]
     };
+    let fair_cell = std::cell::OnceCell::new();
     let mut last_failure = None;
-    for opt in classes {
+    for class in classes {
+        let opt = match class {
+            Class::Strong => &strong,
+            Class::Fair => fair_cell.get_or_init(|| {
+                let f = policy::fair_expected(&p.graph, fair_region.clone(), &p.goal);
+                lap(&mut stats, "policy (expected steps)");
+                f
+            }),
+        };
         let (list, optimality) = match search_class(&p, opt, &mut stats, &mut lap) {
             Ok(found) => found,
             Err(miss) => {
@@ -442,7 +452,7 @@ pub fn compile(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failure
         };
         let steps = policy::evaluate(&p.graph, class, &actions_of(&p.cands, &list, &p.live), &p.live, &p.goal)
             .unwrap_or(f64::INFINITY);
-        stats.expected_steps = fair.iteration;
+        stats.expected_steps = fair_cell.get().and_then(|f| f.iteration);
         return Ok(Compiled {
             ran,
             class,
@@ -488,6 +498,13 @@ fn general_search(
         budget.max_second_phase_nodes = budget.max_second_phase_nodes.min(n);
     }
     search::search_general_from(&general, &p.live, &budget, gstats, incumbent)
+}
+
+/// A lower bound on the behaviours of any list of the second phase's space (decisions that respect
+/// progress): the first phase's bounds with the progress sets as the correct sets. The phase-1
+/// bound does not hold there (its correct sets are smaller).
+fn second_phase_lower_bound(p: &Problem<'_>) -> usize {
+    search::lower_bound(&p.cands, &progress_sets(p), &p.live).unwrap_or(0)
 }
 
 /// Per candidate, where it is active and can make progress: the states it may decide in the
@@ -620,7 +637,7 @@ fn search_class(
     stats: &mut Stats,
     lap: &mut dyn FnMut(&mut Stats, &str),
 ) -> Result<(Vec<usize>, Optimality), ClassMiss> {
-    let corr: Vec<Bitset> = p.cands.iter().map(|c| correct_set(c, opt, p.model)).collect();
+    let corr = correct_sets(&p.cands, opt);
     let (found, sstats, root_lb) = search::search(&p.cands, &corr, &p.live, &p.search_options());
     stats.search = sstats;
     stats.root_lower_bound = root_lb;
@@ -630,13 +647,13 @@ fn search_class(
     // phase.
     let relaxed_found = match found {
         Found::None | Found::Stopped { best: None, .. } if opt.class == Class::Fair => {
-            relaxed_list(&p.cands, &p.live, opt, &p.graph, &p.goal, p.model, &p.search_options())
+            relaxed_list(&p.cands, &p.live, opt, &p.graph, &p.goal, &p.search_options())
         }
         _ => None,
     };
     lap(stats, "relaxed search");
     if let Some((list, relaxed)) = relaxed_found {
-        return Ok(improve_relaxed(p, opt, list, relaxed, root_lb, stats, lap));
+        return Ok(improve_relaxed(p, opt, list, relaxed, stats, lap));
     }
     match found {
         Found::Optimal(list) => Ok((list, Optimality::Proven)),
@@ -657,7 +674,7 @@ fn search_class(
             },
             strong_note: None,
         }),
-        Found::None => second_phase(p, opt, &corr, root_lb, stats, lap),
+        Found::None => second_phase(p, opt, &corr, stats, lap),
     }
 }
 
@@ -670,7 +687,6 @@ fn improve_relaxed(
     opt: &Optimum,
     list: Vec<usize>,
     relaxed: Optimality,
-    root_lb: usize,
     stats: &mut Stats,
     lap: &mut dyn FnMut(&mut Stats, &str),
 ) -> (Vec<usize>, Optimality) {
@@ -704,7 +720,7 @@ fn improve_relaxed(
         Some(reason) => (
             best,
             Optimality::Unproven {
-                lower_bound: root_lb,
+                lower_bound: second_phase_lower_bound(p),
                 reason,
             },
         ),
@@ -717,7 +733,6 @@ fn second_phase(
     p: &Problem<'_>,
     opt: &Optimum,
     corr: &[Bitset],
-    root_lb: usize,
     stats: &mut Stats,
     lap: &mut dyn FnMut(&mut Stats, &str),
 ) -> Result<(Vec<usize>, Optimality), ClassMiss> {
@@ -733,7 +748,7 @@ fn second_phase(
         (Some((_, list)), Some(reason)) => Ok((
             list,
             Optimality::Unproven {
-                lower_bound: root_lb,
+                lower_bound: second_phase_lower_bound(p),
                 reason,
             },
         )),
@@ -744,7 +759,7 @@ fn second_phase(
             failure: Failure::Stopped {
                 reason,
                 phase: "the second phase",
-                lower_bound: root_lb,
+                lower_bound: second_phase_lower_bound(p),
             },
         }),
         (None, None) => {
@@ -782,12 +797,11 @@ fn relaxed_list(
     opt: &Optimum,
     graph: &ActionGraph,
     goal: &Bitset,
-    model: &Model,
     search_opts: &search::SearchOptions,
 ) -> Option<(Vec<usize>, Optimality)> {
     for slack in RELAXED_SLACKS {
         let r = relaxed(graph, opt, slack);
-        let corr: Vec<Bitset> = cands.iter().map(|c| correct_set(c, &r, model)).collect();
+        let corr = correct_sets(cands, &r);
         // Its own, smaller budget: this is a fallback before the second phase.
         let budget = search::SearchOptions {
             max_nodes: search_opts.max_nodes.min(RELAXED_MAX_NODES),
@@ -816,15 +830,37 @@ pub fn class_name(c: Class) -> &'static str {
 /// Where a candidate may decide a state: it is active, its action can make
 /// progress to its `until`, and the action is optimal there.
 pub fn correct_set(c: &Candidate, opt: &Optimum, _model: &Model) -> Bitset {
-    let mut s = c.active.clone();
-    s.and_with(&c.progress);
-    let a = c.variant.action.idx();
-    for st in c.active.ones() {
-        if opt.best[st as usize] >> a & 1 == 0 {
-            s.clear(st);
-        }
-    }
-    s
+    correct_sets(std::slice::from_ref(c), opt)
+        .pop()
+        .unwrap_or_else(|| Bitset::new(0))
+}
+
+/// [`correct_set`] of every candidate, with the states where each action is optimal built once.
+pub fn correct_sets(cands: &[Candidate], opt: &Optimum) -> Vec<Bitset> {
+    let n = opt.best.len() as u64;
+    let mut optimal_for: Vec<Option<Bitset>> = Vec::new();
+    cands
+        .iter()
+        .map(|c| {
+            let a = c.variant.action.idx();
+            if optimal_for.len() <= a {
+                optimal_for.resize(a + 1, None);
+            }
+            let best = optimal_for[a].get_or_insert_with(|| {
+                let mut b = Bitset::new(n);
+                for (s, &bits) in opt.best.iter().enumerate() {
+                    if bits >> a & 1 == 1 {
+                        b.set(s as u64);
+                    }
+                }
+                b
+            });
+            let mut s = c.active.clone();
+            s.and_with(&c.progress);
+            s.and_with(best);
+            s
+        })
+        .collect()
 }
 
 /// The action a list of candidates takes in each state of `live` (the

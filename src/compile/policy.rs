@@ -91,20 +91,44 @@ impl ActionGraph {
         &self.dst[self.off[i] as usize..self.off[i + 1] as usize]
     }
 
-    /// For every state, the (predecessor, action) pairs that can lead to it.
-    fn reverse(&self) -> Vec<Vec<(u32, u16)>> {
+    /// For every state, the (predecessor, action) pairs that can lead to it, in compressed rows
+    /// (one counting pass, one fill: no allocation per state).
+    fn reverse(&self) -> Reverse {
         // From the state count, not the rows: a spec without actions has
         // states but no rows.
         let n = self.n_states;
-        let mut rev = vec![Vec::new(); n];
+        let mut off = vec![0u32; n + 1];
+        for &t in &self.dst {
+            off[t as usize + 1] += 1;
+        }
+        for i in 0..n {
+            off[i + 1] += off[i];
+        }
+        let mut fill = off.clone();
+        let mut src = vec![(0u32, 0u16); self.dst.len()];
         for s in 0..n {
             for a in 0..self.n_actions {
                 for &t in self.succ(s, a) {
-                    rev[t as usize].push((s as u32, a as u16));
+                    let slot = &mut fill[t as usize];
+                    src[*slot as usize] = (s as u32, a as u16);
+                    *slot += 1;
                 }
             }
         }
-        rev
+        Reverse { off, src }
+    }
+}
+
+/// The action graph reversed: per state, the (predecessor, action) pairs.
+struct Reverse {
+    off: Vec<u32>,
+    src: Vec<(u32, u16)>,
+}
+
+impl Reverse {
+    #[inline]
+    fn preds(&self, t: usize) -> &[(u32, u16)] {
+        &self.src[self.off[t] as usize..self.off[t + 1] as usize]
     }
 }
 
@@ -173,7 +197,7 @@ pub fn strong(model: &Model, g: &ActionGraph, space: &Bitset, goal: &Bitset) -> 
     let rev = g.reverse();
     let mut pending: Vec<u32> = (0..n * na).map(|i| g.off[i + 1] - g.off[i]).collect();
     let value = backward_rounds(n, goal, &mut pending, |t, visit| {
-        for &(p, a) in &rev[t] {
+        for &(p, a) in rev.preds(t) {
             visit(p as usize * na + a as usize, p as usize);
         }
     });
@@ -204,6 +228,13 @@ pub fn strong(model: &Model, g: &ActionGraph, space: &Bitset, goal: &Bitset) -> 
 /// the goal reachable, the actions that never leave it, and the shortest
 /// distance to the goal with them.
 pub fn fair(model: &Model, g: &ActionGraph, space: &Bitset, goal: &Bitset) -> Optimum {
+    fair_expected(g, fair_region(model, g, space, goal), goal)
+}
+
+/// The strong-cyclic region, its safe actions and shortest distances: [`fair`] without the
+/// expected steps (and so without the optimal actions), all that the strong class and the
+/// solvable region need.
+pub fn fair_region(model: &Model, g: &ActionGraph, space: &Bitset, goal: &Bitset) -> Optimum {
     let n = model.n_valuations as usize;
     let na = g.n_actions;
     let mut region = space.clone();
@@ -230,7 +261,7 @@ pub fn fair(model: &Model, g: &ActionGraph, space: &Bitset, goal: &Bitset) -> Op
             round += 1;
             let mut next = Vec::new();
             for &t in &frontier {
-                for &(p, a) in &rev[t as usize] {
+                for &(p, a) in rev.preds(t as usize) {
                     let p = p as usize;
                     if dist[p] == INF && region.get(p as u64) && safe[p] >> a & 1 == 1 {
                         dist[p] = round;
@@ -265,6 +296,28 @@ pub fn fair(model: &Model, g: &ActionGraph, space: &Bitset, goal: &Bitset) -> Op
     // The steps objective for fair networks: the expected number of steps
     // when every outcome of an action is equally likely (a stochastic
     // shortest path), by policy iteration over the region.
+    Optimum {
+        class: Class::Fair,
+        value: dist,
+        best: vec![0; n],
+        safe,
+        expected: Vec::new(),
+        iteration: None,
+    }
+}
+
+/// [`fair_region`]'s optimum completed with the expected steps (policy iteration) and the actions
+/// that attain them.
+pub fn fair_expected(g: &ActionGraph, opt: Optimum, goal: &Bitset) -> Optimum {
+    let Optimum { value: dist, safe, .. } = opt;
+    let n = dist.len();
+    let na = g.n_actions;
+    let mut region = Bitset::new(n as u64);
+    for (s, &d) in dist.iter().enumerate() {
+        if d != INF {
+            region.set(s as u64);
+        }
+    }
     let (expected, iteration) = expected_steps(g, &region, goal, &safe, &dist);
     let mut best = vec![0u64; n];
     for s in region.ones() {

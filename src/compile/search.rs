@@ -104,6 +104,9 @@ struct Search<'a> {
     stats: SearchStats,
     best: Option<(Cost, Vec<usize>)>,
     stopped: Option<SearchStop>,
+    /// The root's lower bound with no literals: an incumbent this cheap is proven optimal, and the
+    /// search ends there.
+    floor: Cost,
     /// Undecided sets seen before, with the cheapest prefix that reached them: a later prefix
     /// that costs no less cannot do better from there.
     seen: HashMap<Vec<u64>, Cost>,
@@ -113,31 +116,41 @@ struct Search<'a> {
 /// What one pass over a candidate's words tells about it at a node.
 #[derive(Clone, Copy)]
 struct Probe {
-    /// States of `u` it is active in.
-    n_active: u64,
     /// States of `u` it may decide.
     n_correct: u64,
+    /// Correct wherever it is active in `u` (so it decides `n_correct` states there).
+    pure: bool,
 }
 
-/// One pass over the words of `u`: the candidate's counts, its correct states ORed into
-/// `covered`. Pure (every active state correct) exactly when the two counts agree, because the
-/// correct set is part of the active set.
+/// The candidate's correct states in `u` counted and ORed into `covered`, and whether it is pure;
+/// the active set is read only until a state it is active but not correct in shows up (the
+/// correct set is part of the active set).
 #[inline]
-fn probe(active: &Bitset, corr: &Bitset, u: &Bitset, covered: &mut [u64]) -> Probe {
-    let (mut n_active, mut n_correct) = (0u64, 0u64);
-    for (((a, c), w), cov) in active
-        .words()
-        .iter()
-        .zip(corr.words())
-        .zip(u.words())
-        .zip(covered.iter_mut())
-    {
-        let (a, c) = (a & w, c & w);
-        n_active += u64::from(a.count_ones());
+fn probe(active: &Bitset, corr: &Bitset, u: &Bitset, nonzero: &[u32], covered: &mut [u64]) -> Probe {
+    let mut n_correct = 0u64;
+    let (aw, cw, uw) = (active.words(), corr.words(), u.words());
+    for &i in nonzero {
+        let i = i as usize;
+        let c = cw[i] & uw[i];
         n_correct += u64::from(c.count_ones());
-        *cov |= c;
+        covered[i] |= c;
     }
-    Probe { n_active, n_correct }
+    let pure = nonzero.iter().all(|&i| {
+        let i = i as usize;
+        aw[i] & !cw[i] & uw[i] == 0
+    });
+    Probe { n_correct, pure }
+}
+
+/// The indices of the words of `u` that are not zero: deep in the search most are, and every pass
+/// over a candidate skips them.
+fn nonzero_words(u: &Bitset) -> Vec<u32> {
+    u.words()
+        .iter()
+        .enumerate()
+        .filter(|(_, &w)| w != 0)
+        .map(|(i, _)| i as u32)
+        .collect()
 }
 
 /// Whether `x ∩ u` is contained in `y`, without building the intersection.
@@ -201,17 +214,7 @@ fn meets(x: &Bitset, u: &Bitset) -> bool {
 /// Finds the list of fewest behaviours (then literals) that decides every
 /// state of `u` correctly, `corr[b]` being where candidate `b` is correct.
 pub fn search(cands: &[Candidate], corr: &[Bitset], u: &Bitset, opts: &SearchOptions) -> (Found, SearchStats, usize) {
-    let mut s = Search {
-        cands,
-        corr,
-        opts,
-        start: Instant::now(),
-        stats: SearchStats::default(),
-        best: None,
-        stopped: None,
-        seen: HashMap::new(),
-        lp_memo: HashMap::new(),
-    };
+    let mut s = Search::new(cands, corr, opts);
     let alive = distinct_candidates(cands, corr, u);
     s.stats.distinct_candidates = alive.len() as u64;
     let root_lb = match s.lower_bound(u, &alive, &mut Vec::new()) {
@@ -224,6 +227,7 @@ pub fn search(cands: &[Candidate], corr: &[Bitset], u: &Bitset, opts: &SearchOpt
     if root_lb == usize::MAX || root_lb > opts.max_behaviours {
         return (Found::None, s.stats, 0);
     }
+    s.floor = (root_lb, 0);
     let mut prefix = Vec::new();
     s.dfs(u, &alive, &mut prefix, 0);
     let found = match (s.stopped.clone(), s.best) {
@@ -238,7 +242,33 @@ pub fn search(cands: &[Candidate], corr: &[Bitset], u: &Bitset, opts: &SearchOpt
     (found, s.stats, root_lb)
 }
 
-impl Search<'_> {
+/// The root's lower bound on the behaviours of a list that decides all of `u`, `corr[b]` being where
+/// candidate `b` may decide: the counting and the packing bound; `None` when no list of any length
+/// exists.
+pub fn lower_bound(cands: &[Candidate], corr: &[Bitset], u: &Bitset) -> Option<usize> {
+    let opts = SearchOptions::default();
+    let mut s = Search::new(cands, corr, &opts);
+    let alive = distinct_candidates(cands, corr, u);
+    let (lb, _) = s.lower_bound(u, &alive, &mut Vec::new())?;
+    s.completable(u, &alive).then(|| lb.max(s.packing_bound(u, &alive)))
+}
+
+impl<'a> Search<'a> {
+    fn new(cands: &'a [Candidate], corr: &'a [Bitset], opts: &'a SearchOptions) -> Search<'a> {
+        Search {
+            cands,
+            corr,
+            opts,
+            start: Instant::now(),
+            stats: SearchStats::default(),
+            best: None,
+            stopped: None,
+            floor: (0, 0),
+            seen: HashMap::new(),
+            lp_memo: HashMap::new(),
+        }
+    }
+
     /// A lower bound on the behaviours needed to decide all of `u` with the `alive` candidates,
     /// and the largest number of states one of them can decide; `None` when some state is
     /// correct for none of them (no completion exists). Each candidate's counts go to `probes`.
@@ -249,9 +279,10 @@ impl Search<'_> {
         }
         let mut max_cover = 0;
         let mut covered = vec![0u64; u.words().len()];
+        let nonzero = nonzero_words(u);
         for &b in alive {
             let b = b as usize;
-            let p = probe(&self.cands[b].active, &self.corr[b], u, &mut covered);
+            let p = probe(&self.cands[b].active, &self.corr[b], u, &nonzero, &mut covered);
             max_cover = max_cover.max(p.n_correct);
             probes.push(p);
         }
@@ -344,6 +375,11 @@ impl Search<'_> {
         v
     }
 
+    /// The incumbent meets the root's bound: nothing is left to prove.
+    fn at_floor(&self) -> bool {
+        self.best.as_ref().is_some_and(|(c, _)| *c <= self.floor)
+    }
+
     fn out_of_budget(&mut self) -> bool {
         if self.stopped.is_some() {
             return true;
@@ -426,8 +462,8 @@ impl Search<'_> {
         let mut children: Vec<(usize, u64)> = alive
             .iter()
             .zip(&probes)
-            .filter(|(_, p)| p.n_active > 0 && p.n_active == p.n_correct)
-            .map(|(&b, p)| (b as usize, p.n_active))
+            .filter(|(_, p)| p.n_correct > 0 && p.pure)
+            .map(|(&b, p)| (b as usize, p.n_correct))
             .collect();
         children.sort_by(|x, y| {
             y.1.cmp(&x.1)
@@ -455,7 +491,7 @@ impl Search<'_> {
             prefix.push(b);
             self.dfs(&rest, alive, prefix, lits + self.cands[b].n_literals());
             prefix.pop();
-            if self.stopped.is_some() {
+            if self.stopped.is_some() || self.at_floor() {
                 return;
             }
         }
