@@ -150,10 +150,11 @@ fn setup(model: &Model) -> (Bitset, Bitset, Vec<Candidate>) {
 
 proptest! {
     #![proptest_config(ProptestConfig {
-        cases: 200,
+        // 2 000 by default (a few seconds); `RANC_COMPILE_CASES=N` for a campaign.
+        cases: std::env::var("RANC_COMPILE_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(2000),
         // Cases the generator or the size limits rule out are rejected
-        // (`prop_assume!`), not passed: 200 cases are really checked.
-        max_global_rejects: 20_000,
+        // (`prop_assume!`), not passed: the cases counted are really checked.
+        max_global_rejects: 1_000_000,
         // Failing cases are kept here and committed, so that they run first next time.
         failure_persistence: Some(Box::new(proptest::test_runner::FileFailurePersistence::Direct(
             "tests/proptest-regressions/compile_props.txt"

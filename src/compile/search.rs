@@ -622,8 +622,43 @@ pub fn search_general_from(
         best: &mut best,
         stop: &mut stop,
     };
-    ctx.dfs(u, &alive, &mut prefix, 0, base);
+    ctx.dfs(u, &alive, None, &mut prefix, 0, base);
     (best, stop)
+}
+
+/// A child of the second phase: (candidate, states it decides, the one-step steps it adds).
+type ChildKey = (usize, u64, f64);
+
+/// The order children are tried in: cheapest per decided state first, then the widest (a
+/// behaviour that decides many states at little extra cost leads to a complete list, an incumbent
+/// for the bound, in few levels), then by index.
+fn child_order(x: &ChildKey, y: &ChildKey) -> std::cmp::Ordering {
+    let per_state = |c: &ChildKey| c.2 / c.1 as f64;
+    per_state(x)
+        .partial_cmp(&per_state(y))
+        .unwrap_or(std::cmp::Ordering::Equal)
+        .then(y.1.cmp(&x.1))
+        .then(x.0.cmp(&y.0))
+}
+
+/// The one-step steps candidate `b` adds over the optimum where it decides (`active` within
+/// `u`), or `None` where its action cannot work in one of them.
+fn delta_of(g: &General, active: &Bitset, u: &Bitset, b: usize) -> Option<f64> {
+    let act = g.cands[b].variant.action.idx();
+    let mut delta = 0.0;
+    for (i, (a, w)) in active.words().iter().zip(u.words()).enumerate() {
+        let mut x = a & w;
+        while x != 0 {
+            let s = i * 64 + x.trailing_zeros() as usize;
+            x &= x - 1;
+            let q = g.qa[act][s];
+            if !q.is_finite() {
+                return None;
+            }
+            delta += q - g.v[s];
+        }
+    }
+    Some(delta)
 }
 
 /// The second phase's search state, borrowed for one run.
@@ -638,8 +673,22 @@ struct GeneralSearch<'g, 'a> {
 
 impl GeneralSearch<'_, '_> {
     /// The best completion of `prefix` for `u`; `parent_alive` holds the candidates that can make
-    /// progress somewhere in the parent's undecided set (only they can be children below it).
-    fn dfs(&mut self, u: &Bitset, parent_alive: &[u32], prefix: &mut Vec<usize>, lits: usize, lb_steps: f64) {
+    /// progress somewhere in the parent's undecided set (only they can be children below it), and
+    /// `last` the last behaviour of the prefix with the states it decided.
+    ///
+    /// Two behaviours whose decided sets do not meet make the same decisions in either order, so
+    /// the same network: of the two orders only the one the parent tries first is searched (a
+    /// child disjoint from the last behaviour that the parent ordered before it was searched
+    /// there, with the last behaviour below it).
+    fn dfs(
+        &mut self,
+        u: &Bitset,
+        parent_alive: &[u32],
+        last: Option<(ChildKey, &Bitset)>,
+        prefix: &mut Vec<usize>,
+        lits: usize,
+        lb_steps: f64,
+    ) {
         let g = self.g;
         if self.stop.is_some() {
             return;
@@ -696,42 +745,33 @@ impl GeneralSearch<'_, '_> {
             if !pure || n_active == 0 {
                 continue;
             }
-            let act = g.cands[b as usize].variant.action.idx();
-            let mut delta = 0.0;
-            let mut finite = true;
-            'states: for (i, (a, w)) in active.words().iter().zip(u.words()).enumerate() {
-                let mut x = a & w;
-                while x != 0 {
-                    let s = i * 64 + x.trailing_zeros() as usize;
-                    x &= x - 1;
-                    let q = g.qa[act][s];
-                    if !q.is_finite() {
-                        finite = false;
-                        break 'states;
-                    }
-                    delta += q - g.v[s];
+            let Some(delta) = delta_of(g, active, u, b as usize) else {
+                continue;
+            };
+            let child = (b as usize, n_active, delta);
+            if let Some((key, decided)) = last {
+                if !active.intersects(decided) && child_order(&child, &key) == std::cmp::Ordering::Less {
+                    self.stats.pruned_by_dominance += 1;
+                    continue;
                 }
             }
-            if finite {
-                children.push((b as usize, n_active, delta));
-            }
+            children.push(child);
         }
-        // Cheapest per decided state first, then the widest: a behaviour that
-        // decides many states at little extra cost leads to a complete list
-        // (an incumbent for the bound) in few levels.
-        let per_state = |c: &(usize, u64, f64)| c.2 / c.1 as f64;
-        children.sort_by(|x, y| {
-            per_state(x)
-                .partial_cmp(&per_state(y))
-                .unwrap_or(std::cmp::Ordering::Equal)
-                .then(y.1.cmp(&x.1))
-                .then(x.0.cmp(&y.0))
-        });
-        for (b, _, delta) in children {
+        children.sort_by(child_order);
+        for (b, n, delta) in children {
             let mut rest = u.clone();
             rest.and_not_with(&g.cands[b].active);
+            let mut decided = u.clone();
+            decided.and_with(&g.cands[b].active);
             prefix.push(b);
-            self.dfs(&rest, &alive, prefix, lits + g.cands[b].n_literals(), lb_steps + delta);
+            self.dfs(
+                &rest,
+                &alive,
+                Some(((b, n, delta), &decided)),
+                prefix,
+                lits + g.cands[b].n_literals(),
+                lb_steps + delta,
+            );
             prefix.pop();
             if self.stop.is_some() {
                 return;
