@@ -1,10 +1,16 @@
-//! Compile time: the rover and the chain family of growing size, with and
-//! without the covering bounds. Run: `cargo bench --bench compile`.
+//! Compile time: the rover (with and without the covering bounds), the chain family up to 18
+//! sensors, the learned rover spec (docs/rover.learned.bnet), and the recompile an adaptation runs
+//! (the model a reverse-turn mission relearned, compiled with the adaptation's budgets).
+//! Run: `cargo bench --bench compile`.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use ranc::adapt::{adapt_compile_options, AdaptOptions, Adapter};
 use ranc::compile::{compile, search::SearchOptions, CompileOptions};
+use ranc::exec::Supervisor;
 use ranc::gen::{chain, Chain};
+use ranc::sim::{self, world::GenParams, world::World, SimOptions};
 use ranc::spec::{check_text, CheckOptions};
+use ranc::Model;
 use std::time::Duration;
 
 fn options(use_bound: bool) -> CompileOptions {
@@ -17,36 +23,78 @@ fn options(use_bound: bool) -> CompileOptions {
     }
 }
 
+fn model_of(name: &str, text: &str) -> Model {
+    check_text(name, text, &CheckOptions::default()).model.expect("checks")
+}
+
+/// The model the adaptation of a reverse-turn mission ends with (the first seed from 1 whose
+/// mission adapts and recompiles from scratch).
+fn adapted_rover(rover: &Model) -> Model {
+    let ran = compile(rover, &CompileOptions::default()).expect("compiles").ran;
+    let opts = SimOptions {
+        max_ticks: 20_000,
+        keep_trace: false,
+        fault: Some("reverse-turn@200".parse().expect("fault")),
+    };
+    for seed in 1..50 {
+        let world = World::generate(seed, &GenParams::default());
+        let mut adapter = Adapter::new(&AdaptOptions {
+            seed,
+            designer_actions: sim::DESIGNER_ACTIONS.iter().map(|s| s.to_string()).collect(),
+            ..Default::default()
+        });
+        sim::simulate_with(rover, &ran, &world, &opts, Some(&mut adapter as &mut dyn Supervisor)).expect("runs");
+        if adapter.log.iter().any(|a| !a.reused_network && a.verdict.is_some()) {
+            if let Some(m) = adapter.model {
+                return m;
+            }
+        }
+    }
+    panic!("no mission of seeds 1 to 49 recompiled")
+}
+
 fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("compile");
     g.sample_size(10)
         .measurement_time(Duration::from_secs(10))
         .warm_up_time(Duration::from_secs(1));
-    let rover = std::fs::read_to_string("specs/rover.bnet").expect("rover spec");
-    let model = check_text("rover.bnet", &rover, &CheckOptions::default())
-        .model
-        .expect("checks");
+    let rover = model_of(
+        "rover.bnet",
+        &std::fs::read_to_string("specs/rover.bnet").expect("rover spec"),
+    );
     for (label, bound) in [("bound", true), ("no-bound", false)] {
         g.bench_with_input(BenchmarkId::new(format!("rover/{label}"), 2592), &bound, |b, &bound| {
-            b.iter(|| compile(&model, &options(bound)).expect("compiles"))
+            b.iter(|| compile(&rover, &options(bound)).expect("compiles"))
         });
     }
     // The fair chain is left out: from 6 sensors on, no network of the
     // search space realises its optimal policy (see docs/performance.md).
-    for variant in [Chain::Strong] {
-        for n in [6usize, 8, 10, 12] {
-            let (spec, _) = chain(n, variant);
-            let model = check_text("chain.bnet", &spec, &CheckOptions::default())
-                .model
-                .expect("checks");
-            for (label, bound) in [("bound", true), ("no-bound", false)] {
-                let id = BenchmarkId::new(format!("chain-{variant:?}/{label}").to_lowercase(), 1u64 << n);
-                g.bench_with_input(id, &bound, |b, &bound| {
-                    b.iter(|| compile(&model, &options(bound)).expect("compiles"))
-                });
-            }
+    for n in [6usize, 8, 10, 12, 14, 16, 18] {
+        let (spec, _) = chain(n, Chain::Strong);
+        let model = model_of("chain.bnet", &spec);
+        let bounds: &[(&str, bool)] = if n <= 12 {
+            &[("bound", true), ("no-bound", false)]
+        } else {
+            &[("bound", true)]
+        };
+        for &(label, bound) in bounds {
+            let id = BenchmarkId::new(format!("chain-strong/{label}"), 1u64 << n);
+            g.bench_with_input(id, &bound, |b, &bound| {
+                b.iter(|| compile(&model, &options(bound)).expect("compiles"))
+            });
         }
     }
+    let learned = model_of(
+        "rover.learned.bnet",
+        &std::fs::read_to_string("docs/rover.learned.bnet").expect("learned spec"),
+    );
+    g.bench_function("learned-rover", |b| {
+        b.iter(|| compile(&learned, &CompileOptions::default()).expect("compiles"))
+    });
+    let adapted = adapted_rover(&rover);
+    g.bench_function("adaptation-recompile", |b| {
+        b.iter(|| compile(&adapted, &adapt_compile_options()).expect("compiles"))
+    });
     g.finish();
 }
 

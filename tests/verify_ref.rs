@@ -127,6 +127,37 @@ proptest! {
         c.sieve.remove(k);
         prop_assert!(cert::check(&model, &ran, &c).is_err(), "accepted without step {}", k);
     }
+
+    /// The compiler's termination check (every state's labelled rows built once, then a
+    /// network's rows picked) gives SIEVE the same graph, so the same answer, as the verifier's
+    /// graph built for that network.
+    #[test]
+    fn labelled_rows_picked_per_network_give_the_verifiers_graph(seed in any::<u64>(), ran_seed in any::<u64>()) {
+        use ranc::verify::sieve::{sieve, ActionLabels, LabelledGraph, Termination};
+        let pair = model_and_ran_with(seed, ran_seed, true);
+        prop_assume!(pair.is_some(), "the generator gave no spec");
+        let (model, ran) = pair.unwrap();
+        let qi = ranc::model::QuantityIndex::new(&model).unwrap();
+        let space = model.space_set();
+        let mut within = space.clone();
+        within.and_not_with(&model.eval_set(&model.goal));
+        let mut digits = Vec::new();
+        let action_of = |s: u64, digits: &mut Vec<u32>| {
+            model.decode(s, digits);
+            ran.firing(digits).map(|b| ran.behaviours[b].action.idx())
+        };
+        let firing: Vec<Option<usize>> = (0..model.n_valuations).map(|s| action_of(s, &mut digits)).collect();
+        let direct = LabelledGraph::build(&model, &qi, &within, |t| space.get(t), |s| firing[s as usize]);
+        let rows = ActionLabels::build(&model, &qi, &within, |t| space.get(t));
+        let picked = rows.graph(|s| firing[s as usize]);
+        prop_assert_eq!(direct.n_edges(), picked.n_edges());
+        let kind = |t: Termination| match t {
+            Termination::Terminates(steps) => format!("terminates in {} steps", steps.len()),
+            Termination::Livelock(l) => format!("livelock of {} states", l.states.len()),
+            other => format!("{other:?}"),
+        };
+        prop_assert_eq!(kind(sieve(&direct)), kind(sieve(&picked)));
+    }
 }
 
 // ---- The rover ----

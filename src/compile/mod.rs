@@ -414,17 +414,30 @@ pub fn compile(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failure
                     &p.goal,
                 )
                 .unwrap_or(f64::INFINITY);
-                match terminating_search(&p, opt, &domain, &mut stats, &mut lap) {
+                match terminating_search(&p, opt, &mut stats, &mut lap) {
                     Ok((better, proven, reason)) => {
-                        list = better;
-                        ran = to_ran(model, &p.cands, &list);
-                        ran.domain = domain.clone();
-                        report = verify::verify(model, &ran, &VerifyOptions::default()).map_err(Failure::Verify)?;
-                        optimality = Optimality::Terminating {
-                            proven,
-                            reason,
-                            fair_steps,
-                        };
+                        let mut better_ran = to_ran(model, &p.cands, &better);
+                        better_ran.domain = domain.clone();
+                        let better_report =
+                            verify::verify(model, &better_ran, &VerifyOptions::default()).map_err(Failure::Verify)?;
+                        // The verifier has the last word: a network it does not find terminating
+                        // is not taken (and the note says so).
+                        if matches!(
+                            better_report.verdict,
+                            verify::Verdict::Terminating | verify::Verdict::Strong
+                        ) {
+                            (list, ran, report) = (better, better_ran, better_report);
+                            optimality = Optimality::Terminating {
+                                proven,
+                                reason,
+                                fair_steps,
+                            };
+                        } else {
+                            termination_note = Some(format!(
+                                "the search's termination check accepted a network the verifier finds {} (not taken)",
+                                better_report.verdict.as_str()
+                            ));
+                        }
                     }
                     Err(note) => termination_note = Some(note),
                 }
@@ -527,7 +540,6 @@ fn progress_sets(p: &Problem<'_>) -> Vec<Bitset> {
 fn terminating_search(
     p: &Problem<'_>,
     opt: &Optimum,
-    domain: &Option<crate::model::Formula>,
     stats: &mut Stats,
     lap: &mut dyn FnMut(&mut Stats, &str),
 ) -> Result<(Vec<usize>, bool, Option<search::SearchStop>), String> {
@@ -540,12 +552,17 @@ fn terminating_search(
             &p.goal,
         )
     };
-    // The verifier runs only on a list that would be the best so far.
+    // The termination check runs only on a list that would be the best so far: SIEVE on the
+    // labelled loop of its policy, the labelled successors of every state and action built once.
+    // (The network returned goes through the independent verifier as always.)
+    let Some(qi) = crate::model::QuantityIndex::new(p.model) else {
+        return Err("the spec has too many numeric sensors and measures for the termination check".to_string());
+    };
+    let labels = verify::sieve::ActionLabels::build(p.model, &qi, &p.live, |t| p.space.get(t));
     let terminates = |list: &[usize]| {
-        let mut ran = to_ran(p.model, &p.cands, list);
-        ran.domain = domain.clone();
-        verify::verify(p.model, &ran, &VerifyOptions::default())
-            .is_ok_and(|r| matches!(r.verdict, verify::Verdict::Terminating | verify::Verdict::Strong))
+        let actions = actions_of(&p.cands, list, &p.live);
+        let g = labels.graph(|s| Some(actions[s as usize] as usize));
+        matches!(verify::sieve::sieve(&g), verify::sieve::Termination::Terminates(_))
     };
     let mut gstats = SearchStats::default();
     let (best, stop) = general_search(

@@ -696,6 +696,12 @@ impl GeneralSearch<'_, '_> {
         if u.is_empty() {
             // A complete list costs an evaluation: count it against the budget.
             self.stats.second_phase_nodes += 1;
+            // Its steps are at least the one-step bound: no evaluation when that cannot win.
+            let bound = (lb_steps, prefix.len(), lits);
+            if self.best.as_ref().is_some_and(|(b, _)| !general_better(&bound, b)) {
+                self.stats.pruned_by_bound += 1;
+                return;
+            }
             if let Some(steps) = (g.evaluate)(prefix) {
                 let c = (steps, prefix.len(), lits);
                 let better = self.best.as_ref().is_none_or(|(b, _)| general_better(&c, b));

@@ -70,17 +70,7 @@ impl LabelledGraph {
         for (i, &s) in nodes.iter().enumerate() {
             local[s as usize] = i as u32;
         }
-        // Per rule: where it applies (a bitset, so no state is decoded), its kernel and its label.
-        let kernels: Vec<Vec<(Bitset, RuleKernel, RuleLabel)>> = model
-            .actions
-            .iter()
-            .map(|a| {
-                a.rules
-                    .iter()
-                    .map(|r| (model.eval_set(&r.cond), RuleKernel::new(model, r), qi.rule_label(r)))
-                    .collect()
-            })
-            .collect();
+        let kernels = rule_kernels(model, qi);
         const CHUNK: usize = 1 << 12;
         // Rows in parallel, by chunks of nodes, concatenated in node order (deterministic).
         type Chunk = (Vec<usize>, Vec<u32>, Vec<u32>, Vec<EdgeLabel>);
@@ -95,20 +85,8 @@ impl LabelledGraph {
                 for &s in part {
                     row.clear();
                     if let Some(a) = firing(s) {
-                        for (cond, k, rl) in &kernels[a] {
-                            if !cond.get(s) {
-                                continue;
-                            }
-                            k.successors(s, in_space, &mut scratch, &mut |t| {
-                                let j = local[t as usize];
-                                if j != u32::MAX {
-                                    row.push((j, qi.label_states(model, rl, s, t)));
-                                }
-                            });
-                        }
+                        labelled_row(model, qi, &kernels[a], &local, in_space, s, &mut scratch, &mut row);
                     }
-                    row.sort_unstable();
-                    row.dedup();
                     lens.push(row.len());
                     for &(j, l) in &row {
                         dst.push(j);
@@ -164,6 +142,128 @@ impl LabelledGraph {
 
     pub fn n_edges(&self) -> usize {
         self.dst.len()
+    }
+}
+
+/// Per action, per rule: where it applies (a bitset, so no state is decoded), its kernel and its
+/// label.
+type RuleKernels = Vec<Vec<(Bitset, RuleKernel, RuleLabel)>>;
+
+fn rule_kernels(model: &Model, qi: &QuantityIndex) -> RuleKernels {
+    model
+        .actions
+        .iter()
+        .map(|a| {
+            a.rules
+                .iter()
+                .map(|r| (model.eval_set(&r.cond), RuleKernel::new(model, r), qi.rule_label(r)))
+                .collect()
+        })
+        .collect()
+}
+
+/// The labelled successors of `s` under one action's rules, as (local node, label) pairs, sorted
+/// and without repeats; successors without a local node are left out.
+#[allow(clippy::too_many_arguments)]
+fn labelled_row(
+    model: &Model,
+    qi: &QuantityIndex,
+    rules: &[(Bitset, RuleKernel, RuleLabel)],
+    local: &[u32],
+    in_space: impl Fn(u64) -> bool + Copy,
+    s: u64,
+    scratch: &mut Vec<usize>,
+    row: &mut Vec<(u32, EdgeLabel)>,
+) {
+    for (cond, k, rl) in rules {
+        if !cond.get(s) {
+            continue;
+        }
+        k.successors(s, in_space, scratch, &mut |t| {
+            let j = local[t as usize];
+            if j != u32::MAX {
+                row.push((j, qi.label_states(model, rl, s, t)));
+            }
+        });
+    }
+    row.sort_unstable();
+    row.dedup();
+}
+
+/// Every state's labelled successors under every action, within a set of states, built once: the
+/// compiler's search asks the termination of many networks over the same states, and each then
+/// costs only picking its rows ([`ActionLabels::graph`]) and SIEVE.
+pub struct ActionLabels {
+    nodes: Vec<u64>,
+    n_actions: usize,
+    /// Rows by `node * n_actions + action`.
+    off: Vec<usize>,
+    dst: Vec<u32>,
+    label: Vec<u32>,
+    labels: Vec<EdgeLabel>,
+}
+
+impl ActionLabels {
+    pub fn build(
+        model: &Model,
+        qi: &QuantityIndex,
+        within: &Bitset,
+        in_space: impl Fn(u64) -> bool + Copy,
+    ) -> ActionLabels {
+        let nodes: Vec<u64> = within.ones().collect();
+        let mut local = vec![u32::MAX; model.n_valuations as usize];
+        for (i, &s) in nodes.iter().enumerate() {
+            local[s as usize] = i as u32;
+        }
+        let kernels = rule_kernels(model, qi);
+        let n_actions = model.actions.len();
+        let (mut off, mut dst, mut label) = (vec![0], Vec::new(), Vec::new());
+        let mut labels: Vec<EdgeLabel> = Vec::new();
+        let mut index: std::collections::BTreeMap<EdgeLabel, u32> = Default::default();
+        let (mut scratch, mut row) = (Vec::new(), Vec::new());
+        for &s in &nodes {
+            for rules in &kernels {
+                row.clear();
+                labelled_row(model, qi, rules, &local, in_space, s, &mut scratch, &mut row);
+                for &(j, l) in &row {
+                    dst.push(j);
+                    label.push(*index.entry(l).or_insert_with(|| {
+                        labels.push(l);
+                        (labels.len() - 1) as u32
+                    }));
+                }
+                off.push(dst.len());
+            }
+        }
+        ActionLabels {
+            nodes,
+            n_actions,
+            off,
+            dst,
+            label,
+            labels,
+        }
+    }
+
+    /// The labelled loop when state `nodes[i]` runs action `action_of(state)` (none: no edges).
+    pub fn graph(&self, action_of: impl Fn(u64) -> Option<usize>) -> LabelledGraph {
+        let (mut off, mut dst, mut label) = (vec![0], Vec::new(), Vec::new());
+        for (i, &s) in self.nodes.iter().enumerate() {
+            if let Some(a) = action_of(s) {
+                let r = i * self.n_actions + a;
+                let (from, to) = (self.off[r], self.off[r + 1]);
+                dst.extend_from_slice(&self.dst[from..to]);
+                label.extend_from_slice(&self.label[from..to]);
+            }
+            off.push(dst.len());
+        }
+        LabelledGraph {
+            nodes: self.nodes.clone(),
+            off,
+            dst,
+            label,
+            labels: self.labels.clone(),
+        }
     }
 }
 
