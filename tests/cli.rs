@@ -443,3 +443,25 @@ fn simulate_faults_are_checked_and_adaptation_is_logged() {
     assert_eq!(adaptations[0]["verdict"], "fair");
     assert!(!adaptations[0]["rules_after"].as_array().unwrap().is_empty());
 }
+
+/// The compiler issue's finding 1 (tests/specs/compile/strong_by_fair_search.bnet): with the strong
+/// class's second phase cut short, the fair class's search finds the network and it is reported
+/// strong, not proven; with the default budget the strong class's own search now proves it (7 958
+/// second-phase nodes, where 900 362 were needed before the partial minimax bound).
+#[test]
+fn a_strong_network_found_by_the_fair_search_is_reported_strong() {
+    let spec = "tests/specs/compile/strong_by_fair_search.bnet";
+    let out = tmp("strong_by_fair.ran.json");
+    let out = out.to_str().unwrap();
+    let (code, text, err) = ranc(&["compile", spec, "-o", out, "--max-second-phase-nodes", "100"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(text.contains("found by the fair class's search"), "{text}");
+    assert!(text.contains("verdict: strong"), "{text}");
+    let (code, text, err) = ranc(&["compile", spec, "-o", out]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        text.contains("optimal within the search space: strong network"),
+        "{text}"
+    );
+    assert!(text.contains("3 behaviours, 0 stimulus literals"), "{text}");
+}

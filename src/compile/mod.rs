@@ -498,6 +498,9 @@ fn general_search(
 ) -> (Option<(search::GeneralCost, Vec<usize>)>, Option<search::SearchStop>) {
     let progress = progress_sets(p);
     let (qa, v) = policy::lookahead(&p.graph, opt);
+    // The strong class's bound: the minimax optimum with the decided states' actions fixed.
+    let partial_strong = (opt.class == Class::Strong).then(|| policy::PartialStrong::new(&p.graph, &p.goal, &p.live));
+    let partial = partial_strong.as_ref().map(|ps| move |fixed: &[u16]| ps.bound(fixed));
     let general = search::General {
         cands: &p.cands,
         progress: &progress,
@@ -505,6 +508,7 @@ fn general_search(
         v: &v,
         evaluate,
         accept,
+        refine: partial.as_ref().map(|f| f as &dyn Fn(&[u16]) -> Option<f64>),
     };
     let mut budget = p.search_options();
     if let Some(n) = max_nodes {

@@ -434,6 +434,65 @@ fn expected_steps(
     (v, report)
 }
 
+/// A lower bound on the worst-case steps of every completion of a partly fixed policy: the minimax
+/// optimum when the fixed states must take their action and the others may take any. Each state's
+/// worst case under a completion is at least this (the optimum of the restricted game is attained
+/// by one policy in every state at once), so the sum bounds the strong objective of any
+/// completion; `None` when some state of `live` cannot reach the goal at all.
+pub struct PartialStrong<'g> {
+    g: &'g ActionGraph,
+    rev: Reverse,
+    goal: Bitset,
+    live: Bitset,
+}
+
+/// In [`PartialStrong::bound`]: a state whose action is not fixed.
+pub const UNFIXED: u16 = u16::MAX;
+
+impl<'g> PartialStrong<'g> {
+    pub fn new(g: &'g ActionGraph, goal: &Bitset, live: &Bitset) -> PartialStrong<'g> {
+        PartialStrong {
+            g,
+            rev: g.reverse(),
+            goal: goal.clone(),
+            live: live.clone(),
+        }
+    }
+
+    /// `fixed[s]`: the action state `s` takes, or [`UNFIXED`].
+    pub fn bound(&self, fixed: &[u16]) -> Option<f64> {
+        let (g, na) = (self.g, self.g.n_actions);
+        let allowed = |s: usize, a: usize| fixed[s] == UNFIXED || fixed[s] as usize == a;
+        let mut pending: Vec<u32> = (0..g.n_states * na)
+            .map(|i| {
+                let (s, a) = (i / na, i % na);
+                if self.live.get(s as u64) && allowed(s, a) {
+                    g.off[i + 1] - g.off[i]
+                } else {
+                    0
+                }
+            })
+            .collect();
+        let rank = backward_rounds(g.n_states, &self.goal, &mut pending, |t, visit| {
+            for &(p, a) in self.rev.preds(t) {
+                let (p, a) = (p as usize, a as usize);
+                if self.live.get(p as u64) && allowed(p, a) {
+                    visit(p * na + a, p);
+                }
+            }
+        });
+        let mut sum = 0.0;
+        for s in self.live.ones() {
+            let r = rank[s as usize];
+            if r == INF {
+                return None;
+            }
+            sum += f64::from(r);
+        }
+        Some(sum)
+    }
+}
+
 /// The one backward-rounds walk of the strong fixpoints: a state gets rank
 /// k when the last unranked successor of one of its choices got rank k-1.
 /// `preds(t, visit)` calls `visit(choice, state)` for every choice (a

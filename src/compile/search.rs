@@ -164,10 +164,11 @@ fn subset_within(x: &Bitset, y: &Bitset, u: &Bitset) -> bool {
 }
 
 /// The candidates correct somewhere in `u`, and of those that act alike there (the same active
-/// and the same correct states) only the first with the fewest literals: the others can at best
-/// tie with it, and the search would try it first anyway (children are ordered by states
-/// decided, then literals, then index).
-fn distinct_candidates(cands: &[Candidate], corr: &[Bitset], u: &Bitset) -> Vec<u32> {
+/// and the same correct states, and with `by_action` the same action) only the first with the
+/// fewest literals: the others can at best tie with it, and the search would try it first anyway
+/// (children are ordered by states decided, then literals, then index). The first phase's search
+/// only asks where a candidate decides; the second phase's also asks what it does there.
+fn distinct_candidates(cands: &[Candidate], corr: &[Bitset], u: &Bitset, by_action: bool) -> Vec<u32> {
     let mix = |h: u64, w: u64| (h ^ w).wrapping_mul(0x9E37_79B9_7F4A_7C15).rotate_left(29);
     let alike = |b: usize, c: usize| {
         let same = |x: &Bitset, y: &Bitset| {
@@ -177,7 +178,9 @@ fn distinct_candidates(cands: &[Candidate], corr: &[Bitset], u: &Bitset) -> Vec<
                 .zip(u.words())
                 .all(|((x, y), w)| x & w == y & w)
         };
-        same(&cands[b].active, &cands[c].active) && same(&corr[b], &corr[c])
+        same(&cands[b].active, &cands[c].active)
+            && same(&corr[b], &corr[c])
+            && (!by_action || cands[b].variant.action == cands[c].variant.action)
     };
     // Buckets by a hash of the two sets, checked exactly within a bucket.
     let mut buckets: HashMap<u64, Vec<u32>> = HashMap::new();
@@ -186,7 +189,11 @@ fn distinct_candidates(cands: &[Candidate], corr: &[Bitset], u: &Bitset) -> Vec<
         if !meets(&corr[b], u) {
             continue;
         }
-        let mut h = 0u64;
+        let mut h = if by_action {
+            mix(0, u64::from(cands[b].variant.action.0) + 1)
+        } else {
+            0
+        };
         for ((a, c), w) in cands[b].active.words().iter().zip(corr[b].words()).zip(u.words()) {
             h = mix(mix(h, a & w), c & w);
         }
@@ -215,7 +222,7 @@ fn meets(x: &Bitset, u: &Bitset) -> bool {
 /// state of `u` correctly, `corr[b]` being where candidate `b` is correct.
 pub fn search(cands: &[Candidate], corr: &[Bitset], u: &Bitset, opts: &SearchOptions) -> (Found, SearchStats, usize) {
     let mut s = Search::new(cands, corr, opts);
-    let alive = distinct_candidates(cands, corr, u);
+    let alive = distinct_candidates(cands, corr, u, false);
     s.stats.distinct_candidates = alive.len() as u64;
     let root_lb = match s.lower_bound(u, &alive, &mut Vec::new()) {
         Some(_) if !s.completable(u, &alive) => usize::MAX,
@@ -248,7 +255,7 @@ pub fn search(cands: &[Candidate], corr: &[Bitset], u: &Bitset, opts: &SearchOpt
 pub fn lower_bound(cands: &[Candidate], corr: &[Bitset], u: &Bitset) -> Option<usize> {
     let opts = SearchOptions::default();
     let mut s = Search::new(cands, corr, &opts);
-    let alive = distinct_candidates(cands, corr, u);
+    let alive = distinct_candidates(cands, corr, u, false);
     let (lb, _) = s.lower_bound(u, &alive, &mut Vec::new())?;
     s.completable(u, &alive).then(|| lb.max(s.packing_bound(u, &alive)))
 }
@@ -576,12 +583,19 @@ pub struct General<'a> {
     pub v: &'a [f64],
     pub evaluate: &'a dyn Fn(&[usize]) -> Option<f64>,
     pub accept: Option<Accept<'a>>,
+    /// A lower bound on the steps of every completion given the actions fixed so far (per state,
+    /// or [`super::policy::UNFIXED`]), tighter than the one-step bound; `None` when no completion
+    /// reaches the goal. Given for the strong class ([`super::policy::PartialStrong`]).
+    pub refine: Option<Refine<'a>>,
 }
 
 pub type GeneralCost = (f64, usize, usize);
 
 /// A test of a complete list (see [`General::accept`]).
 pub type Accept<'a> = &'a dyn Fn(&[usize]) -> bool;
+
+/// A bound on the steps of the completions of fixed actions (see [`General::refine`]).
+pub type Refine<'a> = &'a dyn Fn(&[u16]) -> Option<f64>;
 
 fn general_better(a: &GeneralCost, b: &GeneralCost) -> bool {
     if (a.0 - b.0).abs() > 1e-9 {
@@ -613,7 +627,7 @@ pub fn search_general_from(
     let mut stop = None;
     let base: f64 = u.ones().map(|s| g.v[s as usize]).sum();
     let mut prefix = Vec::new();
-    let alive: Vec<u32> = (0..g.cands.len() as u32).collect();
+    let alive = distinct_candidates(g.cands, g.progress, u, true);
     let mut ctx = GeneralSearch {
         g,
         opts,
@@ -621,6 +635,7 @@ pub fn search_general_from(
         start,
         best: &mut best,
         stop: &mut stop,
+        fixed: vec![super::policy::UNFIXED; u.len() as usize],
     };
     ctx.dfs(u, &alive, None, &mut prefix, 0, base);
     (best, stop)
@@ -669,6 +684,8 @@ struct GeneralSearch<'g, 'a> {
     start: Instant,
     best: &'g mut Option<(GeneralCost, Vec<usize>)>,
     stop: &'g mut Option<SearchStop>,
+    /// The action each state decided so far takes (for [`General::refine`]).
+    fixed: Vec<u16>,
 }
 
 impl GeneralSearch<'_, '_> {
@@ -731,6 +748,17 @@ impl GeneralSearch<'_, '_> {
             self.stats.pruned_by_bound += 1;
             return;
         }
+        if let Some(refine) = g.refine.filter(|_| !prefix.is_empty()) {
+            let Some(steps) = refine(&self.fixed) else {
+                self.stats.pruned_by_bound += 1;
+                return;
+            };
+            let bound = (steps.max(lb_steps), prefix.len() + 1, lits);
+            if self.best.as_ref().is_some_and(|(b, _)| !general_better(&bound, b)) {
+                self.stats.pruned_by_bound += 1;
+                return;
+            }
+        }
         // One pass per candidate: whether it can still make progress somewhere here (alive),
         // and whether it is a child (active somewhere, and only where it makes progress).
         let mut alive: Vec<u32> = Vec::with_capacity(parent_alive.len());
@@ -769,6 +797,10 @@ impl GeneralSearch<'_, '_> {
             rest.and_not_with(&g.cands[b].active);
             let mut decided = u.clone();
             decided.and_with(&g.cands[b].active);
+            let action = g.cands[b].variant.action.0 as u16;
+            for st in decided.ones() {
+                self.fixed[st as usize] = action;
+            }
             prefix.push(b);
             self.dfs(
                 &rest,
@@ -779,6 +811,9 @@ impl GeneralSearch<'_, '_> {
                 lb_steps + delta,
             );
             prefix.pop();
+            for st in decided.ones() {
+                self.fixed[st as usize] = super::policy::UNFIXED;
+            }
             if self.stop.is_some() {
                 return;
             }
