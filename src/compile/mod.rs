@@ -547,15 +547,8 @@ fn terminating_search(
     stats: &mut Stats,
     lap: &mut dyn FnMut(&mut Stats, &str),
 ) -> Result<(Vec<usize>, bool, Option<search::SearchStop>), String> {
-    let evaluate = |list: &[usize]| {
-        policy::evaluate(
-            &p.graph,
-            Class::Fair,
-            &actions_of(&p.cands, list, &p.live),
-            &p.live,
-            &p.goal,
-        )
-    };
+    let memo = PolicyMemo::default();
+    let evaluate = |list: &[usize]| memo.steps(p, Class::Fair, list);
     // The termination check runs only on a list that would be the best so far: SIEVE on the
     // labelled loop of its policy, the labelled successors of every state and action built once.
     // (The network returned goes through the independent verifier as always.)
@@ -564,9 +557,10 @@ fn terminating_search(
     };
     let labels = verify::sieve::ActionLabels::build(p.model, &qi, &p.live, |t| p.space.get(t));
     let terminates = |list: &[usize]| {
-        let actions = actions_of(&p.cands, list, &p.live);
-        let g = labels.graph(|s| Some(actions[s as usize] as usize));
-        matches!(verify::sieve::sieve(&g), verify::sieve::Termination::Terminates(_))
+        memo.terminates(p, list, |actions| {
+            let g = labels.graph(|s| Some(actions[s as usize] as usize));
+            matches!(verify::sieve::sieve(&g), verify::sieve::Termination::Terminates(_))
+        })
     };
     let mut gstats = SearchStats::default();
     let (best, stop) = general_search(
@@ -717,7 +711,8 @@ fn improve_relaxed(
     };
     let (n_behaviours, n_literals) = search::cost(&p.cands, &list);
     let class = opt.class;
-    let evaluate = |l: &[usize]| policy::evaluate(&p.graph, class, &actions_of(&p.cands, l, &p.live), &p.live, &p.goal);
+    let memo = PolicyMemo::default();
+    let evaluate = |l: &[usize]| memo.steps(p, class, l);
     let mut gstats = SearchStats::default();
     let incumbent = ((steps, n_behaviours, n_literals), list.clone());
     let (best, stop) = general_search(
@@ -758,8 +753,8 @@ fn second_phase(
     lap: &mut dyn FnMut(&mut Stats, &str),
 ) -> Result<(Vec<usize>, Optimality), ClassMiss> {
     let class = opt.class;
-    let evaluate =
-        |list: &[usize]| policy::evaluate(&p.graph, class, &actions_of(&p.cands, list, &p.live), &p.live, &p.goal);
+    let memo = PolicyMemo::default();
+    let evaluate = |list: &[usize]| memo.steps(p, class, list);
     let mut gstats = stats.search.clone();
     let (best, stop) = general_search(p, opt, &evaluate, None, None, None, &mut gstats);
     stats.search = gstats;
@@ -882,6 +877,38 @@ pub fn correct_sets(cands: &[Candidate], opt: &Optimum) -> Vec<Bitset> {
             s
         })
         .collect()
+}
+
+/// Evaluations of complete lists by the policy they realise: in the second phase most complete lists
+/// differ from an earlier one only in literals or in which behaviour decides alike (on the learned
+/// rover 158 of 160 evaluations were of one policy), and each evaluation is an exact solve. Looked
+/// up only, never iterated.
+#[derive(Default)]
+struct PolicyMemo {
+    steps: std::cell::RefCell<std::collections::HashMap<Vec<u16>, Option<f64>>>,
+    terminates: std::cell::RefCell<std::collections::HashMap<Vec<u16>, bool>>,
+}
+
+impl PolicyMemo {
+    fn steps(&self, p: &Problem<'_>, class: Class, list: &[usize]) -> Option<f64> {
+        let actions = actions_of(&p.cands, list, &p.live);
+        if let Some(&v) = self.steps.borrow().get(&actions) {
+            return v;
+        }
+        let v = policy::evaluate(&p.graph, class, &actions, &p.live, &p.goal);
+        self.steps.borrow_mut().insert(actions, v);
+        v
+    }
+
+    fn terminates(&self, p: &Problem<'_>, list: &[usize], check: impl Fn(&[u16]) -> bool) -> bool {
+        let actions = actions_of(&p.cands, list, &p.live);
+        if let Some(&v) = self.terminates.borrow().get(&actions) {
+            return v;
+        }
+        let v = check(&actions);
+        self.terminates.borrow_mut().insert(actions, v);
+        v
+    }
 }
 
 /// The action a list of candidates takes in each state of `live` (the

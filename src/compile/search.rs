@@ -719,10 +719,17 @@ impl GeneralSearch<'_, '_> {
                 self.stats.pruned_by_bound += 1;
                 return;
             }
+            // With no incumbent yet every list that passes would become it, so the test comes
+            // first there (it is cheaper than the evaluation and rejects most lists); later the
+            // evaluation decides whether the test is needed at all.
+            if self.best.is_none() && g.accept.is_some_and(|accept| !accept(prefix)) {
+                return;
+            }
             if let Some(steps) = (g.evaluate)(prefix) {
                 let c = (steps, prefix.len(), lits);
                 let better = self.best.as_ref().is_none_or(|(b, _)| general_better(&c, b));
-                if better && g.accept.is_none_or(|accept| accept(prefix)) {
+                let tested = self.best.is_none();
+                if better && (tested || g.accept.is_none_or(|accept| accept(prefix))) {
                     self.stats.incumbents += 1;
                     *self.best = Some((c, prefix.clone()));
                 }
