@@ -64,12 +64,7 @@ impl LabelledGraph {
         in_space: impl Fn(u64) -> bool + Copy + Sync,
         firing: impl Fn(u64) -> Option<usize> + Sync,
     ) -> LabelledGraph {
-        let nodes: Vec<u64> = within.ones().collect();
-        // A dense index from valuation to node: one look-up per successor.
-        let mut local = vec![u32::MAX; model.n_valuations as usize];
-        for (i, &s) in nodes.iter().enumerate() {
-            local[s as usize] = i as u32;
-        }
+        let (nodes, local) = local_index(model, within);
         let kernels = rule_kernels(model, qi);
         const CHUNK: usize = 1 << 12;
         // Rows in parallel, by chunks of nodes, concatenated in node order (deterministic).
@@ -145,6 +140,17 @@ impl LabelledGraph {
     }
 }
 
+/// The states of `within` as local nodes, and a dense index from valuation to node (`u32::MAX`
+/// outside): one look-up per successor.
+fn local_index(model: &Model, within: &Bitset) -> (Vec<u64>, Vec<u32>) {
+    let nodes: Vec<u64> = within.ones().collect();
+    let mut local = vec![u32::MAX; model.n_valuations as usize];
+    for (i, &s) in nodes.iter().enumerate() {
+        local[s as usize] = i as u32;
+    }
+    (nodes, local)
+}
+
 /// Per action, per rule: where it applies (a bitset, so no state is decoded), its kernel and its
 /// label.
 type RuleKernels = Vec<Vec<(Bitset, RuleKernel, RuleLabel)>>;
@@ -210,11 +216,7 @@ impl ActionLabels {
         within: &Bitset,
         in_space: impl Fn(u64) -> bool + Copy,
     ) -> ActionLabels {
-        let nodes: Vec<u64> = within.ones().collect();
-        let mut local = vec![u32::MAX; model.n_valuations as usize];
-        for (i, &s) in nodes.iter().enumerate() {
-            local[s as usize] = i as u32;
-        }
+        let (nodes, local) = local_index(model, within);
         let kernels = rule_kernels(model, qi);
         let n_actions = model.actions.len();
         let (mut off, mut dst, mut label) = (vec![0], Vec::new(), Vec::new());
