@@ -186,7 +186,7 @@ fn distinct_candidates(cands: &[Candidate], corr: &[Bitset], u: &Bitset, by_acti
     let mut buckets: HashMap<u64, Vec<u32>> = HashMap::new();
     let mut order: Vec<u64> = Vec::new();
     for b in 0..cands.len() {
-        if !meets(&corr[b], u) {
+        if !corr[b].intersects(u) {
             continue;
         }
         let mut h = if by_action {
@@ -212,12 +212,6 @@ fn distinct_candidates(cands: &[Candidate], corr: &[Bitset], u: &Bitset, by_acti
     out
 }
 
-/// Whether `x ∩ u` is not empty.
-#[inline]
-fn meets(x: &Bitset, u: &Bitset) -> bool {
-    x.intersects(u)
-}
-
 /// Finds the list of fewest behaviours (then literals) that decides every
 /// state of `u` correctly, `corr[b]` being where candidate `b` is correct.
 pub fn search(cands: &[Candidate], corr: &[Bitset], u: &Bitset, opts: &SearchOptions) -> (Found, SearchStats, usize) {
@@ -226,8 +220,8 @@ pub fn search(cands: &[Candidate], corr: &[Bitset], u: &Bitset, opts: &SearchOpt
     s.stats.distinct_candidates = alive.len() as u64;
     let root_lb = match s.lower_bound(u, &alive, &mut Vec::new()) {
         Some(_) if !s.completable(u, &alive) => usize::MAX,
-        Some((lb, _)) if opts.use_bound => lb.max(s.packing_bound(u, &alive)),
-        Some((lb, _)) => lb,
+        Some(lb) if opts.use_bound => lb.max(s.packing_bound(u, &alive)),
+        Some(lb) => lb,
         None => usize::MAX,
     };
     // No list of any length, or none within the length limit.
@@ -256,7 +250,7 @@ pub fn lower_bound(cands: &[Candidate], corr: &[Bitset], u: &Bitset) -> Option<u
     let opts = SearchOptions::default();
     let mut s = Search::new(cands, corr, &opts);
     let alive = distinct_candidates(cands, corr, u, false);
-    let (lb, _) = s.lower_bound(u, &alive, &mut Vec::new())?;
+    let lb = s.lower_bound(u, &alive, &mut Vec::new())?;
     s.completable(u, &alive).then(|| lb.max(s.packing_bound(u, &alive)))
 }
 
@@ -276,13 +270,13 @@ impl<'a> Search<'a> {
         }
     }
 
-    /// A lower bound on the behaviours needed to decide all of `u` with the `alive` candidates,
-    /// and the largest number of states one of them can decide; `None` when some state is
+    /// A lower bound on the behaviours needed to decide all of `u` with the `alive` candidates
+    /// (the counting bound); `None` when some state is
     /// correct for none of them (no completion exists). Each candidate's counts go to `probes`.
-    fn lower_bound(&mut self, u: &Bitset, alive: &[u32], probes: &mut Vec<Probe>) -> Option<(usize, u64)> {
+    fn lower_bound(&mut self, u: &Bitset, alive: &[u32], probes: &mut Vec<Probe>) -> Option<usize> {
         probes.clear();
         if u.is_empty() {
-            return Some((0, 0));
+            return Some(0);
         }
         let mut max_cover = 0;
         let mut covered = vec![0u64; u.words().len()];
@@ -297,9 +291,9 @@ impl<'a> Search<'a> {
             return None;
         }
         if !self.opts.use_bound {
-            return Some((1, max_cover));
+            return Some(1);
         }
-        Some((u.count().div_ceil(max_cover.max(1)) as usize, max_cover))
+        Some(u.count().div_ceil(max_cover.max(1)) as usize)
     }
 
     /// Whether some list of the `alive` candidates decides all of `u`, of any length: the fixpoint
@@ -430,7 +424,7 @@ impl<'a> Search<'a> {
             }
         }
         let mut probes = Vec::with_capacity(parent_alive.len());
-        let Some((mut lb, _)) = self.lower_bound(u, parent_alive, &mut probes) else {
+        let Some(mut lb) = self.lower_bound(u, parent_alive, &mut probes) else {
             return;
         };
         // The parent's candidates that are still correct somewhere here.
