@@ -107,6 +107,9 @@ struct Search<'a> {
     /// The root's lower bound with no literals: an incumbent this cheap is proven optimal, and the
     /// search ends there.
     floor: Cost,
+    /// The root's undecided states, those the fewest candidates are correct in first: the packing
+    /// bound's third order (empty above [`MAX_DEGREE_ORDER_STATES`]).
+    by_degree: Vec<u64>,
     /// Undecided sets seen before, with the cheapest prefix that reached them: a later prefix
     /// that costs no less cannot do better from there.
     seen: HashMap<Vec<u64>, Cost>,
@@ -218,6 +221,7 @@ pub fn search(cands: &[Candidate], corr: &[Bitset], u: &Bitset, opts: &SearchOpt
     let mut s = Search::new(cands, corr, opts);
     let alive = distinct_candidates(cands, corr, u, false);
     s.stats.distinct_candidates = alive.len() as u64;
+    s.by_degree = by_degree(corr, u, &alive);
     let root_lb = match s.lower_bound(u, &alive, &mut Vec::new()) {
         Some(_) if !s.completable(u, &alive) => usize::MAX,
         Some(lb) if opts.use_bound => lb.max(s.packing_bound(u, &alive)),
@@ -243,6 +247,31 @@ pub fn search(cands: &[Candidate], corr: &[Bitset], u: &Bitset, opts: &SearchOpt
     (found, s.stats, root_lb)
 }
 
+/// Root sets of at most this many states get the packing bound's third order ([`by_degree`]),
+/// which costs a pass over every correct state of every candidate. Default 16 384.
+pub const MAX_DEGREE_ORDER_STATES: u64 = 16_384;
+
+/// The states of `u`, those the fewest `alive` candidates are correct in first (then by index): a
+/// state few candidates can decide is the likeliest to need a behaviour of its own.
+fn by_degree(corr: &[Bitset], u: &Bitset, alive: &[u32]) -> Vec<u64> {
+    if u.count() > MAX_DEGREE_ORDER_STATES {
+        return Vec::new();
+    }
+    let mut degree = vec![0u32; u.len() as usize];
+    for &b in alive {
+        for (i, (&c, &w)) in corr[b as usize].words().iter().zip(u.words()).enumerate() {
+            let mut x = c & w;
+            while x != 0 {
+                degree[i * 64 + x.trailing_zeros() as usize] += 1;
+                x &= x - 1;
+            }
+        }
+    }
+    let mut states: Vec<u64> = u.ones().collect();
+    states.sort_by_key(|&s| (degree[s as usize], s));
+    states
+}
+
 /// The root's lower bound on the behaviours of a list that decides all of `u`, `corr[b]` being where
 /// candidate `b` may decide: the counting and the packing bound; `None` when no list of any length
 /// exists.
@@ -265,6 +294,7 @@ impl<'a> Search<'a> {
             best: None,
             stopped: None,
             floor: (0, 0),
+            by_degree: Vec::new(),
             seen: HashMap::new(),
             lp_memo: HashMap::new(),
         }
@@ -338,11 +368,19 @@ impl<'a> Search<'a> {
     /// count wins); every candidate correct at a picked state blocks the states it is correct at.
     fn packing_bound(&self, u: &Bitset, alive: &[u32]) -> usize {
         let mut best = 0;
-        for reverse in [false, true] {
+        for order in 0..3 {
+            if order == 2 && self.by_degree.is_empty() {
+                break;
+            }
             let mut open = u.clone();
             let mut picked = 0;
+            let mut next = self.by_degree.iter().copied();
             loop {
-                let s = if reverse { open.last_one() } else { open.first_one() };
+                let s = match order {
+                    0 => open.first_one(),
+                    1 => open.last_one(),
+                    _ => next.by_ref().find(|&s| open.get(s)),
+                };
                 let Some(s) = s else { break };
                 picked += 1;
                 open.clear(s);
