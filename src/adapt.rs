@@ -80,7 +80,7 @@ impl Default for AdaptOptions {
 pub const ADAPT_COMPILE_SECONDS: u64 = 10;
 
 /// The compiler's budget when adapting: the mission waits for it, so the
-/// first phase stops at 40 000 nodes (the rover needs 253) or after
+/// first phase stops at 40 000 nodes (the rover needs 123) or after
 /// [`ADAPT_COMPILE_SECONDS`], and takes the best network found, verified as always.
 pub fn adapt_compile_options() -> CompileOptions {
     let mut o = CompileOptions::default();
@@ -177,7 +177,7 @@ pub struct Recompiled {
 
 /// Recompiles after rules changed, reusing the old network when it still
 /// verifies against the new model (a verification costs milliseconds, a
-/// compile of the rover 0.06 to 0.8 s); else compiles from scratch.
+/// compile of the rover 0.03 to 0.1 s); else compiles from scratch.
 pub fn recompile(model: &Model, old: &Ran, opts: &CompileOptions) -> Result<Recompiled, Failure> {
     if let Ok(report) = verify::verify(model, old, &VerifyOptions::default()) {
         if report.verdict.is_pass() {
