@@ -465,3 +465,35 @@ fn a_strong_network_found_by_the_fair_search_is_reported_strong() {
     );
     assert!(text.contains("3 behaviours, 0 stimulus literals"), "{text}");
 }
+
+/// `ranc learn --invariants` finds the simulator's invariant between the object's distance and
+/// bearing and writes it into a spec that checks; without the flag no invariant is written.
+#[test]
+fn learn_with_invariants_writes_the_simulators_invariant() {
+    let with = tmp("learned-inv.bnet");
+    let without = tmp("learned-noinv.bnet");
+    for (p, flag) in [(&with, true), (&without, false)] {
+        let _ = std::fs::remove_file(p);
+        let mut args = vec![
+            "learn",
+            "specs/learn/rover.bnet",
+            "--samples",
+            "5000",
+            "-o",
+            p.to_str().unwrap(),
+        ];
+        if flag {
+            args.push("--invariants");
+        }
+        let (code, out, err) = ranc(&args);
+        assert_eq!(code, 0, "{out}{err}");
+        assert_eq!(out.contains("invariants:"), flag, "{out}");
+    }
+    let text = std::fs::read_to_string(&with).unwrap();
+    assert!(
+        text.contains("\ninvariant obj_dist = 0 => obj_heading = 0  // learned:"),
+        "{text}"
+    );
+    assert_eq!(ranc(&["check", with.to_str().unwrap()]).0, 0);
+    assert!(!std::fs::read_to_string(&without).unwrap().contains("// learned: holds"));
+}

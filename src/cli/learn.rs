@@ -41,6 +41,11 @@ pub struct LearnArgs {
     /// standard output).
     #[arg(long)]
     json: bool,
+    /// Also learn invariants between sensor values from the recorded states and write them into
+    /// the spec (docs/learning.md; off by default: with today's rules they can make the compiled
+    /// network worse).
+    #[arg(long)]
+    invariants: bool,
 }
 
 pub fn run(args: &LearnArgs) -> u8 {
@@ -87,6 +92,7 @@ pub fn run(args: &LearnArgs) -> u8 {
         ),
         file_name: args.output.clone().unwrap_or("learned.bnet".into()),
         plant_name: "rover simulator".into(),
+        invariants: args.invariants.then(Default::default),
         ..Default::default()
     };
     let s = match session::learn_spec(&model, &text, &rover, &opts, &progress("exploring", args.samples)) {
@@ -138,6 +144,15 @@ pub fn run(args: &LearnArgs) -> u8 {
         }));
     }
     report["actions"] = serde_json::json!(actions_json);
+    if args.invariants {
+        let invariant_lines: Vec<String> = s.invariants.iter().map(|i| i.text(&model)).collect();
+        lines.push(format!(
+            "invariants: {} learned from the recorded states (written at the end of the spec)",
+            invariant_lines.len()
+        ));
+        lines.extend(invariant_lines.iter().map(|l| format!("  {l}")));
+        report["invariants"] = serde_json::json!(invariant_lines);
+    }
     if args.eval {
         if let Err(c) = evaluate(&model, &rover, &opts, &s, args, &mut lines, &mut report) {
             return c;

@@ -21,6 +21,7 @@
 //! several disjunctive rules per action.
 
 pub mod explore;
+pub mod invariants;
 pub mod render;
 pub mod session;
 

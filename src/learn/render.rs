@@ -51,6 +51,23 @@ pub fn learned_spec(model: &Model, text: &str, learned: &[LearnedAction], header
     head + &out
 }
 
+/// The learned invariants as spec lines, after a comment that says where they come from (empty
+/// when there are none).
+pub fn invariants_text(model: &Model, invariants: &[super::invariants::LearnedInvariant]) -> String {
+    if invariants.is_empty() {
+        return String::new();
+    }
+    let mut out = String::from(
+        "\n// Invariants learned from the recorded states: each held in every state recorded with its\n\
+         // condition, and each value it leaves out would have been met by chance with probability under 1e-6.\n",
+    );
+    for inv in invariants {
+        out.push_str(&inv.text(model));
+        out.push('\n');
+    }
+    out
+}
+
 /// One point of a learning curve.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct CurvePoint {

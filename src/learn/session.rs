@@ -4,6 +4,7 @@
 //! learning curve. The CLI only parses arguments and prints.
 
 use super::explore::{self, ExploreOptions};
+use super::invariants::{learn_invariants, InvariantTuning, LearnedInvariant};
 use super::render::{self, CurvePoint};
 use super::{Accuracy, LearnError, LearnedAction, Sample, Tuning};
 use crate::exec::Explorable;
@@ -28,6 +29,11 @@ pub struct LearnOptions {
     /// `rover simulator`).
     pub plant_name: String,
     pub tuning: Tuning,
+    /// Invariants learned from the recorded states and written into the spec, with these
+    /// thresholds. Default `None` (off): with today's rules, which may claim outcomes in states
+    /// where none was seen, the rover's true invariant `obj_dist = 0 => obj_heading = 0` makes the
+    /// compiled network of the learned turns and pick-up fail in every world (docs/learning.md).
+    pub invariants: Option<InvariantTuning>,
 }
 
 impl Default for LearnOptions {
@@ -39,6 +45,7 @@ impl Default for LearnOptions {
             file_name: "learned.bnet".into(),
             plant_name: "plant".into(),
             tuning: Tuning::default(),
+            invariants: None,
         }
     }
 }
@@ -48,6 +55,8 @@ pub struct Session {
     /// The exploration data, in order.
     pub samples: Vec<Sample>,
     pub learned: Vec<LearnedAction>,
+    /// The invariants learned from the recorded states (written into the spec).
+    pub invariants: Vec<LearnedInvariant>,
     /// The completed spec, as text, and the model read back from it.
     pub text: String,
     pub model: Model,
@@ -97,7 +106,12 @@ pub fn learn_spec(
         samples.len(),
         opts.plant_name
     );
-    let out_text = render::learned_spec(model, text, &learned, &header);
+    let invariants = opts
+        .invariants
+        .as_ref()
+        .map(|t| learn_invariants(model, &samples, t))
+        .unwrap_or_default();
+    let out_text = render::learned_spec(model, text, &learned, &header) + &render::invariants_text(model, &invariants);
     // The learned spec must check as it is: re-read it like a user would.
     let checked = spec::check_text(&opts.file_name, &out_text, &CheckOptions::default());
     let Some(learned_model) = checked.model.clone().filter(|_| !checked.has_errors()) else {
@@ -107,6 +121,7 @@ pub fn learn_spec(
     Ok(Session {
         samples,
         learned,
+        invariants,
         text: out_text,
         model: learned_model,
         explore_seconds,

@@ -384,3 +384,59 @@ fn accuracy_counts_predicted_transitions_and_confirmed_successors() {
     assert_eq!((acc.predicted_pairs, acc.confirmed_pairs), (1, 1));
     assert!((acc.recall() - 0.5).abs() < 1e-9 && (acc.precision() - 1.0).abs() < 1e-9);
 }
+
+/// A plant that keeps an invariant the spec does not state (`at_door => dist = 0`): the learner
+/// finds it from the recorded states and writes it as a spec line; a plant without it (the same
+/// rules, with the distance free at the door) gives no such invariant.
+#[test]
+fn a_planted_invariant_is_found_and_an_absent_one_is_not() {
+    let rules = "goal door = 2 & !at_door
+action push {
+  when at_door & door < 2 then door in 1..2
+}
+action approach {
+  when !at_door & dist > 0 then dist = 0
+  when !at_door & dist = 0 then at_door
+}
+action leave {
+  when at_door then !at_door
+  when !at_door & dist = 0 then dist > 0
+}
+";
+    let head = "spec door\nsensor at_door: bool\nsensor door: 0..2\nsensor dist: real >= 0\n";
+    let truth = model(&format!("{head}invariant at_door => dist = 0\n{rules}"));
+    let blank = model(&format!("{head}{rules}"));
+    let record = |plant_model: &Model| {
+        let mut samples = Vec::new();
+        let mut rng = crate::rng::Rng::new(11);
+        for s in plant_model.space_set().ones() {
+            for a in 0..3 {
+                for k in 0..12 {
+                    let mut plant = SpecPlant::new(plant_model, s, rng.next_u64() ^ k, 0);
+                    samples.push(explore::sample_once(plant_model, &mut plant, ActionId(a), 3).0);
+                }
+            }
+        }
+        samples
+    };
+    let t = super::invariants::InvariantTuning::default();
+    let found = super::invariants::learn_invariants(&blank, &record(&truth), &t);
+    let lines: Vec<String> = found.iter().map(|i| i.text(&blank)).collect();
+    assert!(
+        lines.iter().any(|l| l.starts_with("invariant at_door => dist = 0")),
+        "{lines:?}"
+    );
+    // Written into the spec, it checks, and the space loses exactly the states it excludes.
+    let text = format!("{head}{rules}") + &render::invariants_text(&blank, &found);
+    let again = model(&text);
+    assert_eq!(again.space_set(), truth.space_set());
+    // Without the invariant in the plant, nothing ties at_door to dist.
+    let free = super::invariants::learn_invariants(&blank, &record(&blank), &t);
+    assert!(
+        free.iter()
+            .all(|i| !(i.if_sensor == blank.sensor_by_name("at_door").unwrap()
+                && i.then_sensor == blank.sensor_by_name("dist").unwrap())),
+        "{:?}",
+        free.iter().map(|i| i.text(&blank)).collect::<Vec<_>>()
+    );
+}
