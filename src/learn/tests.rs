@@ -276,17 +276,9 @@ event bump during go {
     assert!(!learned.action(a).to_learn);
 }
 
-/// A toy plant whose true rules are known: explored exhaustively, the
-/// learned model predicts exactly the plant's successors in every state.
-#[test]
-fn a_toy_plant_is_learned_exactly() {
-    let truth = model(
-        "spec door
-sensor at_door: bool
-sensor door: 0..2
-sensor dist: real >= 0
-invariant at_door => dist = 0
-goal door = 2 & !at_door
+/// The toy door plant: its sensors, and its rules from the goal on.
+const DOOR_HEAD: &str = "spec door\nsensor at_door: bool\nsensor door: 0..2\nsensor dist: real >= 0\n";
+const DOOR_RULES: &str = "goal door = 2 & !at_door
 action push {
   when at_door & door < 2 then door in 1..2
 }
@@ -298,8 +290,28 @@ action leave {
   when at_door then !at_door
   when !at_door & dist = 0 then dist > 0
 }
-",
-    );
+";
+
+/// Twelve samples of every action from every state of the plant's space.
+fn record_everywhere(plant_model: &Model, seed: u64) -> Vec<Sample> {
+    let mut samples = Vec::new();
+    let mut rng = crate::rng::Rng::new(seed);
+    for s in plant_model.space_set().ones() {
+        for a in 0..3 {
+            for k in 0..12 {
+                let mut plant = SpecPlant::new(plant_model, s, rng.next_u64() ^ k, 0);
+                samples.push(explore::sample_once(plant_model, &mut plant, ActionId(a), 3).0);
+            }
+        }
+    }
+    samples
+}
+
+/// A toy plant whose true rules are known: explored exhaustively, the
+/// learned model predicts exactly the plant's successors in every state.
+#[test]
+fn a_toy_plant_is_learned_exactly() {
+    let truth = model(&format!("{DOOR_HEAD}invariant at_door => dist = 0\n{DOOR_RULES}"));
     let blank = model(
         "spec door
 sensor at_door: bool
@@ -314,16 +326,7 @@ action leave
     );
     let space = truth.space_set();
     let states: Vec<u64> = space.ones().collect();
-    let mut samples = Vec::new();
-    let mut rng = crate::rng::Rng::new(7);
-    for &s in &states {
-        for a in 0..3 {
-            for k in 0..12 {
-                let mut plant = SpecPlant::new(&truth, s, rng.next_u64() ^ k, 0);
-                samples.push(explore::sample_once(&truth, &mut plant, ActionId(a), 3).0);
-            }
-        }
-    }
+    let samples = record_everywhere(&truth, 7);
     let (learned, _) = learn(&blank, &samples, None, &Tuning::default());
     for &s in &states {
         for a in 0..3 {
@@ -390,35 +393,10 @@ fn accuracy_counts_predicted_transitions_and_confirmed_successors() {
 /// rules, with the distance free at the door) gives no such invariant.
 #[test]
 fn a_planted_invariant_is_found_and_an_absent_one_is_not() {
-    let rules = "goal door = 2 & !at_door
-action push {
-  when at_door & door < 2 then door in 1..2
-}
-action approach {
-  when !at_door & dist > 0 then dist = 0
-  when !at_door & dist = 0 then at_door
-}
-action leave {
-  when at_door then !at_door
-  when !at_door & dist = 0 then dist > 0
-}
-";
-    let head = "spec door\nsensor at_door: bool\nsensor door: 0..2\nsensor dist: real >= 0\n";
+    let (head, rules) = (DOOR_HEAD, DOOR_RULES);
     let truth = model(&format!("{head}invariant at_door => dist = 0\n{rules}"));
     let blank = model(&format!("{head}{rules}"));
-    let record = |plant_model: &Model| {
-        let mut samples = Vec::new();
-        let mut rng = crate::rng::Rng::new(11);
-        for s in plant_model.space_set().ones() {
-            for a in 0..3 {
-                for k in 0..12 {
-                    let mut plant = SpecPlant::new(plant_model, s, rng.next_u64() ^ k, 0);
-                    samples.push(explore::sample_once(plant_model, &mut plant, ActionId(a), 3).0);
-                }
-            }
-        }
-        samples
-    };
+    let record = |plant_model: &Model| record_everywhere(plant_model, 11);
     let t = super::invariants::InvariantTuning::default();
     let found = super::invariants::learn_invariants(&blank, &record(&truth), &t);
     let lines: Vec<String> = found.iter().map(|i| i.text(&blank)).collect();
