@@ -218,20 +218,11 @@ fn distinct_candidates(cands: &[Candidate], corr: &[Bitset], u: &Bitset, by_acti
 /// Finds the list of fewest behaviours (then literals) that decides every
 /// state of `u` correctly, `corr[b]` being where candidate `b` is correct.
 pub fn search(cands: &[Candidate], corr: &[Bitset], u: &Bitset, opts: &SearchOptions) -> (Found, SearchStats, usize) {
-    let mut s = Search::new(cands, corr, opts);
-    let alive = distinct_candidates(cands, corr, u, false);
-    s.stats.distinct_candidates = alive.len() as u64;
-    s.by_degree = by_degree(corr, u, &alive);
-    let root_lb = match s.lower_bound(u, &alive, &mut Vec::new()) {
-        Some(_) if !s.completable(u, &alive) => usize::MAX,
-        Some(lb) if opts.use_bound => lb.max(s.packing_bound(u, &alive)),
-        Some(lb) => lb,
-        None => usize::MAX,
-    };
+    let (mut s, alive, root_lb) = Search::at_root(cands, corr, u, opts);
     // No list of any length, or none within the length limit.
-    if root_lb == usize::MAX || root_lb > opts.max_behaviours {
+    let Some(root_lb) = root_lb.filter(|&lb| lb <= opts.max_behaviours) else {
         return (Found::None, s.stats, 0);
-    }
+    };
     s.floor = (root_lb, 0);
     let mut prefix = Vec::new();
     s.dfs(u, &alive, &mut prefix, 0);
@@ -276,14 +267,30 @@ fn by_degree(corr: &[Bitset], u: &Bitset, alive: &[u32]) -> Vec<u64> {
 /// candidate `b` may decide: the counting and the packing bound; `None` when no list of any length
 /// exists.
 pub fn lower_bound(cands: &[Candidate], corr: &[Bitset], u: &Bitset) -> Option<usize> {
-    let opts = SearchOptions::default();
-    let mut s = Search::new(cands, corr, &opts);
-    let alive = distinct_candidates(cands, corr, u, false);
-    let lb = s.lower_bound(u, &alive, &mut Vec::new())?;
-    s.completable(u, &alive).then(|| lb.max(s.packing_bound(u, &alive)))
+    Search::at_root(cands, corr, u, &SearchOptions::default()).2
 }
 
 impl<'a> Search<'a> {
+    /// The search set up at the root: the distinct candidates, the packing bound's third order,
+    /// and the root's lower bound (`None` when no list of any length exists).
+    fn at_root(
+        cands: &'a [Candidate],
+        corr: &'a [Bitset],
+        u: &Bitset,
+        opts: &'a SearchOptions,
+    ) -> (Search<'a>, Vec<u32>, Option<usize>) {
+        let mut s = Search::new(cands, corr, opts);
+        let alive = distinct_candidates(cands, corr, u, false);
+        s.stats.distinct_candidates = alive.len() as u64;
+        s.by_degree = by_degree(corr, u, &alive);
+        let root_lb = match s.lower_bound(u, &alive, &mut Vec::new()) {
+            Some(_) if !s.completable(u, &alive) => None,
+            Some(lb) if opts.use_bound => Some(lb.max(s.packing_bound(u, &alive))),
+            other => other,
+        };
+        (s, alive, root_lb)
+    }
+
     fn new(cands: &'a [Candidate], corr: &'a [Bitset], opts: &'a SearchOptions) -> Search<'a> {
         Search {
             cands,
