@@ -242,6 +242,11 @@ fn print_network(model: &Model, c: &Compiled, stats: bool) {
                 None => String::new(),
             }
         ),
+        Optimality::Repaired { changes, searched, fair_steps } => println!(
+            "the fair class's best network ({fair_steps:.3} expected steps summed over all states) relies on fairness, and {searched}; this network realises its policy with {changes} {} changed until every cycle is broken by a decreasing quantity: terminating, {:.3} expected steps (NOT PROVEN the best terminating network)",
+            if *changes == 1 { "decision" } else { "decisions" },
+            c.steps
+        ),
         Optimality::FoundByFairSearch { strong_search } => println!(
             "NOT PROVEN OPTIMAL: a strong network ({:.3} worst-case steps summed over all states; the least any policy takes is {:.3}), found by the fair class's search after the strong class's search ended without one ({strong_search})",
             c.steps, c.optimal_steps

@@ -20,6 +20,7 @@ pub mod candidates;
 pub mod emit;
 pub mod expected;
 pub mod policy;
+pub mod repair;
 pub mod search;
 
 use crate::bitset::Bitset;
@@ -91,6 +92,16 @@ pub enum Optimality {
     Terminating {
         proven: bool,
         reason: Option<search::SearchStop>,
+        /// The expected steps of the fair network it replaces.
+        fair_steps: f64,
+    },
+    /// The fair class's best network relies on fairness and the search found no terminating
+    /// network near the fair optimum (`searched` says why): this network realises the fair
+    /// network's policy with `changes` decisions changed until SIEVE breaks every cycle
+    /// (`compile::repair`). Terminating, and not claimed to be the best terminating network.
+    Repaired {
+        changes: usize,
+        searched: String,
         /// The expected steps of the fair network it replaces.
         fair_steps: f64,
     },
@@ -414,8 +425,8 @@ pub fn compile(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failure
                     &p.goal,
                 )
                 .unwrap_or(f64::INFINITY);
-                match terminating_search(&p, opt, &mut stats, &mut lap) {
-                    Ok((better, proven, reason)) => {
+                match terminating_search(&p, opt, &list, &mut stats, &mut lap) {
+                    Ok((better, how)) => {
                         let mut better_ran = to_ran(model, &p.cands, &better);
                         better_ran.domain = domain.clone();
                         let better_report =
@@ -427,10 +438,17 @@ pub fn compile(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failure
                             verify::Verdict::Terminating | verify::Verdict::Strong
                         ) {
                             (list, ran, report) = (better, better_ran, better_report);
-                            optimality = Optimality::Terminating {
-                                proven,
-                                reason,
-                                fair_steps,
+                            optimality = match how {
+                                TerminatingFound::Searched { proven, reason } => Optimality::Terminating {
+                                    proven,
+                                    reason,
+                                    fair_steps,
+                                },
+                                TerminatingFound::Repaired { changes, searched } => Optimality::Repaired {
+                                    changes,
+                                    searched,
+                                    fair_steps,
+                                },
                             };
                         } else {
                             termination_note = Some(format!(
@@ -544,9 +562,10 @@ fn progress_sets(p: &Problem<'_>) -> Vec<Bitset> {
 fn terminating_search(
     p: &Problem<'_>,
     opt: &Optimum,
+    fair_list: &[usize],
     stats: &mut Stats,
     lap: &mut dyn FnMut(&mut Stats, &str),
-) -> Result<(Vec<usize>, bool, Option<search::SearchStop>), String> {
+) -> Result<(Vec<usize>, TerminatingFound), String> {
     let memo = PolicyMemo::default();
     let evaluate = |list: &[usize]| memo.steps(p, Class::Fair, list);
     // The termination check runs only on a list that would be the best so far: SIEVE on the
@@ -574,17 +593,86 @@ fn terminating_search(
     );
     stats.search.second_phase_nodes += gstats.second_phase_nodes;
     lap(stats, "search (terminating)");
-    match (best, stop) {
-        (Some((_, list)), reason) => Ok((list, reason.is_none(), reason)),
-        (None, Some(reason)) => Err(format!(
+    let searched = match (best, stop) {
+        (Some((_, list)), reason) => {
+            return Ok((
+                list,
+                TerminatingFound::Searched {
+                    proven: reason.is_none(),
+                    reason,
+                },
+            ))
+        }
+        (None, Some(reason)) => format!(
             "the search for a terminating network stopped by the {reason} after {} nodes before finding one",
             gstats.second_phase_nodes
-        )),
-        (None, None) => Err(format!(
+        ),
+        (None, None) => format!(
             "no network of the search space terminates ({} nodes searched)",
             gstats.second_phase_nodes
-        )),
+        ),
+    };
+    // No terminating network near the fair optimum: repair the fair network's policy until SIEVE
+    // accepts it, then look for a network that realises the repaired policy.
+    let fair_actions = actions_of(&p.cands, fair_list, &p.live);
+    let nodes = labels.nodes();
+    let start: Vec<usize> = nodes.iter().map(|&s| usize::from(fair_actions[s as usize])).collect();
+    let allowed: Vec<u64> = nodes.iter().map(|&s| opt.safe[s as usize]).collect();
+    let repaired = repair::repair(&labels, &start, &allowed, repair::MAX_REPAIR_CHANGES, p.deadline);
+    lap(stats, "repair (terminating)");
+    let repaired = repaired.map_err(|e| format!("{searched}; {e}"))?;
+    // A network that realises the repaired policy exactly, else one whose decisions each keep it
+    // terminating (checked again, since such changes need not combine).
+    let wide = repair::alternatives(&labels, &repaired.actions, &allowed);
+    let exact: Vec<u64> = repaired.actions.iter().map(|&a| 1u64 << a).collect();
+    let mut last = None;
+    for sets in [&exact, &wide] {
+        let mut target = opt.clone();
+        for (i, &s) in nodes.iter().enumerate() {
+            target.best[s as usize] = sets[i];
+        }
+        let corr = correct_sets(&p.cands, &target);
+        let (found, _, _) = search::search(&p.cands, &corr, &p.live, &p.search_options());
+        lap(stats, "search (repaired policy)");
+        match found {
+            Found::Optimal(list) | Found::Stopped { best: Some(list), .. } => {
+                if terminates(&list) {
+                    return Ok((
+                        list,
+                        TerminatingFound::Repaired {
+                            changes: repaired.changes,
+                            searched,
+                        },
+                    ));
+                }
+                last = Some("the network found for it does not terminate".to_string());
+            }
+            Found::Stopped { best: None, reason, .. } => {
+                last = Some(format!(
+                    "the search for a network that realises it stopped by the {reason}"
+                ))
+            }
+            Found::None => last = Some("no network of the search space realises it".to_string()),
+        }
     }
+    Err(format!(
+        "{searched}; the repaired policy ({} decisions changed) terminates, but {}",
+        repaired.changes,
+        last.unwrap_or_default()
+    ))
+}
+
+/// How the terminating network was found.
+enum TerminatingFound {
+    /// By the search near the fair optimum: the best terminating network there (proven), or the
+    /// best found before `reason` stopped it.
+    Searched {
+        proven: bool,
+        reason: Option<search::SearchStop>,
+    },
+    /// That search found none (`searched` says why); the fair policy was repaired (`changes`
+    /// decisions) and this network realises the repaired policy.
+    Repaired { changes: usize, searched: String },
 }
 
 /// The states some policy keeps the goal reachable from, and the domain of

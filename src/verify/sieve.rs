@@ -247,6 +247,11 @@ impl ActionLabels {
         }
     }
 
+    /// The states, in local order.
+    pub fn nodes(&self) -> &[u64] {
+        &self.nodes
+    }
+
     /// The labelled loop when state `nodes[i]` runs action `action_of(state)` (none: no edges).
     pub fn graph(&self, action_of: impl Fn(u64) -> Option<usize>) -> LabelledGraph {
         let (mut off, mut dst, mut label) = (vec![0], Vec::new(), Vec::new());
@@ -271,6 +276,34 @@ impl ActionLabels {
 
 /// SIEVE on the labelled graph.
 pub fn sieve(g: &LabelledGraph) -> Termination {
+    match run(g, true) {
+        Run::Terminates(steps) => Termination::Terminates(steps),
+        Run::Livelock(l) => Termination::Livelock(l),
+        Run::Residual(_) => unreachable!("run stops at the first component when asked to"),
+    }
+}
+
+/// The local nodes of every component SIEVE cannot break (empty: the loop terminates). Unlike
+/// [`sieve`] it goes on past the first such component, so that the compiler can tell a policy
+/// that is nearly terminating from one that is far from it.
+pub fn residual(g: &LabelledGraph) -> Vec<u32> {
+    match run(g, false) {
+        Run::Terminates(_) => Vec::new(),
+        Run::Residual(mut nodes) => {
+            nodes.sort_unstable();
+            nodes
+        }
+        Run::Livelock(_) => unreachable!("run goes on past a component when asked to"),
+    }
+}
+
+enum Run {
+    Terminates(Vec<SieveStep>),
+    Livelock(Livelock),
+    Residual(Vec<u32>),
+}
+
+fn run(g: &LabelledGraph, stop_at_first: bool) -> Run {
     let n = g.nodes.len();
     let mut alive = vec![true; g.n_edges()];
     // `member[v] == stamp` marks the component being looked at.
@@ -284,6 +317,7 @@ pub fn sieve(g: &LabelledGraph) -> Termination {
     };
     let mut stack = components(g, &alive, &all, &mut member, &mut stamp, &mut tarjan);
     let mut steps = Vec::new();
+    let mut stuck: Vec<u32> = Vec::new();
     while let Some(comp) = stack.pop() {
         stamp += 1;
         for &v in &comp {
@@ -299,7 +333,11 @@ pub fn sieve(g: &LabelledGraph) -> Termination {
         }
         let cand = dec & !inc;
         if cand == 0 {
-            return Termination::Livelock(livelock(g, &alive, &comp, &member, stamp));
+            if stop_at_first {
+                return Run::Livelock(livelock(g, &alive, &comp, &member, stamp));
+            }
+            stuck.extend_from_slice(&comp);
+            continue;
         }
         for &v in &comp {
             for e in g.edges(v as usize) {
@@ -315,7 +353,11 @@ pub fn sieve(g: &LabelledGraph) -> Termination {
         let sub = components(g, &alive, &comp, &mut member, &mut stamp, &mut tarjan);
         stack.extend(sub);
     }
-    Termination::Terminates(steps)
+    if stuck.is_empty() {
+        Run::Terminates(steps)
+    } else {
+        Run::Residual(stuck)
+    }
 }
 
 /// Scratch arrays of Tarjan's algorithm, sized once for the whole graph and reset per call only on

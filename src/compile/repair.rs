@@ -1,0 +1,227 @@
+//! A terminating policy by repair of a fair one.
+//!
+//! When the search finds no terminating network among those near the fair optimum (its budget is
+//! small, since every complete network it meets costs a termination check), the fair network's
+//! policy is changed one state at a time: each round takes, among the states in cycles SIEVE
+//! cannot break and the actions that keep every outcome where the goal stays reachable, the single
+//! change that leaves the fewest such states, until none are left or no change helps. A policy
+//! SIEVE accepts, with an action in every state whose outcomes all lie where the goal stays
+//! reachable, reaches the goal on every run (docs/semantics.md, "Verdicts"); the compiler then
+//! looks for a network that realises it, and the verifier checks that network as always.
+
+use crate::compile::budget::SearchStop;
+use crate::verify::sieve::{self, ActionLabels};
+use std::time::Instant;
+
+/// Changes a repair makes at most, by default.
+pub const MAX_REPAIR_CHANGES: usize = 200;
+
+/// Policies a repair checks at most (each a SIEVE over the whole loop), by default: each round
+/// checks one per (state, action) pair of the states left in cycles. On the learned rover a check
+/// costs about 0.1 ms, so this is about 2 s.
+pub const MAX_REPAIR_CHECKS: usize = 20_000;
+
+/// A terminating policy, per node of the [`ActionLabels`] it was repaired on (their local order).
+#[derive(Clone, Debug)]
+pub struct Repaired {
+    pub actions: Vec<usize>,
+    /// Decisions changed from the starting policy.
+    pub changes: usize,
+}
+
+/// Why a repair gave no terminating policy.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum RepairFailure {
+    /// No single change makes fewer states lie in cycles SIEVE cannot break.
+    Stuck { changes: usize, residual: usize },
+    /// The change budget or the deadline ran out.
+    Stopped {
+        reason: SearchStop,
+        changes: usize,
+        residual: usize,
+    },
+}
+
+impl std::fmt::Display for RepairFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RepairFailure::Stuck { changes, residual } => write!(
+                f,
+                "repairing the fair policy stopped after {changes} changes with {residual} states still in cycles no decreasing quantity breaks: no single change of one decision makes that fewer"
+            ),
+            RepairFailure::Stopped {
+                reason,
+                changes,
+                residual,
+            } => write!(
+                f,
+                "repairing the fair policy stopped by the {reason} (changes or checks) after {changes} changes, with {residual} states still in cycles no decreasing quantity breaks"
+            ),
+        }
+    }
+}
+
+/// Repairs `start` (an action per node of `labels`) into a policy SIEVE accepts, choosing in each
+/// node only among the actions whose bit is set in `allowed[node]`.
+pub fn repair(
+    labels: &ActionLabels,
+    start: &[usize],
+    allowed: &[u64],
+    max_changes: usize,
+    deadline: Option<Instant>,
+) -> Result<Repaired, RepairFailure> {
+    let mut actions = start.to_vec();
+    let mut checks = 0usize;
+    let residual_of = |actions: &[usize]| -> Vec<u32> {
+        let nodes = labels.nodes();
+        let g = labels.graph(|s| {
+            // `graph` asks by valuation; the nodes are sorted, so a binary search finds the node.
+            nodes.binary_search(&s).ok().map(|i| actions[i])
+        });
+        sieve::residual(&g)
+    };
+    let mut residual = residual_of(&actions);
+    let mut changes = 0;
+    let mut tried: std::collections::BTreeSet<(usize, usize)> = Default::default();
+    while !residual.is_empty() {
+        if changes >= max_changes {
+            return Err(RepairFailure::Stopped {
+                reason: SearchStop::NodeLimit,
+                changes,
+                residual: residual.len(),
+            });
+        }
+        let mut best: Option<(usize, usize, usize)> = None;
+        let mut plateau: Option<(usize, usize, usize)> = None;
+        for &v in &residual {
+            let v = v as usize;
+            let old = actions[v];
+            for a in (0..64).filter(|&a| allowed[v] >> a & 1 == 1 && a != old) {
+                if deadline.is_some_and(|d| Instant::now() >= d) {
+                    return Err(RepairFailure::Stopped {
+                        reason: SearchStop::TimeLimit,
+                        changes,
+                        residual: residual.len(),
+                    });
+                }
+                checks += 1;
+                if checks > MAX_REPAIR_CHECKS {
+                    return Err(RepairFailure::Stopped {
+                        reason: SearchStop::NodeLimit,
+                        changes,
+                        residual: residual.len(),
+                    });
+                }
+                actions[v] = a;
+                let left = residual_of(&actions).len();
+                actions[v] = old;
+                if left < residual.len() && best.is_none_or(|b| left < b.0) {
+                    best = Some((left, v, a));
+                } else if left == residual.len() && plateau.is_none() && !tried.contains(&(v, a)) {
+                    plateau = Some((left, v, a));
+                }
+            }
+        }
+        // No change makes it fewer: take a change that keeps it as it is (two decisions may have
+        // to change together, as two states that turn each other's way), each at most once.
+        let best = best.or_else(|| plateau.take());
+        let Some((_, v, a)) = best else {
+            return Err(RepairFailure::Stuck {
+                changes,
+                residual: residual.len(),
+            });
+        };
+        if !tried.insert((v, a)) {
+            return Err(RepairFailure::Stuck {
+                changes,
+                residual: residual.len(),
+            });
+        }
+        actions[v] = a;
+        changes += 1;
+        residual = residual_of(&actions);
+    }
+    Ok(Repaired { actions, changes })
+}
+
+/// Per node, the actions that can replace the repaired policy's action there, all others kept,
+/// with the loop still terminating (the repaired action among them): a network search needs that
+/// room, since a policy with one action per state is rarely what a short list of behaviours
+/// decides. Any one such change terminates; several together need not, so a network found with
+/// these sets is checked again.
+pub fn alternatives(labels: &ActionLabels, repaired: &[usize], allowed: &[u64]) -> Vec<u64> {
+    let nodes = labels.nodes();
+    let mut actions = repaired.to_vec();
+    let mut out = Vec::with_capacity(nodes.len());
+    for v in 0..nodes.len() {
+        let old = actions[v];
+        let mut bits = 1u64 << old;
+        for a in (0..64).filter(|&a| allowed[v] >> a & 1 == 1 && a != old) {
+            actions[v] = a;
+            let g = labels.graph(|s| nodes.binary_search(&s).ok().map(|i| actions[i]));
+            if sieve::residual(&g).is_empty() {
+                bits |= 1 << a;
+            }
+        }
+        actions[v] = old;
+        out.push(bits);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::QuantityIndex;
+    use crate::spec::{check_text, CheckOptions};
+
+    /// `wait` blinks the lamp and now and then arrives; `step` blinks it too but closes in each time.
+    /// Under `wait` everywhere the lamp's cycle decreases nothing; one state changed to `step` still
+    /// leaves a cycle on which the distance may grow again (a change that keeps the count, taken
+    /// once); both changed terminate.
+    const BLINK: &str = "spec blink
+sensor d: real >= 0
+sensor lamp: bool
+goal d = 0
+action wait {
+  when d > 0 & !lamp then lamp
+  when d > 0 & lamp then !lamp
+  when d > 0 & lamp then d = 0
+}
+action step {
+  when d > 0 & !lamp then lamp, d > 0, dec d
+  when d > 0 & lamp then !lamp, d > 0, dec d
+  when d > 0 then d = 0
+}
+";
+
+    #[test]
+    fn two_decisions_that_must_change_together_are_repaired() {
+        let c = check_text("blink.bnet", BLINK, &CheckOptions::default());
+        let m = c.model.expect("checks");
+        let space = m.space_set();
+        let mut live = space.clone();
+        live.and_not_with(&m.eval_set(&m.goal));
+        let qi = QuantityIndex::new(&m).unwrap();
+        let labels = ActionLabels::build(&m, &qi, &live, |t| space.get(t));
+        assert_eq!(labels.nodes().len(), 2);
+        let wait = m.action_by_name("wait").unwrap().idx();
+        let step = m.action_by_name("step").unwrap().idx();
+        let start = vec![wait; 2];
+        let both = vec![(1u64 << wait) | (1 << step); 2];
+        let r = repair(&labels, &start, &both, MAX_REPAIR_CHANGES, None).expect("repaired");
+        assert_eq!(r.actions, vec![step, step]);
+        assert_eq!(r.changes, 2);
+        // Each decision may go back to `wait` only if the other stays... neither may alone.
+        assert_eq!(alternatives(&labels, &r.actions, &both), vec![1u64 << step; 2]);
+        // Without `step` there is nothing to repair with.
+        let only_wait = vec![1u64 << wait; 2];
+        assert_eq!(
+            repair(&labels, &start, &only_wait, MAX_REPAIR_CHANGES, None).unwrap_err(),
+            RepairFailure::Stuck {
+                changes: 0,
+                residual: 2
+            }
+        );
+    }
+}
