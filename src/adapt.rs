@@ -358,11 +358,7 @@ impl Supervisor for Adapter {
         if contradicted && first {
             h.clear();
         }
-        h.push(Sample {
-            action: a,
-            from: ev.from,
-            to: ev.to,
-        });
+        h.push(Sample::new(a, ev.from, ev.to));
         if h.len() > self.opts.history {
             h.remove(0);
         }
@@ -444,9 +440,14 @@ impl Adapter {
         }
         // Few samples: keep every rule, and ask for more evidence before
         // the data may refute a generalisation.
+        // Local data is thin and from one spot: the generalisation of the learner before evidence
+        // was required per value, and no magnitude claims (a claim read off a few transitions at one
+        // spot would be contradicted elsewhere and raise the next alarm).
         let tuning = Tuning {
             min_support: 1,
             min_evidence: 6.0,
+            evidence_per_value: false,
+            min_magnitude_support: u64::MAX,
             ..Tuning::default()
         };
         let mut new_model = model.clone();

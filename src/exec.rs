@@ -49,7 +49,8 @@ pub struct Readings {
 }
 
 impl Readings {
-    fn of(plant: &dyn Plant, model: &Model) -> Option<Readings> {
+    /// What `plant` reports now, or `None` when it knows no readings.
+    pub fn of(plant: &dyn Plant, model: &Model) -> Option<Readings> {
         Some(Readings {
             sensors: plant.readings()?,
             measures: model.measures.iter().map(|m| plant.measure(m)).collect(),
@@ -57,7 +58,7 @@ impl Readings {
     }
 
     /// The magnitude of a quantity, where it is known.
-    fn magnitude(&self, q: Quantity) -> Option<f64> {
+    pub fn magnitude(&self, q: Quantity) -> Option<f64> {
         match q {
             Quantity::Sensor(s) => self.sensors.get(s.idx()).map(|v| v.abs()),
             Quantity::Measure(m) => self.measures.get(m as usize).copied().flatten(),
@@ -93,6 +94,13 @@ pub trait Explorable: Sync {
     /// Starts the episode `episode_seed`, drawing its start state from
     /// `rng`, and hands the plant to `explore` with the same generator.
     fn episode(&self, episode_seed: u64, rng: &mut Rng, explore: &mut dyn FnMut(&mut dyn Plant, &mut Rng));
+    /// Starts the mission `mission_seed` as a user would run it (for the rover, the generated
+    /// world `mission_seed` from its start pose, as `ranc simulate --seed`): where the learner
+    /// runs its networks, on-policy, and the validation gate its held-out missions. Default: an
+    /// exploration episode.
+    fn mission(&self, mission_seed: u64, rng: &mut Rng, run: &mut dyn FnMut(&mut dyn Plant, &mut Rng)) {
+        self.episode(mission_seed, rng, run)
+    }
 }
 
 /// An observed transition that no rule of the action predicted. A stall

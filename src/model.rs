@@ -57,7 +57,7 @@ impl Domain {
     }
 
     /// Whether the value `v` has magnitude 0 (`false` for bool, which has no magnitude).
-    fn is_zero(&self, v: u32) -> bool {
+    pub fn is_zero(&self, v: u32) -> bool {
         match self {
             Domain::Bool => false,
             Domain::Real => v == 1,

@@ -376,6 +376,7 @@ fn learn_writes_a_spec_that_checks_and_is_deterministic() {
             "3000",
             "--seed",
             "5",
+            "--no-gate",
             "-o",
             p.to_str().unwrap(),
         ]);
@@ -479,6 +480,7 @@ fn learn_with_invariants_writes_the_simulators_invariant() {
             "specs/learn/rover.bnet",
             "--samples",
             "5000",
+            "--no-gate",
             "-o",
             p.to_str().unwrap(),
         ];
@@ -496,4 +498,52 @@ fn learn_with_invariants_writes_the_simulators_invariant() {
     );
     assert_eq!(ranc(&["check", with.to_str().unwrap()]).0, 0);
     assert!(!std::fs::read_to_string(&without).unwrap().contains("// learned: holds"));
+}
+
+/// The validation gate of `ranc learn`: after the random exploration and after each round the
+/// learned spec is compiled and run on held-out missions, and a spec whose network fails there is
+/// written with its failure in the output and in its header, never as a success. (3000 samples
+/// leave the learned turns too sparse for any network: the failure path, in a second.)
+#[test]
+fn learn_reports_the_validation_gate_and_writes_a_failure_as_a_failure() {
+    let p = tmp("learned-gate.bnet");
+    let _ = std::fs::remove_file(&p);
+    let (code, out, err) = ranc(&[
+        "learn",
+        "specs/learn/rover.bnet",
+        "--samples",
+        "3000",
+        "--rounds",
+        "1",
+        "--round-missions",
+        "10",
+        "--gate-missions",
+        "10",
+        "--json",
+        "-o",
+        p.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{out}{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).expect("json");
+    assert_eq!(v["gate_passed"], false, "{out}");
+    let rounds = v["rounds"].as_array().expect("rounds");
+    assert!(!rounds.is_empty() && rounds[0]["samples"] == 3000, "{out}");
+    let text = std::fs::read_to_string(&p).unwrap();
+    assert!(text.contains("// Validation gate FAILED (below 95% success)"), "{text}");
+    assert_eq!(ranc(&["check", p.to_str().unwrap()]).0, 0);
+    let (code, out, _) = ranc(&[
+        "learn",
+        "specs/learn/rover.bnet",
+        "--samples",
+        "3000",
+        "--gate-missions",
+        "10",
+        "--rounds",
+        "0",
+    ]);
+    assert_eq!(code, 0);
+    assert!(
+        out.contains("// Validation gate FAILED"),
+        "the spec on standard output says it too"
+    );
 }

@@ -97,7 +97,15 @@ fn a_lift_is_learned_compiled_and_driven_to_its_goal() {
         ..Default::default()
     };
     let s = session::learn_spec(&model, SPEC, &LiftEpisodes(&model), &opts, &|_| {}).unwrap();
-    assert_eq!(s.samples.len(), 4000);
+    // The random exploration's 4000 transitions, then the rounds' on-policy ones.
+    assert_eq!(s.rounds[0].samples, 4000);
+    assert_eq!(s.rounds.len(), 1 + opts.rounds as usize);
+    assert!(s.samples.len() > 4000);
+    // The validation gate ran the kept network on held-out missions of the lift: all reach the goal,
+    // and the header says so.
+    let gate = s.gate().expect("a gate ran");
+    assert_eq!((gate.missions, gate.successes), (200, 200), "{}", gate.line());
+    assert!(s.text.contains("Validation gate passed: 200 of 200"), "{}", s.text);
     assert_eq!(s.learned.len(), 4, "every action declared without rules is learned");
     assert!(s.text.contains("action up {"), "{}", s.text);
     // The learned rules predict what the lift does: moving needs the door

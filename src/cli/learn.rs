@@ -46,6 +46,25 @@ pub struct LearnArgs {
     /// network worse).
     #[arg(long)]
     invariants: bool,
+    /// Rounds of on-policy missions after the random exploration: compile what was learned, run it
+    /// with random actions mixed in, add those transitions, learn again. 0 to 20.
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(0..=20))]
+    rounds: u32,
+    /// Missions per round. 1 to 100 000.
+    #[arg(long, default_value_t = 200, value_parser = clap::value_parser!(u64).range(1..=100_000))]
+    round_missions: u64,
+    /// Held-out missions of the validation gate after each round (worlds 1 000 001, 1 000 002, ...:
+    /// none explored, and none of those `ranc simulate --runs` tests by default); the round that does
+    /// best there is kept. 1 to 100 000.
+    #[arg(long, default_value_t = 200, value_parser = clap::value_parser!(u64).range(1..=100_000))]
+    gate_missions: u64,
+    /// Widen a rule's condition into values no sample showed it in (the learner before evidence
+    /// was required per value; docs/learning.md compares the two).
+    #[arg(long)]
+    lenient: bool,
+    /// No validation gate and no rounds: explore, learn, write (as before the gate existed).
+    #[arg(long, conflicts_with_all = ["rounds", "gate_missions"])]
+    no_gate: bool,
 }
 
 pub fn run(args: &LearnArgs) -> u8 {
@@ -93,6 +112,19 @@ pub fn run(args: &LearnArgs) -> u8 {
         file_name: args.output.clone().unwrap_or("learned.bnet".into()),
         plant_name: "rover simulator".into(),
         invariants: args.invariants.then(Default::default),
+        rounds: args.rounds,
+        tuning: ranc::learn::Tuning {
+            evidence_per_value: !args.lenient,
+            ..Default::default()
+        },
+        on_policy: ranc::learn::explore::OnPolicyOptions {
+            missions: args.round_missions,
+            ..Default::default()
+        },
+        gate: (!args.no_gate).then(|| ranc::learn::gate::GateOptions {
+            missions: args.gate_missions,
+            ..Default::default()
+        }),
         ..Default::default()
     };
     let s = match session::learn_spec(&model, &text, &rover, &opts, &progress("exploring", args.samples)) {
@@ -152,6 +184,35 @@ pub fn run(args: &LearnArgs) -> u8 {
         ));
         lines.extend(invariant_lines.iter().map(|l| format!("  {l}")));
         report["invariants"] = serde_json::json!(invariant_lines);
+    }
+    if !s.rounds.is_empty() {
+        for (k, r) in s.rounds.iter().enumerate() {
+            let what = if k == 0 {
+                "random exploration".to_string()
+            } else {
+                format!("round {k}")
+            };
+            lines.push(format!(
+                "gate after {what} ({} transitions): {}{}",
+                r.samples,
+                r.gate.line(),
+                if k == s.kept_round { "  <- kept" } else { "" }
+            ));
+        }
+        report["rounds"] = serde_json::json!(s.rounds);
+        report["kept_round"] = s.kept_round.into();
+        if let Some(g) = s.gate() {
+            let passed = g.passed(opts.min_success);
+            report["gate_passed"] = passed.into();
+            if !passed {
+                lines.push(format!(
+                    "VALIDATION FAILED: the learned spec's network reached the goal in {:.1}% of {} held-out missions (the gate asks {:.0}%); the spec is written anyway, and its header says so",
+                    100.0 * g.success_rate,
+                    g.missions,
+                    100.0 * opts.min_success
+                ));
+            }
+        }
     }
     if args.eval {
         if let Err(c) = evaluate(&model, &rover, &opts, &s, args, &mut lines, &mut report) {

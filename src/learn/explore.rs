@@ -3,9 +3,9 @@
 //! time limit passes, recorded as "no change"), and every such transition is
 //! recorded as a [`Sample`].
 
-use super::{LearnError, Sample};
-use crate::exec::{Explorable, Plant};
-use crate::model::{ActionId, Model};
+use super::{LearnError, Progress, Sample};
+use crate::exec::{Explorable, Plant, Readings};
+use crate::model::{ActionId, Model, QuantityIndex};
 use crate::rng::Rng;
 
 /// Options of exploration; each with its default and range.
@@ -44,20 +44,36 @@ impl Default for ExploreOptions {
 pub const DEFAULT_SAMPLES: u64 = 40_000;
 
 /// One action, continued until the abstract state changes or `hold` ticks
-/// pass. Returns the sample and the ticks it took.
+/// pass. Returns the sample (with the progress the plant's readings show,
+/// where it reports them) and the ticks it took.
 pub fn sample_once(model: &Model, plant: &mut dyn Plant, action: ActionId, hold: u32) -> (Sample, u32) {
-    let from = model.encode(&plant.observe());
+    let from_digits = plant.observe();
+    let from = model.encode(&from_digits);
+    let start = Readings::of(&*plant, model);
     let mut to = from;
+    let mut to_digits = from_digits.clone();
     let mut ticks = 0;
     while ticks < hold {
         plant.apply(action);
         ticks += 1;
-        to = model.encode(&plant.observe());
+        to_digits = plant.observe();
+        to = model.encode(&to_digits);
         if to != from {
             break;
         }
     }
-    (Sample { action, from, to }, ticks)
+    let progress = match (start, Readings::of(&*plant, model), QuantityIndex::new(model)) {
+        (Some(a), Some(b), Some(index)) => Progress::of(model, &index, (&from_digits, &to_digits), (&a, &b)),
+        _ => Progress::default(),
+    };
+    let sample = Sample {
+        action,
+        from,
+        to,
+        ticks,
+        progress,
+    };
+    (sample, ticks)
 }
 
 /// Explores any plant: episodes of random actions, each from a start state
@@ -108,4 +124,88 @@ pub fn explore(
     let mut samples: Vec<Sample> = per_episode.into_iter().flatten().collect();
     samples.truncate(opts.samples as usize);
     Ok(samples)
+}
+
+/// Options of on-policy exploration; each with its default and range.
+#[derive(Clone, Debug)]
+pub struct OnPolicyOptions {
+    /// Missions to run. Default 200; range 1 up.
+    pub missions: u64,
+    /// The first mission's seed; mission `k` is `first_mission + k`.
+    pub first_mission: u64,
+    /// Seeds the random actions.
+    pub seed: u64,
+    /// The chance, per action, that a random action runs instead of the network's. Default 0.2;
+    /// range 0 to 1.
+    pub epsilon: f64,
+    /// Actions per mission at most. Default 200; range 1 up.
+    pub max_actions: u32,
+    /// As in [`ExploreOptions`].
+    pub hold_ticks: u32,
+    pub hold_ticks_instant: u32,
+}
+
+impl Default for OnPolicyOptions {
+    fn default() -> OnPolicyOptions {
+        OnPolicyOptions {
+            missions: 200,
+            first_mission: 0,
+            seed: 1,
+            epsilon: 0.2,
+            max_actions: 200,
+            hold_ticks: 300,
+            hold_ticks_instant: 5,
+        }
+    }
+}
+
+/// On-policy exploration: missions run by `ran` (the network compiled from what was learned so
+/// far), with a random action instead of the network's at the chance `epsilon` and wherever no
+/// behaviour fires, every action held until the state changes and recorded; a mission ends at the
+/// goal or after `max_actions`. The data then comes from the states missions produce, which random
+/// starts reach only by chance. Missions run in parallel and are joined in order, so the result
+/// does not depend on the thread count.
+pub fn explore_on_policy(
+    model: &Model,
+    ran: &crate::ran::Ran,
+    plant: &dyn Explorable,
+    opts: &OnPolicyOptions,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Vec<Sample> {
+    use rayon::prelude::*;
+    use std::sync::atomic::{AtomicU64, Ordering};
+    let n_actions = model.actions.len() as u64;
+    let goal = model.eval_set(&model.goal);
+    let done = AtomicU64::new(0);
+    let per_mission: Vec<Vec<Sample>> = (0..opts.missions)
+        .into_par_iter()
+        .map(|k| {
+            let mission = opts.first_mission.wrapping_add(k);
+            let mix = opts.seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ mission;
+            let mut rng = Rng::new(mix.rotate_left(23) ^ 0x0b5e);
+            let mut out = Vec::new();
+            plant.mission(mission, &mut rng, &mut |p: &mut dyn Plant, rng: &mut Rng| {
+                for _ in 0..opts.max_actions {
+                    let digits = p.observe();
+                    if goal.get(model.encode(&digits)) {
+                        break;
+                    }
+                    let chosen = ran.firing(&digits).map(|b| ran.behaviours[b].action);
+                    let a = match chosen {
+                        Some(a) if rng.uniform(0.0, 1.0) >= opts.epsilon => a,
+                        _ => ActionId(rng.below(n_actions) as u32),
+                    };
+                    let hold = if p.is_instant(a) {
+                        opts.hold_ticks_instant
+                    } else {
+                        opts.hold_ticks
+                    };
+                    out.push(sample_once(model, p, a, hold).0);
+                }
+            });
+            progress(done.fetch_add(1, Ordering::Relaxed) + 1);
+            out
+        })
+        .collect();
+    per_mission.into_iter().flatten().collect()
 }

@@ -21,12 +21,17 @@
 //! several disjunctive rules per action.
 
 pub mod explore;
+pub mod gate;
 pub mod invariants;
 pub mod render;
 pub mod session;
 
 use crate::bitset::Bitset;
-use crate::model::{ActionId, Effect, Formula, Model, Origin, Rule, RuleKernel, SensorId, ValueSet};
+use crate::exec::Readings;
+use crate::model::{
+    ActionId, Direction, Effect, Formula, Magnitude, Model, Origin, Quantity, QuantityIndex, Rule, RuleKernel,
+    SensorId, ValueSet,
+};
 use serde::Serialize;
 use std::collections::BTreeMap;
 
@@ -55,6 +60,99 @@ pub struct Sample {
     pub action: ActionId,
     pub from: u64,
     pub to: u64,
+    /// Ticks the action ran (0 where unknown).
+    pub ticks: u32,
+    /// What the transition did to each quantity, as the plant's readings tell.
+    pub progress: Progress,
+}
+
+impl Sample {
+    /// A transition without progress information (a plant without readings, or a test).
+    pub fn new(action: ActionId, from: u64, to: u64) -> Sample {
+        Sample {
+            action,
+            from,
+            to,
+            ticks: 0,
+            progress: Progress::default(),
+        }
+    }
+}
+
+/// What one transition did to the magnitude of each quantity of the spec (its numeric sensors,
+/// then its measures; the positions of [`crate::model::QuantityIndex`]): one bit per quantity in at
+/// most one of the three masks. A quantity in none is unknown: the plant did not report it, or
+/// the change is not one a rule could state from that value class (a reading that shrinks inside
+/// the zero band: the spec's `dec` from 0 is impossible).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize)]
+pub struct Progress {
+    pub dec: u64,
+    pub keep: u64,
+    pub inc: u64,
+}
+
+impl Progress {
+    /// The direction recorded for quantity position `pos`, if any.
+    pub fn dir(&self, pos: usize) -> Option<Direction> {
+        let b = 1u64.checked_shl(pos as u32)?;
+        if self.dec & b != 0 {
+            Some(Direction::Dec)
+        } else if self.keep & b != 0 {
+            Some(Direction::Keep)
+        } else if self.inc & b != 0 {
+            Some(Direction::Inc)
+        } else {
+            None
+        }
+    }
+
+    /// The progress of a transition from `from` to `to` (digits) with the plant's readings at
+    /// its start and end. A sensor's direction must be one the spec's semantics allow between the
+    /// two value classes (`Domain::magnitude_successors`), else it is left unknown; a change
+    /// within [`crate::exec::MAGNITUDE_TOLERANCE`] is `keep` only when the class stayed.
+    pub fn of(
+        model: &Model,
+        index: &QuantityIndex,
+        (from, to): (&[u32], &[u32]),
+        (start, end): (&Readings, &Readings),
+    ) -> Progress {
+        let tol = crate::exec::MAGNITUDE_TOLERANCE;
+        let mut p = Progress::default();
+        for (pos, &q) in index.quantities.iter().enumerate() {
+            let (Some(a), Some(b)) = (start.magnitude(q), end.magnitude(q)) else {
+                continue;
+            };
+            let Some(bit) = 1u64.checked_shl(pos as u32) else {
+                continue;
+            };
+            let dir = if (b - a).abs() <= tol {
+                Direction::Keep
+            } else if b < a {
+                Direction::Dec
+            } else {
+                Direction::Inc
+            };
+            let allowed = match q {
+                Quantity::Sensor(s) => {
+                    let (f, t) = (from[s.idx()], to[s.idx()]);
+                    let domain = &model.sensors[s.idx()].domain;
+                    match dir {
+                        Direction::Keep => f == t,
+                        d => domain.magnitude_successors(f, d).contains(&t),
+                    }
+                }
+                Quantity::Measure(_) => true,
+            };
+            if allowed {
+                match dir {
+                    Direction::Dec => p.dec |= bit,
+                    Direction::Keep => p.keep |= bit,
+                    Direction::Inc => p.inc |= bit,
+                }
+            }
+        }
+        p
+    }
 }
 
 /// The thresholds of generalisation; each with its default and range.
@@ -74,6 +172,20 @@ pub struct Tuning {
     /// Rules supported by fewer samples are dropped as noise. Default 2;
     /// range 1 (keep everything) up.
     pub min_support: u64,
+    /// A magnitude effect (`dec obj_dist`) is stated only when at least this many of the rule's
+    /// samples showed it, and none showed otherwise. Default 5; range 1 up.
+    pub min_magnitude_support: u64,
+    /// A condition is widened only to values where some sampled state showed one of the rule's
+    /// outcomes (a rule is never widened into a value without evidence). Default on.
+    pub evidence_per_value: bool,
+    /// Magnitude claims take part in generalisation (a rule's samples must agree on every claim, so
+    /// rules split where the readings differ) rather than being read off each finished rule.
+    /// Default off.
+    pub claims_in_generalisation: bool,
+    /// A magnitude claim is dropped in generalisation only when the samples it leaves out reach this
+    /// share of the rule's samples (and `min_evidence`). Default 0.1; range 0 (drop at the first
+    /// exception) to 1.
+    pub claim_refutation: f64,
     /// Rules whose outcomes were seen in fewer than this share of the
     /// samples where they apply are dropped: outcomes that rare depend on
     /// something the abstract state does not show (a wall behind the
@@ -90,6 +202,10 @@ impl Default for Tuning {
             min_evidence: 3.0,
             state_evidence: 10.0,
             min_support: 2,
+            min_magnitude_support: 5,
+            evidence_per_value: true,
+            claims_in_generalisation: false,
+            claim_refutation: 1.0,
             min_rate: 0.0,
         }
     }
@@ -101,10 +217,17 @@ impl Default for Tuning {
 pub struct Hypothesis {
     pub cond: Vec<ValueSet>,
     pub effect: Vec<Option<ValueSet>>,
+    /// Per quantity (the positions of [`QuantityIndex`]), what every transition the rule predicts
+    /// showed of its direction: `Some(Some(d))` the direction `d`, `Some(None)` that it was unknown
+    /// (a reading that moved inside the zero band), `None` no claim. Claims narrow what the rule
+    /// predicts: a transition that showed otherwise is not one of its outcomes. (An unknown
+    /// direction is a claim too, so that a rule seeded where the readings say nothing cannot
+    /// absorb transitions that do.)
+    pub mags: Vec<Option<Option<Direction>>>,
 }
 
 impl Hypothesis {
-    /// The paper's abstract form of one transition.
+    /// The paper's abstract form of one transition, without magnitude claims.
     pub fn exact(from: &[u32], to: &[u32], sizes: &[u64]) -> Hypothesis {
         Hypothesis {
             cond: from.iter().zip(sizes).map(|(&v, &n)| ValueSet::single(n, v)).collect(),
@@ -114,7 +237,25 @@ impl Hypothesis {
                 .zip(sizes)
                 .map(|((&f, &t), &n)| (f != t).then(|| ValueSet::single(n, t)))
                 .collect(),
+            mags: Vec::new(),
         }
+    }
+
+    /// The abstract form of one transition with the directions its readings showed for the
+    /// first `n_quantities` quantities.
+    pub fn exact_with(from: &[u32], to: &[u32], progress: &Progress, n_quantities: usize, sizes: &[u64]) -> Hypothesis {
+        Hypothesis {
+            mags: (0..n_quantities).map(|p| Some(progress.dir(p))).collect(),
+            ..Hypothesis::exact(from, to, sizes)
+        }
+    }
+
+    /// Whether a transition with this progress fits every magnitude claim.
+    pub fn fits(&self, progress: &Progress) -> bool {
+        self.mags
+            .iter()
+            .enumerate()
+            .all(|(p, m)| m.is_none_or(|d| progress.dir(p) == d))
     }
 
     pub fn covers(&self, digits: &[u32]) -> bool {
@@ -176,7 +317,13 @@ impl Hypothesis {
             (Some(_), None) => false,
             (Some(a), Some(b)) => a.iter().all(|v| b.contains(v)),
         });
-        cond && eff
+        // `other` predicts at least as much only when it claims no more.
+        let claims = other
+            .mags
+            .iter()
+            .enumerate()
+            .all(|(p, m)| m.is_none() || self.mags.get(p) == Some(m));
+        cond && eff && claims
     }
 }
 
@@ -188,9 +335,32 @@ pub struct LearnedRule {
     pub support: u64,
     /// Training samples from states where the rule predicts something.
     pub relevant: u64,
+    /// The magnitude effects every one of those samples showed, each with the number of samples
+    /// that showed it (see [`claims`]).
+    pub magnitudes: Vec<(Magnitude, u64)>,
 }
 
 impl LearnedRule {
+    /// The rule in the model's form, magnitude effects included. A `dec`/`inc` on a sensor whose
+    /// value the rule keeps comes with a value effect that keeps it nonzero (`obj_dist > 0, dec
+    /// obj_dist`): the samples showed the magnitude change inside its class, never a reach of 0.
+    pub fn to_rule(&self, model: &Model, origin: Origin) -> Rule {
+        let mut rule = self.hyp.to_rule(origin);
+        for (m, _) in &self.magnitudes {
+            if let (Quantity::Sensor(s), Direction::Dec | Direction::Inc) = (m.quantity, m.dir) {
+                if self.hyp.effect[s.idx()].is_none() {
+                    let domain = &model.sensors[s.idx()].domain;
+                    let cond = &self.hyp.cond[s.idx()];
+                    let values = ValueSet::from_fn(domain.size(), |v| cond.contains(v) && !domain.is_zero(v));
+                    rule.effects.push(Effect { sensor: s, values });
+                    rule.effects.sort_by_key(|e| e.sensor);
+                }
+            }
+            rule.magnitudes.push(*m);
+        }
+        rule
+    }
+
     /// How often the rule's outcomes were seen where it applies.
     pub fn rate(&self) -> f64 {
         ratio(self.support, self.relevant)
@@ -222,15 +392,18 @@ struct StateData {
     state: u64,
     digits: Vec<u32>,
     n: u64,
-    /// (next, its digits, count); `next == state` for no change.
-    outcomes: Vec<(u64, Vec<u32>, u64)>,
+    /// (next, its digits, progress, count), by next then progress; `next == state` for no change.
+    outcomes: Vec<(u64, Vec<u32>, Progress, u64)>,
 }
 
+/// Samples of one action counted by (from, to, progress).
+type Counts = BTreeMap<(u64, u64, Progress), u64>;
+
 impl Data {
-    fn new(model: &Model, counts: &BTreeMap<(u64, u64), u64>) -> Data {
+    fn new(model: &Model, counts: &Counts) -> Data {
         let mut states: Vec<StateData> = Vec::new();
         let mut digits = Vec::new();
-        for (&(from, to), &n) in counts {
+        for (&(from, to, progress), &n) in counts {
             if states.last().is_none_or(|s| s.state != from) {
                 model.decode(from, &mut digits);
                 states.push(StateData {
@@ -243,7 +416,7 @@ impl Data {
             model.decode(to, &mut digits);
             let s = states.last_mut().expect("pushed above");
             s.n += n;
-            s.outcomes.push((to, digits.clone(), n));
+            s.outcomes.push((to, digits.clone(), progress, n));
         }
         Data {
             states,
@@ -296,8 +469,8 @@ fn evaluate(model: &Model, space: &Bitset, data: &Data, h: &Hypothesis) -> Eval 
         let hits: u64 = s
             .outcomes
             .iter()
-            .filter(|(_, to, _)| h.predicts(&s.digits, to))
-            .map(|(_, _, c)| c)
+            .filter(|(_, to, p, _)| h.predicts(&s.digits, to) && h.fits(p))
+            .map(|(_, _, _, c)| c)
             .sum();
         e.hits[k] = hits;
         e.total_hits += hits;
@@ -305,19 +478,42 @@ fn evaluate(model: &Model, space: &Bitset, data: &Data, h: &Hypothesis) -> Eval 
     e
 }
 
-/// What the data says about a step from `old` to `new` (a generalisation
-/// of it): `None` when it refutes the step, else the number of samples that
-/// show one of the newly predicted outcomes (the step's positive evidence).
+/// What one generalisation step widens.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Step {
+    /// The condition on this sensor: a test deleted, or one more value allowed.
+    Cond(usize),
+    /// This sensor's effect allows one more value.
+    Effect(usize),
+    /// A magnitude claim dropped.
+    Claim,
+}
+
+/// What the data says about a step from `old` to `new` (a generalisation of it): `None` when it
+/// refutes the step or does not support it, else the number of samples that show one of the newly
+/// predicted outcomes (the step's positive evidence).
 ///
-/// The states the step adds predictions to are judged in groups by the
-/// value of the sensor the step widens (`key`): deleting the test on
-/// `touch` claims the outcome for every touch value, so each value must
-/// bear it out on its own wherever the data is enough to tell.
-fn judge(data: &Data, old: &Eval, new: &Eval, key: usize, t: &Tuning) -> Option<u64> {
+/// A step is taken only with evidence: every value a condition step newly allows must show one of
+/// the rule's outcomes in some sampled state (a rule is never widened into a value nobody saw it
+/// work in), and any other step must gain at least one sample. Against it: the states the step
+/// adds predictions to are judged in groups by the value of the widened sensor, since deleting the
+/// test on `touch` claims the outcome for every touch value, so each value must bear it out at a
+/// rate near the rule's wherever the data is enough to tell, and a single state with many samples
+/// and no new outcome refutes it.
+fn judge(
+    data: &Data,
+    (old_h, old): (&Hypothesis, &Eval),
+    (new_h, new): (&Hypothesis, &Eval),
+    step: Step,
+    t: &Tuning,
+) -> Option<u64> {
     let rate = old.rate();
+    let key = match step {
+        Step::Cond(i) | Step::Effect(i) => Some(i),
+        Step::Claim => None,
+    };
     // Per value of the key sensor: samples, and samples with a new outcome.
     let mut groups: BTreeMap<u32, (u64, u64)> = BTreeMap::new();
-    let mut hits = 0;
     for (k, s) in data.states.iter().enumerate() {
         if new.predicted[k] <= old.predicted[k] {
             continue;
@@ -326,10 +522,11 @@ fn judge(data: &Data, old: &Eval, new: &Eval, key: usize, t: &Tuning) -> Option<
         if gained == 0 && s.n as f64 * rate >= t.state_evidence {
             return None;
         }
-        let g = groups.entry(s.digits[key]).or_insert((0, 0));
-        g.0 += s.n;
-        g.1 += gained;
-        hits += gained;
+        if let Some(i) = key {
+            let g = groups.entry(s.digits[i]).or_insert((0, 0));
+            g.0 += s.n;
+            g.1 += gained;
+        }
     }
     for (relevant, gained) in groups.values() {
         let expected = *relevant as f64 * rate;
@@ -337,12 +534,27 @@ fn judge(data: &Data, old: &Eval, new: &Eval, key: usize, t: &Tuning) -> Option<
             return None;
         }
     }
-    Some(hits)
+    if let (Step::Cond(i), true) = (step, t.evidence_per_value) {
+        let mut widened = new_h.cond[i].iter().filter(|&v| !old_h.cond[i].contains(v));
+        if !widened.all(|v| groups.get(&v).is_some_and(|g| g.1 > 0)) {
+            return None;
+        }
+    }
+    let hits = new.total_hits - old.total_hits;
+    // A claim is dropped only when the data refutes it: the samples it leaves out are many, not a
+    // few odd ones (those stay unexplained, or seed rules of their own).
+    if step == Step::Claim && (hits as f64) < (t.claim_refutation * old.total_hits as f64).max(t.min_evidence) {
+        return None;
+    }
+    // Without evidence per value (the older, lenient learner), a step the data says nothing for
+    // may still be taken when nothing better is left (hits 0), so that the rule grows until the
+    // data can judge it; with it, never.
+    (hits > 0 || !t.evidence_per_value).then_some(hits)
 }
 
 /// The steps that generalise `h` by one operator.
 #[allow(clippy::needless_range_loop)] // a sensor index into cond, effect and sizes
-fn steps(h: &Hypothesis, sizes: &[u64]) -> Vec<(Hypothesis, bool, usize)> {
+fn steps(h: &Hypothesis, sizes: &[u64]) -> Vec<(Hypothesis, Step)> {
     // An effect's values never meet the condition's values of the same
     // sensor: a rule says what changes, and an outcome that may or may not
     // change a sensor is two outcomes, each with its own evidence. (Merging
@@ -357,7 +569,7 @@ fn steps(h: &Hypothesis, sizes: &[u64]) -> Vec<(Hypothesis, bool, usize)> {
         if h.effect[i].is_none() {
             let mut cand = h.clone();
             cand.cond[i] = ValueSet::full(sizes[i]);
-            out.push((cand, true, i));
+            out.push((cand, Step::Cond(i)));
         }
         // A constant of the condition turned into a variable over one
         // more value.
@@ -365,7 +577,7 @@ fn steps(h: &Hypothesis, sizes: &[u64]) -> Vec<(Hypothesis, bool, usize)> {
             if !h.cond[i].contains(v) && changes_only(i, v) {
                 let mut cand = h.clone();
                 cand.cond[i].insert(v);
-                out.push((cand, false, i));
+                out.push((cand, Step::Cond(i)));
             }
         }
     }
@@ -381,31 +593,39 @@ fn steps(h: &Hypothesis, sizes: &[u64]) -> Vec<(Hypothesis, bool, usize)> {
                 let mut w = vs.clone();
                 w.insert(v);
                 cand.effect[i] = Some(w);
-                out.push((cand, false, i));
+                out.push((cand, Step::Effect(i)));
             }
+        }
+    }
+    // A magnitude claim dropped: the outcome with any direction of that quantity.
+    for p in 0..h.mags.len() {
+        if h.mags[p].is_some() {
+            let mut cand = h.clone();
+            cand.mags[p] = None;
+            out.push((cand, Step::Claim));
         }
     }
     out
 }
 
-/// Generalises `h` as far as the data allows, best-supported step first,
-/// so that steps the data says little about come last, when the rule has
-/// grown enough for the data to judge them.
+/// Generalises `h` as far as the data allows, best-supported step first, so that the steps the
+/// data says most for are taken while the rule is small (and, with `evidence_per_value` off, a
+/// constraint deletion the data says nothing for last, when nothing else is left).
 fn generalise(model: &Model, space: &Bitset, data: &Data, mut h: Hypothesis, t: &Tuning) -> Hypothesis {
     let mut cur = evaluate(model, space, data, &h);
     loop {
         let mut best: Option<(u64, Hypothesis, Eval)> = None;
         let mut unjudged: Option<(Hypothesis, Eval)> = None;
-        for (cand, deletion, key) in steps(&h, &data.sizes) {
+        for (cand, step) in steps(&h, &data.sizes) {
             let e = evaluate(model, space, data, &cand);
-            let Some(hits) = judge(data, &cur, &e, key, t) else {
+            let Some(hits) = judge(data, (&h, &cur), (&cand, &e), step, t) else {
                 continue;
             };
             if hits > 0 {
                 if best.as_ref().is_none_or(|b| hits > b.0) {
                     best = Some((hits, cand, e));
                 }
-            } else if deletion && unjudged.is_none() {
+            } else if matches!(step, Step::Cond(i) if cand.cond[i].is_full()) && unjudged.is_none() {
                 unjudged = Some((cand, e));
             }
         }
@@ -414,6 +634,64 @@ fn generalise(model: &Model, space: &Bitset, data: &Data, mut h: Hypothesis, t: 
             (None, None) => return h,
         }
     }
+}
+
+/// Per quantity, the direction every sample `h` predicts showed (a claim), or no claim where they
+/// differ or one is unknown.
+fn shared_directions(data: &Data, h: &Hypothesis, n_quantities: usize) -> Vec<Option<Option<Direction>>> {
+    let mut shared: Vec<Option<Option<Direction>>> = Vec::new();
+    let mut first = true;
+    for s in data.states.iter().filter(|s| h.covers(&s.digits)) {
+        for (_, to, progress, _) in &s.outcomes {
+            if !h.predicts(&s.digits, to) {
+                continue;
+            }
+            let dirs = (0..n_quantities).map(|p| progress.dir(p));
+            if first {
+                shared = dirs.map(|d| d.map(Some)).collect();
+                first = false;
+            } else {
+                for (m, d) in shared.iter_mut().zip(dirs) {
+                    if *m != Some(d) {
+                        *m = None;
+                    }
+                }
+            }
+        }
+    }
+    shared
+}
+
+/// The magnitude effects a rule states in the spec: its claims (every sample it predicts showed
+/// them; a claim a sample contradicts is dropped in generalisation, and a rule with fewer than
+/// `t.min_magnitude_support` samples states none), where they say what the value effects do not:
+/// on a sensor, only where the rule keeps a real sensor's class, and for `dec`/`inc` only where its
+/// condition excludes the zero class too (a reach of 0 is a decrease by itself, a change from 0 may
+/// be an increase, and an integer is compared exactly); on a measure, `dec` and `inc` (a measure no
+/// rule names is kept).
+fn stated(model: &Model, index: &QuantityIndex, h: &Hypothesis, support: u64, t: &Tuning) -> Vec<(Magnitude, u64)> {
+    if support < t.min_magnitude_support {
+        return Vec::new();
+    }
+    let mut out = Vec::new();
+    for (pos, m) in h.mags.iter().enumerate() {
+        let Some(Some(dir)) = *m else { continue };
+        let quantity = index.quantities[pos];
+        let says_more = match quantity {
+            Quantity::Sensor(s) => {
+                let domain = &model.sensors[s.idx()].domain;
+                let real = matches!(domain, crate::model::Domain::Real | crate::model::Domain::RealNonNeg);
+                // `keep` holds from 0 as well; `dec`/`inc` inside a class need it nonzero.
+                let nonzero = dir == Direction::Keep || h.cond[s.idx()].iter().all(|v| !domain.is_zero(v));
+                real && nonzero && h.effect[s.idx()].is_none()
+            }
+            Quantity::Measure(_) => dir != Direction::Keep,
+        };
+        if says_more {
+            out.push((Magnitude { quantity, dir }, support));
+        }
+    }
+    out
 }
 
 /// Learns the rules of one action from its samples. `designer` are the
@@ -426,13 +704,14 @@ pub fn learn_action(
     t: &Tuning,
 ) -> LearnedAction {
     let space = model.space_set();
-    let mut counts: BTreeMap<(u64, u64), u64> = BTreeMap::new();
+    let mut counts: Counts = BTreeMap::new();
     for s in samples.iter().filter(|s| s.action == action) {
-        *counts.entry((s.from, s.to)).or_insert(0) += 1;
+        *counts.entry((s.from, s.to, s.progress)).or_insert(0) += 1;
     }
     let data = Data::new(model, &counts);
+    let index = QuantityIndex::new(model);
     let total: u64 = counts.values().sum();
-    let no_change: u64 = counts.iter().filter(|((f, t), _)| f == t).map(|(_, n)| n).sum();
+    let no_change: u64 = counts.iter().filter(|((f, t, _), _)| f == t).map(|(_, n)| n).sum();
     // Changes the designer's rules already predict.
     let by_designer_rule = |s: &StateData, to: u64| {
         designer.iter().any(|r| {
@@ -446,7 +725,7 @@ pub fn learn_action(
     let mut seeds: Vec<(u64, usize, usize)> = Vec::new();
     let mut by_designer = 0;
     for (k, s) in data.states.iter().enumerate() {
-        for (j, (to, _, n)) in s.outcomes.iter().enumerate() {
+        for (j, (to, _, _, n)) in s.outcomes.iter().enumerate() {
             if *to == s.state {
                 continue;
             }
@@ -460,23 +739,38 @@ pub fn learn_action(
     // The most frequent transitions seed rules first; ties in state order.
     seeds.sort_by(|a, b| b.0.cmp(&a.0).then((a.1, a.2).cmp(&(b.1, b.2))));
     let mut rules: Vec<LearnedRule> = Vec::new();
-    let explained = |rules: &[LearnedRule], s: &StateData, to: &[u32]| {
+    let explained = |rules: &[LearnedRule], s: &StateData, j: usize| {
+        let (_, to, progress, _) = &s.outcomes[j];
         rules
             .iter()
-            .any(|r| r.hyp.covers(&s.digits) && r.hyp.predicts(&s.digits, to))
+            .any(|r| r.hyp.covers(&s.digits) && r.hyp.predicts(&s.digits, to) && r.hyp.fits(progress))
     };
+    let n_quantities = index.as_ref().map_or(0, |i| i.quantities.len());
     for &(_, k, j) in &seeds {
         let s = &data.states[k];
-        let to = &s.outcomes[j].1;
-        if explained(&rules, s, to) {
+        if explained(&rules, s, j) {
             continue;
         }
-        let h = generalise(model, &space, &data, Hypothesis::exact(&s.digits, to, &data.sizes), t);
+        let (_, to, progress, _) = &s.outcomes[j];
+        let seed = if t.claims_in_generalisation {
+            Hypothesis::exact_with(&s.digits, to, progress, n_quantities, &data.sizes)
+        } else {
+            Hypothesis::exact(&s.digits, to, &data.sizes)
+        };
+        let mut h = generalise(model, &space, &data, seed, t);
+        if !t.claims_in_generalisation {
+            h.mags = shared_directions(&data, &h, n_quantities);
+        }
         let e = evaluate(model, &space, &data, &h);
+        let magnitudes = index
+            .as_ref()
+            .map(|index| stated(model, index, &h, e.total_hits, t))
+            .unwrap_or_default();
         rules.push(LearnedRule {
             hyp: h,
             support: e.total_hits,
             relevant: e.relevant,
+            magnitudes,
         });
     }
     // Drop rules another rule subsumes, then the ones with too little support.
@@ -493,7 +787,7 @@ pub fn learn_action(
     let mut unexplained = 0;
     for &(n, k, j) in &seeds {
         let s = &data.states[k];
-        if !explained(&kept, s, &s.outcomes[j].1) {
+        if !explained(&kept, s, j) {
             unexplained += n;
         }
     }
@@ -543,7 +837,7 @@ pub fn with_rules(model: &Model, learned: &[LearnedAction]) -> Model {
     for la in learned {
         let act = &mut m.actions[la.action.idx()];
         act.rules.retain(|r| matches!(r.origin, Origin::Event(_)));
-        let mut new: Vec<Rule> = la.rules.iter().map(|r| r.hyp.to_rule(Origin::Action)).collect();
+        let mut new: Vec<Rule> = la.rules.iter().map(|r| r.to_rule(model, Origin::Action)).collect();
         new.append(&mut act.rules);
         act.rules = new;
         act.to_learn = false;

@@ -9,7 +9,7 @@ use crate::model::{Model, Origin};
 pub fn rules_text(model: &Model, la: &LearnedAction, indent: &str) -> String {
     let mut out = String::new();
     for r in &la.rules {
-        let rule = r.hyp.to_rule(Origin::Action);
+        let rule = r.to_rule(model, Origin::Action);
         out.push_str(&format!(
             "{indent}when {} then {}  // support: {} of {} samples\n",
             model.formula_text(&rule.cond),

@@ -4,6 +4,7 @@
 //! learning curve. The CLI only parses arguments and prints.
 
 use super::explore::{self, ExploreOptions};
+use super::gate::{self, GateOptions, GateReport};
 use super::invariants::{learn_invariants, InvariantTuning, LearnedInvariant};
 use super::render::{self, CurvePoint};
 use super::{Accuracy, LearnError, LearnedAction, Sample, Tuning};
@@ -34,7 +35,21 @@ pub struct LearnOptions {
     /// where none was seen, the rover's true invariant `obj_dist = 0 => obj_heading = 0` makes the
     /// compiled network of the learned turns and pick-up fail in every world (docs/learning.md).
     pub invariants: Option<InvariantTuning>,
+    /// Rounds of on-policy data after the first learning: compile what was learned, run it on
+    /// missions with random actions mixed in, add those samples, learn again. Default 3; range 0
+    /// up.
+    pub rounds: u32,
+    /// Each round's missions and their random actions ([`explore::OnPolicyOptions`]).
+    pub on_policy: explore::OnPolicyOptions,
+    /// The validation gate after each round and at the end (`None`: no gate, no rounds).
+    pub gate: Option<GateOptions>,
+    /// The success rate below which the learned spec fails the gate. Default 0.95.
+    pub min_success: f64,
 }
+
+/// The first on-policy mission: far from the gate's held-out missions (which start at 1), so that
+/// no world the gate runs was explored.
+pub const ON_POLICY_FIRST_MISSION: u64 = 1_000_000_000;
 
 impl Default for LearnOptions {
     fn default() -> LearnOptions {
@@ -46,8 +61,19 @@ impl Default for LearnOptions {
             plant_name: "plant".into(),
             tuning: Tuning::default(),
             invariants: None,
+            rounds: 3,
+            on_policy: explore::OnPolicyOptions::default(),
+            gate: Some(GateOptions::default()),
+            min_success: 0.95,
         }
     }
+}
+
+/// One round of learning: the data it learned from and what its network did at the gate.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Round {
+    pub samples: u64,
+    pub gate: GateReport,
 }
 
 /// A finished session.
@@ -64,6 +90,20 @@ pub struct Session {
     pub learn_seconds: f64,
     /// The actions learned.
     pub targets: Vec<ActionId>,
+    /// Each round's gate, the first after the random exploration (the closed-loop learning
+    /// curve); empty without a gate.
+    pub rounds: Vec<Round>,
+    /// The round whose rules were kept (the first with the best success at the gate).
+    pub kept_round: usize,
+    /// The kept spec's network (as the gate compiled it), if one compiled.
+    pub ran: Option<crate::ran::Ran>,
+}
+
+impl Session {
+    /// The kept round's gate, if one ran.
+    pub fn gate(&self) -> Option<&GateReport> {
+        self.rounds.get(self.kept_round).map(|r| &r.gate)
+    }
 }
 
 /// The actions a spec leaves to learning: those declared without rules.
@@ -96,38 +136,146 @@ pub fn learn_spec(
         seed: opts.seed,
         ..Default::default()
     };
-    let samples = explore::explore(model, plant, &eopts, progress)?;
-    let explore_seconds = started.elapsed().as_secs_f64();
-    let (_, learned) = super::learn(model, &samples, None, &opts.tuning);
-    let learn_seconds = started.elapsed().as_secs_f64() - explore_seconds;
-    let header = format!(
-        "Learned by `{}`: {} transitions recorded in the {}.\nEvery rule of a learned action below says how many recorded transitions support it.",
-        opts.command,
-        samples.len(),
-        opts.plant_name
+    let mut samples = explore::explore(model, plant, &eopts, progress)?;
+    let mut explore_seconds = started.elapsed().as_secs_f64();
+    let mut learn_seconds = 0.0;
+    let mut rounds: Vec<Round> = Vec::new();
+    // The round kept: the first with the best success at the gate (without a gate, the only one).
+    let mut kept: Option<Kept> = None;
+    let mut last_ran: Option<crate::ran::Ran>;
+    let mut r = 0;
+    loop {
+        let t0 = Instant::now();
+        let (_, learned) = super::learn(model, &samples, None, &opts.tuning);
+        let invariants = opts
+            .invariants
+            .as_ref()
+            .map(|t| learn_invariants(model, &samples, t))
+            .unwrap_or_default();
+        let header = header_text(opts, samples.len(), None);
+        let text = render::learned_spec(model, text, &learned, &header) + &render::invariants_text(model, &invariants);
+        let learned_model = check_learned(opts, &text)?;
+        learn_seconds += t0.elapsed().as_secs_f64();
+        let this = Kept {
+            round: rounds.len(),
+            n_samples: samples.len(),
+            learned,
+            invariants,
+            model: learned_model,
+            ran: None,
+        };
+        let Some(g) = &opts.gate else {
+            kept = Some(this);
+            break;
+        };
+        let (report, network) = gate::validate(&this.model, plant, g);
+        let better = kept
+            .as_ref()
+            .is_none_or(|k| report.success_rate > rounds[k.round].gate.success_rate);
+        rounds.push(Round {
+            samples: samples.len() as u64,
+            gate: report,
+        });
+        last_ran = network;
+        let round_model = this.model.clone();
+        if better {
+            kept = Some(Kept {
+                ran: last_ran.clone(),
+                ..this
+            });
+        }
+        if r == opts.rounds {
+            break;
+        }
+        let Some(net) = &last_ran else { break };
+        // The next round's data: missions run by this round's network.
+        let t1 = Instant::now();
+        let on = explore::OnPolicyOptions {
+            first_mission: ON_POLICY_FIRST_MISSION + u64::from(r) * opts.on_policy.missions,
+            seed: opts.seed,
+            ..opts.on_policy.clone()
+        };
+        samples.extend(explore::explore_on_policy(&round_model, net, plant, &on, &|_| {}));
+        explore_seconds += t1.elapsed().as_secs_f64();
+        r += 1;
+    }
+    let k = kept.expect("one round at least");
+    let gate = (!rounds.is_empty()).then(|| {
+        let g = &rounds[k.round].gate;
+        (g, g.passed(opts.min_success), opts.min_success)
+    });
+    // The header says where the kept rules come from and what the gate saw, a failure as a failure.
+    let header = header_text(
+        opts,
+        k.n_samples,
+        gate.map(|(g, p, m)| (g, p, m, k.round, rounds.len())),
     );
-    let invariants = opts
-        .invariants
-        .as_ref()
-        .map(|t| learn_invariants(model, &samples, t))
-        .unwrap_or_default();
-    let out_text = render::learned_spec(model, text, &learned, &header) + &render::invariants_text(model, &invariants);
-    // The learned spec must check as it is: re-read it like a user would.
-    let checked = spec::check_text(&opts.file_name, &out_text, &CheckOptions::default());
-    let Some(learned_model) = checked.model.clone().filter(|_| !checked.has_errors()) else {
-        let errors = checked.diags.iter().filter(|d| d.is_error()).cloned().collect();
-        return Err(LearnError::LearnedSpecInvalid { text: out_text, errors });
-    };
+    let out_text =
+        render::learned_spec(model, text, &k.learned, &header) + &render::invariants_text(model, &k.invariants);
+    let learned_model = check_learned(opts, &out_text)?;
     Ok(Session {
         samples,
-        learned,
-        invariants,
+        learned: k.learned,
+        invariants: k.invariants,
         text: out_text,
         model: learned_model,
         explore_seconds,
         learn_seconds,
         targets,
+        kept_round: k.round,
+        rounds,
+        ran: k.ran,
     })
+}
+
+/// A round's result, while the rounds run.
+struct Kept {
+    round: usize,
+    n_samples: usize,
+    learned: Vec<LearnedAction>,
+    invariants: Vec<LearnedInvariant>,
+    model: Model,
+    ran: Option<crate::ran::Ran>,
+}
+
+/// The learned spec's header: where its data comes from and, once the gate ran, what it saw.
+fn header_text(opts: &LearnOptions, n_samples: usize, gate: Option<(&GateReport, bool, f64, usize, usize)>) -> String {
+    let mut h = format!(
+        "Learned by `{}`: {} transitions recorded in the {} ({} rounds of on-policy missions after random exploration).\nEvery rule of a learned action below says how many recorded transitions support it.",
+        opts.command,
+        n_samples,
+        opts.plant_name,
+        if opts.gate.is_some() { opts.rounds } else { 0 }
+    );
+    if let Some((g, passed, min, round, n_rounds)) = gate {
+        let verdict = if passed {
+            "passed".to_string()
+        } else {
+            format!("FAILED (below {:.0}% success)", 100.0 * min)
+        };
+        let which = if round == 0 {
+            "the rules learned from random exploration".to_string()
+        } else {
+            format!("the rules of round {round}")
+        };
+        h.push_str(&format!(
+            "\nKept: {which}, the best of {n_rounds} at the validation gate (held-out missions no round explored).\nValidation gate {verdict}: {}.",
+            g.line()
+        ));
+    }
+    h
+}
+
+/// The learned spec must check as it is: re-read it like a user would.
+fn check_learned(opts: &LearnOptions, text: &str) -> Result<Model, LearnError> {
+    let checked = spec::check_text(&opts.file_name, text, &CheckOptions::default());
+    match checked.model.clone().filter(|_| !checked.has_errors()) {
+        Some(m) => Ok(m),
+        None => Err(LearnError::LearnedSpecInvalid {
+            text: text.to_string(),
+            errors: checked.diags.iter().filter(|d| d.is_error()).cloned().collect(),
+        }),
+    }
 }
 
 /// Held-out transitions for a session: a quarter of its budget (at least

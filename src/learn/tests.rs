@@ -67,7 +67,7 @@ fn fig4_turning_right_generalises_to_one_rule_per_sign() {
                     ],
                 );
                 for _ in 0..3 {
-                    samples.push(Sample { action: a, from, to });
+                    samples.push(Sample::new(a, from, to));
                 }
                 // From dead ahead it goes to the left.
                 let from0 = st(
@@ -89,11 +89,7 @@ fn fig4_turning_right_generalises_to_one_rule_per_sign() {
                     ],
                 );
                 for _ in 0..3 {
-                    samples.push(Sample {
-                        action: a,
-                        from: from0,
-                        to: to0,
-                    });
+                    samples.push(Sample::new(a, from0, to0));
                 }
             }
         }
@@ -142,13 +138,23 @@ fn constraint_deletion_stops_where_the_data_refutes_it() {
                 from
             };
             for _ in 0..6 {
-                samples.push(Sample { action: a, from, to });
+                samples.push(Sample::new(a, from, to));
             }
         }
     }
     let la = learn_action(&m, a, &samples, &[], &Tuning::default());
+    // `carrying` was never true in the data: the rule is not widened to it.
     assert_eq!(
         rules_of(&m, &la),
+        vec!["goal_heading > 0 & touch = 0 & !carrying -> goal_heading = 0"]
+    );
+    let lenient = Tuning {
+        evidence_per_value: false,
+        ..Tuning::default()
+    };
+    let la_lenient = learn_action(&m, a, &samples, &[], &lenient);
+    assert_eq!(
+        rules_of(&m, &la_lenient),
         vec!["goal_heading > 0 & touch = 0 -> goal_heading = 0"]
     );
     assert_eq!(la.no_change, 36);
@@ -173,11 +179,7 @@ action push
         let from = st(&m, &[("touch", 0), ("pushed", pushed)]);
         for v in 1..3 {
             for _ in 0..4 {
-                samples.push(Sample {
-                    action: a,
-                    from,
-                    to: st(&m, &[("touch", v), ("pushed", pushed)]),
-                });
+                samples.push(Sample::new(a, from, st(&m, &[("touch", v), ("pushed", pushed)])));
             }
         }
     }
@@ -189,7 +191,7 @@ action push
             from
         };
         for _ in 0..8 {
-            samples.push(Sample { action: a, from, to });
+            samples.push(Sample::new(a, from, to));
         }
     }
     let la = learn_action(&m, a, &samples, &[], &Tuning::default());
@@ -216,25 +218,17 @@ fn disjoint_regions_give_disjunctive_rules_and_noise_is_dropped() {
                 st(&m, &v)
             };
             for _ in 0..4 {
-                samples.push(Sample {
-                    action: a,
-                    from: with(2, 0),
-                    to: with(1, 0),
-                });
-                samples.push(Sample {
-                    action: a,
-                    from: with(0, 2),
-                    to: with(0, 1),
-                });
+                samples.push(Sample::new(a, with(2, 0), with(1, 0)));
+                samples.push(Sample::new(a, with(0, 2), with(0, 1)));
             }
         }
     }
     // One odd reading.
-    samples.push(Sample {
-        action: a,
-        from: st(&m, &[("goal_heading", 1), ("obj_heading", 1)]),
-        to: st(&m, &[("goal_heading", 1), ("obj_heading", 1), ("touch", 2)]),
-    });
+    samples.push(Sample::new(
+        a,
+        st(&m, &[("goal_heading", 1), ("obj_heading", 1)]),
+        st(&m, &[("goal_heading", 1), ("obj_heading", 1), ("touch", 2)]),
+    ));
     let la = learn_action(&m, a, &samples, &[], &Tuning::default());
     assert_eq!(la.rules.len(), 2, "{:?}", rules_of(&m, &la));
     assert_eq!(la.unexplained, 1, "the single odd reading is below min_support");
@@ -257,20 +251,13 @@ event bump during go {
     let far = st(&m, &[("d", 1)]);
     let mut samples = Vec::new();
     for _ in 0..10 {
-        samples.push(Sample {
-            action: a,
-            from: far,
-            to: st(&m, &[("d", 0)]),
-        });
-        samples.push(Sample {
-            action: a,
-            from: far,
-            to: st(&m, &[("d", 1), ("hit", 1)]),
-        });
+        samples.push(Sample::new(a, far, st(&m, &[("d", 0)])));
+        samples.push(Sample::new(a, far, st(&m, &[("d", 1), ("hit", 1)])));
     }
     let (learned, las) = learn(&m, &samples, None, &Tuning::default());
     assert_eq!(las[0].by_designer, 10);
-    assert_eq!(rules_of(&m, &las[0]), vec!["d > 0 -> d = 0"]);
+    // No sample started with `hit`: the rule is not widened to it.
+    assert_eq!(rules_of(&m, &las[0]), vec!["d > 0 & !hit -> d = 0"]);
     // The event's rule is still there, after the learned one.
     assert_eq!(learned.action(a).rules.len(), 2);
     assert!(!learned.action(a).to_learn);
@@ -362,16 +349,8 @@ fn accuracy_counts_predicted_transitions_and_confirmed_successors() {
     let a = m.action_by_name("turn_right").unwrap();
     let from = st(&m, &[("goal_heading", 2)]);
     let samples = vec![
-        Sample {
-            action: a,
-            from,
-            to: st(&m, &[("goal_heading", 1)]),
-        },
-        Sample {
-            action: a,
-            from,
-            to: st(&m, &[("goal_heading", 1), ("touch", 1)]),
-        },
+        Sample::new(a, from, st(&m, &[("goal_heading", 1)])),
+        Sample::new(a, from, st(&m, &[("goal_heading", 1), ("touch", 1)])),
     ];
     let (learned, _) = learn(
         &m,
@@ -417,4 +396,128 @@ fn a_planted_invariant_is_found_and_an_absent_one_is_not() {
         "{:?}",
         free.iter().map(|i| i.text(&blank)).collect::<Vec<_>>()
     );
+}
+
+/// A walker that closes in on something (`approach`: the distance reading shrinks every tick) or
+/// wanders (the reading moves either way), while a light blinks every third tick: the blink is
+/// the abstract change, the distance only a reading.
+struct Walker {
+    d: f64,
+    light: bool,
+    ticks: u32,
+    rng: crate::rng::Rng,
+}
+
+impl crate::exec::Plant for Walker {
+    fn observe(&mut self) -> Vec<u32> {
+        vec![u32::from(self.light), u32::from(self.d > 0.5)]
+    }
+    fn apply(&mut self, action: ActionId) {
+        self.ticks += 1;
+        self.d = if action.0 == 0 {
+            (self.d - 0.05).max(0.0)
+        } else {
+            (self.d + self.rng.uniform(-0.05, 0.05)).max(0.6)
+        };
+        if self.ticks.is_multiple_of(3) {
+            self.light = !self.light;
+        }
+    }
+    fn readings(&self) -> Option<Vec<f64>> {
+        Some(vec![f64::from(u8::from(self.light)), self.d])
+    }
+}
+
+const WALK: &str = "spec walk\nsensor light: bool\nsensor d: real >= 0\ngoal d = 0\naction approach\naction wander\n";
+
+fn walk_samples(m: &Model, n: usize) -> Vec<Sample> {
+    let mut rng = crate::rng::Rng::new(7);
+    (0..n)
+        .map(|k| {
+            let mut plant = Walker {
+                d: rng.uniform(1.0, 5.0),
+                light: rng.chance(1, 2),
+                ticks: rng.below(3) as u32,
+                rng: crate::rng::Rng::new(k as u64),
+            };
+            explore::sample_once(m, &mut plant, ActionId((k % 2) as u32), 10).0
+        })
+        .collect()
+}
+
+#[test]
+fn progress_is_recorded_and_consistent_directions_become_magnitude_effects() {
+    let m = model(WALK);
+    let samples = walk_samples(&m, 400);
+    // Every sample knows its ticks and what it did to the one quantity, `d`.
+    assert!(
+        samples.iter().all(|s| (1..=3).contains(&s.ticks)),
+        "{:?}",
+        &samples[..4]
+    );
+    let approach: Vec<_> = samples.iter().filter(|s| s.action.0 == 0).collect();
+    assert!(approach.iter().all(|s| s.progress.dir(0) == Some(Direction::Dec)));
+    let (learned, las) = learn(&m, &samples, None, &Tuning::default());
+    // Closing in states its decrease, with the value effect that keeps `d` positive.
+    let texts: Vec<String> = learned
+        .actions
+        .iter()
+        .map(|a| {
+            a.rules
+                .iter()
+                .map(|r| format!("{}: {}", a.name, m.rule_effects_text(r)))
+                .collect::<Vec<_>>()
+                .join("; ")
+        })
+        .collect();
+    assert!(texts[0].contains("d > 0, dec d"), "{texts:?}");
+    // Wandering moves it either way: no claim.
+    assert!(
+        !texts[1].contains("dec d") && !texts[1].contains("inc d") && !texts[1].contains("keep d"),
+        "{texts:?}"
+    );
+    assert!(las[0]
+        .rules
+        .iter()
+        .all(|r| r.magnitudes.iter().all(|(_, n)| *n == r.support)));
+    // With too little support no claim is stated.
+    let few = Tuning {
+        min_magnitude_support: 10_000,
+        ..Tuning::default()
+    };
+    let (sparse, _) = learn(&m, &samples, None, &few);
+    assert!(sparse.actions[0].rules.iter().all(|r| r.magnitudes.is_empty()));
+}
+
+#[test]
+fn a_rule_is_never_widened_into_a_value_without_evidence() {
+    // The door plant recorded only with the door closed and open, never half open (door = 1):
+    // `push` must not claim its outcome there, however general the rest of the data makes it.
+    let plant_model = model(&format!("{DOOR_HEAD}{DOOR_RULES}"));
+    let samples: Vec<Sample> = record_everywhere(&plant_model, 3)
+        .into_iter()
+        .filter(|s| {
+            let mut d = Vec::new();
+            plant_model.decode(s.from, &mut d);
+            d[1] != 1
+        })
+        .collect();
+    let learner = model(&format!(
+        "{DOOR_HEAD}goal door = 2 & !at_door\naction push\naction approach\naction leave\n"
+    ));
+    let (m, _) = learn(&learner, &samples, None, &Tuning::default());
+    let push = m.action_by_name("push").unwrap();
+    let half_open = |at: u32| st(&m, &[("at_door", at), ("door", 1)]);
+    for s in [half_open(1), half_open(0)] {
+        assert!(
+            m.action_successors(push, s, |t| m.space_set().get(t)).is_empty(),
+            "push claims an outcome from {} it was never seen in: {:?}",
+            m.state_text(s),
+            m.action(push)
+                .rules
+                .iter()
+                .map(|r| m.formula_text(&r.cond))
+                .collect::<Vec<_>>()
+        );
+    }
 }

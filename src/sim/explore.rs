@@ -30,6 +30,12 @@ impl Explorable for RoverExplorer<'_> {
         let mut plant = RoverPlant::with_start(&world, self.model, &start).expect("bound in RoverExplorer::new");
         explore(&mut plant, rng);
     }
+
+    fn mission(&self, mission_seed: u64, rng: &mut Rng, run: &mut dyn FnMut(&mut dyn Plant, &mut Rng)) {
+        let world = World::generate(mission_seed, &GenParams::default());
+        let mut plant = RoverPlant::new(&world, self.model).expect("bound in RoverExplorer::new");
+        run(&mut plant, rng);
+    }
 }
 
 fn free(world: &World, p: Point2<f64>) -> bool {
@@ -100,15 +106,29 @@ pub fn random_start(world: &World, rng: &mut Rng) -> Start {
             break;
         }
     }
-    let pos = pos.unwrap_or(world.start);
+    let (pos, touching) = match pos {
+        Some(p) => (p, matches!(kind, 0..=4 | 13)),
+        None => (world.start, false),
+    };
     let heading = rng.uniform(-std::f64::consts::PI, std::f64::consts::PI);
-    // The software's state: mostly as a mission leaves it (a valid plan, the
-    // map written), sometimes stale, so that every combination is seen.
+    // The software's state as a mission can leave it: a valid plan needs a written map, and a
+    // contact makes the plan stale (written to the map or not yet). So a start touching something
+    // has a stale plan, mostly with the contact not yet written; elsewhere the plan is mostly
+    // valid, sometimes stale after a contact left behind.
+    let (path_clear, map_updated) = if touching {
+        (false, rng.chance(3, 10))
+    } else {
+        match rng.below(10) {
+            0 => (false, false),
+            1 => (false, true),
+            _ => (true, true),
+        }
+    };
     Start {
         pos,
         heading,
         carrying,
-        path_clear: rng.chance(17, 20),
-        map_updated: rng.chance(17, 20),
+        path_clear,
+        map_updated,
     }
 }

@@ -541,6 +541,29 @@ impl RoverPlant<'_> {
             .sum()
     }
 
+    /// The measure `contact_overlap`: how far the rover is inside the sensing gap of the rocks and
+    /// walls it touches, summed (m; 0 without contact). Backing off a contact shrinks it; a bump
+    /// sets it.
+    pub fn contact_overlap(&self) -> f64 {
+        let rocks = self
+            .world
+            .rocks
+            .iter()
+            .map(|r| (self.pos - r.center).norm() - r.radius - ROVER_RADIUS);
+        let walls = [
+            self.pos.x,
+            self.world.width - self.pos.x,
+            self.pos.y,
+            self.world.height - self.pos.y,
+        ]
+        .map(|d| d - ROVER_RADIUS);
+        rocks
+            .chain(walls)
+            .filter(|&gap| gap <= CONTACT_GAP)
+            .map(|gap| CONTACT_GAP - gap)
+            .sum()
+    }
+
     /// The continuous readings behind [`RoverPlant::observe_pure`], in the same sensor order:
     /// bearings in radians (+ to the right) toward what the rover aims at; the distance to the
     /// current target as the planned path still to drive (what driving at the next waypoint
@@ -583,9 +606,14 @@ impl Plant for RoverPlant<'_> {
         Some(self.readings_pure())
     }
 
-    /// `map_lessons_left` ([`RoverPlant::map_lessons_left`]); other measures are unknown here.
+    /// `map_lessons_left` ([`RoverPlant::map_lessons_left`]) and `contact_overlap`
+    /// ([`RoverPlant::contact_overlap`]); other measures are unknown here.
     fn measure(&self, name: &str) -> Option<f64> {
-        (name == "map_lessons_left").then(|| self.map_lessons_left())
+        match name {
+            "map_lessons_left" => Some(self.map_lessons_left()),
+            "contact_overlap" => Some(self.contact_overlap()),
+            _ => None,
+        }
     }
 
     fn is_instant(&self, action: ActionId) -> bool {

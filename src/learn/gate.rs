@@ -1,0 +1,166 @@
+//! The validation gate and the learning rounds' compile: a learned spec is compiled as `ranc
+//! compile --partial` would compile it, and its network run on held-out missions of the plant
+//! (not the exploration's), so that what `ranc learn` reports is what the network does in closed
+//! loop, not what the rules claim.
+
+use crate::compile::{self, CompileOptions};
+use crate::exec::{self, Explorable, Outcome, Plant};
+use crate::model::Model;
+use crate::ran::Ran;
+use crate::rng::Rng;
+use serde::Serialize;
+
+/// The first mission of the validation gate: far from the worlds `ranc simulate` runs by default.
+pub const GATE_FIRST_MISSION: u64 = 1_000_001;
+
+/// The gate's options; each with its default and range.
+#[derive(Clone, Debug)]
+pub struct GateOptions {
+    /// Held-out missions to run. Default 200; range 1 up.
+    pub missions: u64,
+    /// The first held-out mission (for the rover, the world seed, as `ranc simulate --seed`).
+    /// Default [`GATE_FIRST_MISSION`]: a validation set, apart from the worlds `ranc simulate
+    /// --runs` tests by default (1, 2, ...), since the learner keeps the round that does best here.
+    pub first_mission: u64,
+    /// The tick budget of one mission. Default 20 000.
+    pub max_ticks: u64,
+    /// The compile's search budgets (seconds in all, nodes per search). Defaults 20 s, 20 000 nodes.
+    pub compile_seconds: f64,
+    pub compile_nodes: u64,
+}
+
+impl Default for GateOptions {
+    fn default() -> GateOptions {
+        GateOptions {
+            missions: 200,
+            first_mission: GATE_FIRST_MISSION,
+            max_ticks: 20_000,
+            compile_seconds: 20.0,
+            compile_nodes: 20_000,
+        }
+    }
+}
+
+/// What the gate saw.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct GateReport {
+    /// The compiled network's verdict (`strong`, `terminating`, `fair`), or why none compiled.
+    pub verdict: String,
+    pub behaviours: usize,
+    /// The network covers only part of the states (some had no policy).
+    pub partial: bool,
+    pub missions: u64,
+    pub successes: u64,
+    pub success_rate: f64,
+    pub timeouts: u64,
+    pub stuck: u64,
+    pub livelocks: u64,
+    pub unpredicted: u64,
+    pub magnitude_checked: u64,
+    pub magnitude_contradictions: u64,
+    pub compile_seconds: f64,
+    pub run_seconds: f64,
+}
+
+impl GateReport {
+    /// The gate passes when every held-out mission reached the goal share `min_success` or more.
+    pub fn passed(&self, min_success: f64) -> bool {
+        self.missions > 0 && self.success_rate >= min_success
+    }
+
+    /// One line for the learned spec's header and the report.
+    pub fn line(&self) -> String {
+        if self.missions == 0 {
+            return format!("no network: {}", self.verdict);
+        }
+        format!(
+            "{} of {} held-out missions reached the goal ({:.1}%; {} timeouts, {} stuck, {} livelocks); {} unpredicted transitions, {} of {} magnitude claims contradicted; network: {} behaviours, {}{}",
+            self.successes,
+            self.missions,
+            100.0 * self.success_rate,
+            self.timeouts,
+            self.stuck,
+            self.livelocks,
+            self.unpredicted,
+            self.magnitude_contradictions,
+            self.magnitude_checked,
+            self.behaviours,
+            self.verdict,
+            if self.partial { " (partial)" } else { "" }
+        )
+    }
+}
+
+/// The options the learner compiles with: partial (a learned model may leave states without any
+/// policy: those it has no evidence for), within the gate's budgets.
+pub fn compile_options(g: &GateOptions) -> CompileOptions {
+    let mut o = CompileOptions {
+        partial: true,
+        ..Default::default()
+    };
+    o.search.max_nodes = g.compile_nodes;
+    o.search.time_limit = Some(std::time::Duration::from_secs_f64(g.compile_seconds));
+    o
+}
+
+/// Compiles `model` for the learner: the network, or why there is none.
+pub fn compile_learned(model: &Model, g: &GateOptions) -> Result<compile::Compiled, String> {
+    compile::compile(model, &compile_options(g)).map_err(|f| f.one_line())
+}
+
+/// Runs `ran` on the gate's held-out missions of `plant`, in parallel, joined in mission order.
+pub fn run_missions(model: &Model, ran: &Ran, plant: &dyn Explorable, g: &GateOptions) -> GateReport {
+    use rayon::prelude::*;
+    let started = std::time::Instant::now();
+    let runs: Vec<exec::Run> = (0..g.missions)
+        .into_par_iter()
+        .map(|k| {
+            let mission = g.first_mission.wrapping_add(k);
+            let mut rng = Rng::new(mission ^ 0x6a7e);
+            let mut out = None;
+            plant.mission(mission, &mut rng, &mut |p: &mut dyn Plant, _| {
+                out = Some(exec::run(model, ran, p, g.max_ticks, false));
+            });
+            out.expect("the plant ran the mission")
+        })
+        .collect();
+    let count = |o: Outcome| runs.iter().filter(|r| r.outcome == o).count() as u64;
+    let successes = count(Outcome::Success);
+    GateReport {
+        missions: g.missions,
+        successes,
+        success_rate: successes as f64 / g.missions.max(1) as f64,
+        timeouts: count(Outcome::Timeout),
+        stuck: count(Outcome::Stuck),
+        livelocks: count(Outcome::Livelock),
+        unpredicted: runs.iter().map(|r| r.monitor.unpredicted.len() as u64).sum(),
+        magnitude_checked: runs.iter().map(|r| r.monitor.magnitude_checked).sum(),
+        magnitude_contradictions: runs.iter().map(|r| r.monitor.magnitude_contradictions).sum(),
+        run_seconds: started.elapsed().as_secs_f64(),
+        ..Default::default()
+    }
+}
+
+/// Compiles `model` and runs the result on the held-out missions: the gate.
+pub fn validate(model: &Model, plant: &dyn Explorable, g: &GateOptions) -> (GateReport, Option<Ran>) {
+    let started = std::time::Instant::now();
+    match compile_learned(model, g) {
+        Ok(c) => {
+            let compile_seconds = started.elapsed().as_secs_f64();
+            let mut r = run_missions(model, &c.ran, plant, g);
+            r.verdict = c.report.verdict.as_str().to_string();
+            r.behaviours = c.n_behaviours;
+            r.partial = c.ran.domain.is_some();
+            r.compile_seconds = compile_seconds;
+            (r, Some(c.ran))
+        }
+        Err(why) => (
+            GateReport {
+                verdict: why,
+                compile_seconds: started.elapsed().as_secs_f64(),
+                ..Default::default()
+            },
+            None,
+        ),
+    }
+}
