@@ -1,5 +1,5 @@
 //! Compile time: the rover (with and without the covering bounds), the chain family up to 18
-//! sensors, the learned rover spec (docs/rover.learned.bnet), and the recompile an adaptation runs
+//! sensors, the learned rover spec as the learner wrote it on 2026-12-14 (benches/rover.learned-2026-12-14.bnet, kept fixed so that the figures stay comparable: the current docs/rover.learned.bnet takes 31 s), and the recompile an adaptation runs
 //! (the model a reverse-turn mission relearned, compiled with the adaptation's budgets).
 //! Run: `cargo bench --bench compile`.
 
@@ -85,8 +85,8 @@ fn bench(c: &mut Criterion) {
         }
     }
     let learned = model_of(
-        "rover.learned.bnet",
-        &std::fs::read_to_string("docs/rover.learned.bnet").expect("learned spec"),
+        "rover.learned-2026-12-14.bnet",
+        &std::fs::read_to_string("benches/rover.learned-2026-12-14.bnet").expect("learned spec"),
     );
     g.bench_function("learned-rover", |b| {
         b.iter(|| compile(&learned, &CompileOptions::default()).expect("compiles"))

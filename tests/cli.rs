@@ -467,8 +467,8 @@ fn a_strong_network_found_by_the_fair_search_is_reported_strong() {
     assert!(text.contains("3 behaviours, 0 stimulus literals"), "{text}");
 }
 
-/// `ranc learn --invariants` finds the simulator's invariant between the object's distance and
-/// bearing and writes it into a spec that checks; without the flag no invariant is written.
+/// `ranc learn` finds the simulator's invariant between the object's distance and bearing and
+/// writes it into a spec that checks; with `--no-invariants` no invariant is written.
 #[test]
 fn learn_with_invariants_writes_the_simulators_invariant() {
     let with = tmp("learned-inv.bnet");
@@ -484,8 +484,8 @@ fn learn_with_invariants_writes_the_simulators_invariant() {
             "-o",
             p.to_str().unwrap(),
         ];
-        if flag {
-            args.push("--invariants");
+        if !flag {
+            args.push("--no-invariants");
         }
         let (code, out, err) = ranc(&args);
         assert_eq!(code, 0, "{out}{err}");

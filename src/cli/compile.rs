@@ -57,6 +57,10 @@ pub struct CompileArgs {
     /// others; the RAN file records its domain.
     #[arg(long)]
     partial: bool,
+    /// When the search finds no terminating network near the fair optimum, repair the fair
+    /// network's policy into a terminating one (docs/compiler.md; up to about 1.5 s more).
+    #[arg(long)]
+    repair_terminating: bool,
     /// The largest state space (valuations) to build: 1 to 2^32.
     #[arg(long, default_value_t = spec::DEFAULT_MAX_STATES, value_parser = clap::value_parser!(u64).range(1..=spec::HARD_MAX_STATES))]
     max_states: u64,
@@ -91,6 +95,7 @@ pub fn run(args: &CompileArgs) -> u8 {
             ..Default::default()
         },
         partial: args.partial,
+        repair_terminating: args.repair_terminating,
         max_memory: (args.max_memory_mib << 20).min(super::common::memory_ceiling().unwrap_or(u64::MAX)),
         ..Default::default()
     };

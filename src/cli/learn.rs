@@ -41,11 +41,13 @@ pub struct LearnArgs {
     /// standard output).
     #[arg(long)]
     json: bool,
-    /// Also learn invariants between sensor values from the recorded states and write them into
-    /// the spec (docs/learning.md; off by default: with today's rules they can make the compiled
-    /// network worse).
-    #[arg(long)]
+    /// Learn invariants between sensor values from the recorded states and write them into the
+    /// spec (docs/learning.md). The default; kept as a flag for older command lines.
+    #[arg(long, conflicts_with = "no_invariants")]
     invariants: bool,
+    /// Learn no invariants.
+    #[arg(long)]
+    no_invariants: bool,
     /// Rounds of on-policy missions after the random exploration: compile what was learned, run it
     /// with random actions mixed in, add those transitions, learn again. 0 to 20.
     #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(0..=20))]
@@ -62,6 +64,10 @@ pub struct LearnArgs {
     /// was required per value; docs/learning.md compares the two).
     #[arg(long)]
     lenient: bool,
+    /// Drop learned rules whose outcomes were seen in fewer than this share of the samples where
+    /// they apply (outcomes that rare depend on what the abstract state does not show). 0 to 1.
+    #[arg(long, default_value_t = 0.0)]
+    min_rate: f64,
     /// No validation gate and no rounds: explore, learn, write (as before the gate existed).
     #[arg(long, conflicts_with_all = ["rounds", "gate_missions"])]
     no_gate: bool,
@@ -111,10 +117,11 @@ pub fn run(args: &LearnArgs) -> u8 {
         ),
         file_name: args.output.clone().unwrap_or("learned.bnet".into()),
         plant_name: "rover simulator".into(),
-        invariants: args.invariants.then(Default::default),
+        invariants: (args.invariants || !args.no_invariants).then(Default::default),
         rounds: args.rounds,
         tuning: ranc::learn::Tuning {
             evidence_per_value: !args.lenient,
+            min_rate: args.min_rate,
             ..Default::default()
         },
         on_policy: ranc::learn::explore::OnPolicyOptions {
@@ -176,7 +183,7 @@ pub fn run(args: &LearnArgs) -> u8 {
         }));
     }
     report["actions"] = serde_json::json!(actions_json);
-    if args.invariants {
+    if !args.no_invariants {
         let invariant_lines: Vec<String> = s.invariants.iter().map(|i| i.text(&model)).collect();
         lines.push(format!(
             "invariants: {} learned from the recorded states (written at the end of the spec)",
@@ -324,9 +331,16 @@ fn evaluate(
             ));
         }
         report["curve"] = serde_json::json!(points);
+        let closed_loop: Vec<(u64, f64)> = s
+            .rounds
+            .iter()
+            .filter(|r| r.gate.missions > 0)
+            .map(|r| (r.samples, r.gate.success_rate))
+            .collect();
         let svg = render::curve_svg(
             &points,
             reference.as_ref().map(|r| (r.1.recall(), r.1.precision())),
+            &closed_loop,
             &format!(
                 "{}: learning curve (seed {}, {} held-out transitions)",
                 model.name,

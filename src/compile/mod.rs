@@ -47,6 +47,11 @@ pub struct CompileOptions {
     /// When the fair class's best network is not `terminating`, search the fair class again for
     /// the best network that is (every complete network of that search is verified). Default on.
     pub search_terminating: bool,
+    /// When that search finds no terminating network, repair the fair policy into one
+    /// (`compile::repair`; at most [`repair::MAX_REPAIR_CHECKS`] termination checks). Default off
+    /// (`--repair-terminating`): on the specs measured it has not yet given a network, and it can
+    /// add 1.5 s to a compile of 0.3 s.
+    pub repair_terminating: bool,
     /// Stop (with the memory limit) when the action graph and the candidates together would hold
     /// more than this many bytes. Default [`crate::verify::DEFAULT_MAX_MEMORY`] (8 GiB); range 1 up.
     pub max_memory: u64,
@@ -60,6 +65,7 @@ impl Default for CompileOptions {
             search: SearchOptions::default(),
             partial: false,
             search_terminating: true,
+            repair_terminating: false,
             max_memory: crate::verify::DEFAULT_MAX_MEMORY,
         }
     }
@@ -612,6 +618,9 @@ fn terminating_search(
             gstats.second_phase_nodes
         ),
     };
+    if !p.opts.repair_terminating {
+        return Err(searched);
+    }
     // No terminating network near the fair optimum: repair the fair network's policy until SIEVE
     // accepts it, then look for a network that realises the repaired policy.
     let fair_actions = actions_of(&p.cands, fair_list, &p.live);

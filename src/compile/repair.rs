@@ -16,10 +16,15 @@ use std::time::Instant;
 /// Changes a repair makes at most, by default.
 pub const MAX_REPAIR_CHANGES: usize = 200;
 
-/// Policies a repair checks at most (each a SIEVE over the whole loop), by default: each round
-/// checks one per (state, action) pair of the states left in cycles. On the learned rover a check
-/// costs about 0.1 ms, so this is about 2 s.
-pub const MAX_REPAIR_CHECKS: usize = 20_000;
+/// Policies a repair checks at most (each a SIEVE over the whole loop): each round checks one per
+/// (state, action) pair of the states left in cycles. On the learned rover a check costs about
+/// 0.15 ms, so this is about 1.5 s.
+pub const MAX_REPAIR_CHECKS: usize = 10_000;
+
+/// A repair is not started when its first round would take more than this share of the budget: it
+/// would stop by the budget after a few changes (the learned rover's stopped after 13 changes with 656
+/// states left at 20 000 checks), and the checks would be spent for nothing.
+pub const MIN_REPAIR_ROUNDS: usize = 5;
 
 /// A terminating policy, per node of the [`ActionLabels`] it was repaired on (their local order).
 #[derive(Clone, Debug)]
@@ -34,6 +39,8 @@ pub struct Repaired {
 pub enum RepairFailure {
     /// No single change makes fewer states lie in cycles SIEVE cannot break.
     Stuck { changes: usize, residual: usize },
+    /// Its first round alone would take more checks than the budget: too many states are in cycles.
+    TooLarge { residual: usize, checks: usize },
     /// The change budget or the deadline ran out.
     Stopped {
         reason: SearchStop,
@@ -48,6 +55,10 @@ impl std::fmt::Display for RepairFailure {
             RepairFailure::Stuck { changes, residual } => write!(
                 f,
                 "repairing the fair policy stopped after {changes} changes with {residual} states still in cycles no decreasing quantity breaks: no single change of one decision makes that fewer"
+            ),
+            RepairFailure::TooLarge { residual, checks } => write!(
+                f,
+                "the fair policy was not repaired: {residual} states are in cycles no decreasing quantity breaks, and one round of repair would take {checks} termination checks, more than a {MIN_REPAIR_ROUNDS}th of its budget of {MAX_REPAIR_CHECKS}"
             ),
             RepairFailure::Stopped {
                 reason,
@@ -81,6 +92,16 @@ pub fn repair(
         sieve::residual(&g)
     };
     let mut residual = residual_of(&actions);
+    let first_round: usize = residual
+        .iter()
+        .map(|&v| (allowed[v as usize] & !(1u64 << actions[v as usize])).count_ones() as usize)
+        .sum();
+    if first_round * MIN_REPAIR_ROUNDS > MAX_REPAIR_CHECKS {
+        return Err(RepairFailure::TooLarge {
+            residual: residual.len(),
+            checks: first_round,
+        });
+    }
     let mut changes = 0;
     let mut tried: std::collections::BTreeSet<(usize, usize)> = Default::default();
     while !residual.is_empty() {

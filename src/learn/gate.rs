@@ -73,18 +73,19 @@ impl GateReport {
         if self.missions == 0 {
             return format!("no network: {}", self.verdict);
         }
+        let n = |k: u64, one: &str, many: &str| format!("{k} {}", if k == 1 { one } else { many });
         format!(
-            "{} of {} held-out missions reached the goal ({:.1}%; {} timeouts, {} stuck, {} livelocks); {} unpredicted transitions, {} of {} magnitude claims contradicted; network: {} behaviours, {}{}",
+            "{} of {} held-out missions reached the goal ({:.1}%; {}, {} stuck, {}); {}, {} of {} magnitude claims contradicted; network: {}, {}{}",
             self.successes,
             self.missions,
             100.0 * self.success_rate,
-            self.timeouts,
+            n(self.timeouts, "timeout", "timeouts"),
             self.stuck,
-            self.livelocks,
-            self.unpredicted,
+            n(self.livelocks, "livelock", "livelocks"),
+            n(self.unpredicted, "unpredicted transition", "unpredicted transitions"),
             self.magnitude_contradictions,
             self.magnitude_checked,
-            self.behaviours,
+            n(self.behaviours as u64, "behaviour", "behaviours"),
             self.verdict,
             if self.partial { " (partial)" } else { "" }
         )

@@ -68,6 +68,17 @@ pub fn invariants_text(model: &Model, invariants: &[super::invariants::LearnedIn
     out
 }
 
+/// A legend entry of the curve plot at height `ly`: a short line in the series' style and its label.
+fn legend(x: f64, ly: f64, style: &str, label: &str) -> String {
+    format!(
+        "<line x1=\"{0:.1}\" y1=\"{ly:.1}\" x2=\"{1:.1}\" y2=\"{ly:.1}\" {style}/><text x=\"{2:.1}\" y=\"{3:.1}\">{label}</text>\n",
+        x + 10.0,
+        x + 30.0,
+        x + 35.0,
+        ly + 4.0
+    )
+}
+
 /// One point of a learning curve.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct CurvePoint {
@@ -78,15 +89,22 @@ pub struct CurvePoint {
 
 /// Samples (log scale) against recall and precision, with the hand-written
 /// spec's values as dashed lines when given.
-pub fn curve_svg(points: &[CurvePoint], reference: Option<(f64, f64)>, title: &str) -> String {
+pub fn curve_svg(
+    points: &[CurvePoint],
+    reference: Option<(f64, f64)>,
+    closed_loop: &[(u64, f64)],
+    title: &str,
+) -> String {
     let (w, h) = (640.0, 380.0);
     let (left, right, top, bottom) = (60.0, 170.0, 40.0, 50.0);
     let pw = w - left - right;
     let ph = h - top - bottom;
     let xs: Vec<f64> = points.iter().map(|p| (p.samples.max(1) as f64).log10()).collect();
-    let x_lo = xs.iter().cloned().fold(f64::INFINITY, f64::min).floor();
+    let loop_xs: Vec<f64> = closed_loop.iter().map(|&(n, _)| (n.max(1) as f64).log10()).collect();
+    let x_lo = xs.iter().chain(&loop_xs).cloned().fold(f64::INFINITY, f64::min).floor();
     let x_hi = xs
         .iter()
+        .chain(&loop_xs)
         .cloned()
         .fold(f64::NEG_INFINITY, f64::max)
         .ceil()
@@ -147,12 +165,11 @@ pub fn curve_svg(points: &[CurvePoint], reference: Option<(f64, f64)>, title: &s
             ));
         }
         let ly = top + 10.0 + 20.0 * k as f64;
-        s.push_str(&format!(
-            "<line x1=\"{0:.1}\" y1=\"{ly:.1}\" x2=\"{1:.1}\" y2=\"{ly:.1}\" stroke=\"{colour}\" stroke-width=\"2\"/><text x=\"{2:.1}\" y=\"{3:.1}\">learned: {name}</text>\n",
-            left + pw + 10.0,
-            left + pw + 30.0,
-            left + pw + 35.0,
-            ly + 4.0
+        s.push_str(&legend(
+            left + pw,
+            ly,
+            &format!("stroke=\"{colour}\" stroke-width=\"2\""),
+            &format!("learned: {name}"),
         ));
         if let Some((r, p)) = reference {
             let y = if k == 0 { r } else { p };
@@ -162,14 +179,41 @@ pub fn curve_svg(points: &[CurvePoint], reference: Option<(f64, f64)>, title: &s
                 left + pw
             ));
             let ly = ly + 40.0;
-            s.push_str(&format!(
-                "<line x1=\"{0:.1}\" y1=\"{ly:.1}\" x2=\"{1:.1}\" y2=\"{ly:.1}\" stroke=\"{colour}\" stroke-dasharray=\"6 4\"/><text x=\"{2:.1}\" y=\"{3:.1}\">hand-written: {name}</text>\n",
-                left + pw + 10.0,
-                left + pw + 30.0,
-                left + pw + 35.0,
-                ly + 4.0
+            s.push_str(&legend(
+                left + pw,
+                ly,
+                &format!("stroke=\"{colour}\" stroke-dasharray=\"6 4\""),
+                &format!("hand-written: {name}"),
             ));
         }
+    }
+    if !closed_loop.is_empty() {
+        // The validation gate's success after each round: closed-loop success against samples.
+        let colour = "#2ca02c";
+        let pts: Vec<(f64, f64)> = closed_loop
+            .iter()
+            .zip(&loop_xs)
+            .map(|(&(_, y), &x)| (px(x), py(y)))
+            .collect();
+        let line: Vec<String> = pts.iter().map(|(x, y)| format!("{x:.1},{y:.1}")).collect();
+        s.push_str(&format!(
+            "<polyline points=\"{}\" fill=\"none\" stroke=\"{colour}\" stroke-width=\"2\" stroke-dasharray=\"2 2\"/>\n",
+            line.join(" ")
+        ));
+        for (x, y) in &pts {
+            s.push_str(&format!(
+                "<rect x=\"{:.1}\" y=\"{:.1}\" width=\"6\" height=\"6\" fill=\"{colour}\"/>\n",
+                x - 3.0,
+                y - 3.0
+            ));
+        }
+        let ly = top + 100.0;
+        s.push_str(&legend(
+            left + pw,
+            ly,
+            &format!("stroke=\"{colour}\" stroke-width=\"2\" stroke-dasharray=\"2 2\""),
+            "gate: success",
+        ));
     }
     s.push_str(&format!(
         "<rect x=\"{left}\" y=\"{top}\" width=\"{pw}\" height=\"{ph}\" fill=\"none\" stroke=\"#444\"/>\n</svg>\n"

@@ -31,9 +31,9 @@ pub struct LearnOptions {
     pub plant_name: String,
     pub tuning: Tuning,
     /// Invariants learned from the recorded states and written into the spec, with these
-    /// thresholds. Default `None` (off): with today's rules, which may claim outcomes in states
-    /// where none was seen, the rover's true invariant `obj_dist = 0 => obj_heading = 0` makes the
-    /// compiled network of the learned turns and pick-up fail in every world (docs/learning.md).
+    /// thresholds (`None`: none). Default on: with rules widened only where there is evidence,
+    /// the rover's invariant `obj_dist = 0 => obj_heading = 0` gives a network of 25 behaviours
+    /// instead of 63 at the same success (docs/learning.md).
     pub invariants: Option<InvariantTuning>,
     /// Rounds of on-policy data after the first learning: compile what was learned, run it on
     /// missions with random actions mixed in, add those samples, learn again. Default 3; range 0
@@ -60,7 +60,7 @@ impl Default for LearnOptions {
             file_name: "learned.bnet".into(),
             plant_name: "plant".into(),
             tuning: Tuning::default(),
-            invariants: None,
+            invariants: Some(InvariantTuning::default()),
             rounds: 3,
             on_policy: explore::OnPolicyOptions::default(),
             gate: Some(GateOptions::default()),
@@ -241,11 +241,8 @@ struct Kept {
 /// The learned spec's header: where its data comes from and, once the gate ran, what it saw.
 fn header_text(opts: &LearnOptions, n_samples: usize, gate: Option<(&GateReport, bool, f64, usize, usize)>) -> String {
     let mut h = format!(
-        "Learned by `{}`: {} transitions recorded in the {} ({} rounds of on-policy missions after random exploration).\nEvery rule of a learned action below says how many recorded transitions support it.",
-        opts.command,
-        n_samples,
-        opts.plant_name,
-        if opts.gate.is_some() { opts.rounds } else { 0 }
+        "Learned by `{}`: {} transitions recorded in the {}.\nEvery rule of a learned action below says how many recorded transitions support it.",
+        opts.command, n_samples, opts.plant_name,
     );
     if let Some((g, passed, min, round, n_rounds)) = gate {
         let verdict = if passed {
@@ -258,8 +255,13 @@ fn header_text(opts: &LearnOptions, n_samples: usize, gate: Option<(&GateReport,
         } else {
             format!("the rules of round {round}")
         };
+        let ran = match n_rounds - 1 {
+            0 => "no round of on-policy missions ran".to_string(),
+            1 => "after 1 round of on-policy missions".to_string(),
+            k => format!("after {k} rounds of on-policy missions"),
+        };
         h.push_str(&format!(
-            "\nKept: {which}, the best of {n_rounds} at the validation gate (held-out missions no round explored).\nValidation gate {verdict}: {}.",
+            "\nKept: {which}, the best at the validation gate ({ran}; the gate runs held-out missions no round explored).\nValidation gate {verdict}: {}.",
             g.line()
         ));
     }
