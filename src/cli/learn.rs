@@ -154,17 +154,28 @@ pub fn run(args: &LearnArgs) -> u8 {
             return EXIT_INPUT;
         }
     };
+    let gate_seconds: f64 = s
+        .rounds
+        .iter()
+        .map(|r| r.gate.compile_seconds + r.gate.run_seconds)
+        .sum();
     let mut report = serde_json::json!({
         "samples": s.samples.len(),
         "seed": args.seed,
         "explore_seconds": s.explore_seconds,
         "learn_seconds": s.learn_seconds,
+        "gate_seconds": gate_seconds,
     });
     let mut lines: Vec<String> = vec![format!(
-        "explored: {} transitions in {:.1} s; learned in {:.2} s",
+        "explored: {} transitions in {:.1} s; learned in {:.2} s{}",
         s.samples.len(),
         s.explore_seconds,
-        s.learn_seconds
+        s.learn_seconds,
+        if s.rounds.is_empty() {
+            String::new()
+        } else {
+            format!("; validation gates (compiles and missions) {gate_seconds:.1} s")
+        }
     )];
     let mut actions_json = Vec::new();
     for la in &s.learned {
