@@ -68,6 +68,10 @@ pub struct LearnArgs {
     /// they apply (outcomes that rare depend on what the abstract state does not show). 0 to 1.
     #[arg(long, default_value_t = 0.0)]
     min_rate: f64,
+    /// A rule states a magnitude effect (`dec obj_dist`) only when at least this many of its
+    /// samples showed it and none showed otherwise. 1 up.
+    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u64).range(1..))]
+    min_claim_support: u64,
     /// No validation gate and no rounds: explore, learn, write (as before the gate existed).
     #[arg(long, conflicts_with_all = ["rounds", "gate_missions"])]
     no_gate: bool,
@@ -122,6 +126,7 @@ pub fn run(args: &LearnArgs) -> u8 {
         tuning: ranc::learn::Tuning {
             evidence_per_value: !args.lenient,
             min_rate: args.min_rate,
+            min_magnitude_support: args.min_claim_support,
             ..Default::default()
         },
         on_policy: ranc::learn::explore::OnPolicyOptions {
