@@ -62,8 +62,11 @@ pub fn sample_once(model: &Model, plant: &mut dyn Plant, action: ActionId, hold:
             break;
         }
     }
-    let progress = match (start, Readings::of(&*plant, model), QuantityIndex::new(model)) {
-        (Some(a), Some(b), Some(index)) => Progress::of(model, &index, (&from_digits, &to_digits), (&a, &b)),
+    // The quantities' index only for a plant with readings (a plant without them costs nothing).
+    let progress = match (start, Readings::of(&*plant, model)) {
+        (Some(a), Some(b)) => QuantityIndex::new(model)
+            .map(|index| Progress::of(model, &index, (&from_digits, &to_digits), (&a, &b)))
+            .unwrap_or_default(),
         _ => Progress::default(),
     };
     let sample = Sample {
