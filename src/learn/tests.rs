@@ -521,3 +521,35 @@ fn a_rule_is_never_widened_into_a_value_without_evidence() {
         );
     }
 }
+
+#[test]
+fn progress_records_only_directions_a_rule_could_state() {
+    let m = model("spec p\nsensor b: real\nsensor d: real >= 0\nmeasure left\ngoal d = 0\naction go\n");
+    let index = QuantityIndex::new(&m).unwrap();
+    let readings = |b: f64, d: f64, left: Option<f64>| Readings {
+        sensors: vec![b, d],
+        measures: vec![left],
+    };
+    // Classes: b is -, 0, + (values 0, 1, 2); d is 0, + (values 0, 1).
+    let p = Progress::of(
+        &m,
+        &index,
+        (&[2, 1], &[1, 1]),
+        (&readings(0.3, 2.0, Some(4.0)), &readings(0.01, 2.0, Some(3.0))),
+    );
+    // b reached its zero class from +: a decrease; d stayed: keep; the measure shrank.
+    assert_eq!(
+        (p.dir(0), p.dir(1), p.dir(2)),
+        (Some(Direction::Dec), Some(Direction::Keep), Some(Direction::Dec))
+    );
+    // Inside the zero band a shrinking reading is no `dec` a rule could state (from 0 nothing
+    // decreases); a reading that grew while its class went from + to 0 is not an `inc` either; an
+    // unreported measure is unknown.
+    let q = Progress::of(
+        &m,
+        &index,
+        (&[1, 1], &[1, 0]),
+        (&readings(0.02, 0.4, None), &readings(0.01, 0.6, None)),
+    );
+    assert_eq!((q.dir(0), q.dir(1), q.dir(2)), (None, None, None));
+}
