@@ -145,8 +145,12 @@ pub struct Adaptation {
     /// The new network's verdict, when there is one.
     pub verdict: Option<Verdict>,
     /// Why there is no new network (the old one was kept, or the robot
-    /// stopped), in the compiler's words.
+    /// stopped), in the compiler's words; or the repair that was made.
     pub note: Option<String>,
+    /// The repair of the model, when one fitted and no relearning was needed (for example
+    /// `turn_right and turn_left swapped`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub repair: Option<String>,
 }
 
 impl Adaptation {
@@ -275,6 +279,10 @@ impl Adapter {
         );
         let rules_before = rules_of(model, &targets);
         let t0 = cx.tick;
+        // Repair before relearning: the transitions fit another action's rules.
+        if let Some(d) = self.swap_repair(cx, a, ev, rules_before.clone()) {
+            return d;
+        }
         let (mut new_model, mut n_samples) = self.relearn(cx, &targets);
         let started_compile = Instant::now();
         let mut result = recompile(&new_model, cx.ran, &self.opts.compile);
@@ -310,6 +318,7 @@ impl Adapter {
             reused_network: false,
             verdict: None,
             note: None,
+            repair: None,
         };
         self.contradictions.clear();
         self.history.clear();
@@ -405,7 +414,99 @@ pub fn run_adaptive(
 /// transitions of each since its first contradiction, in `history`, come
 /// first), and returns the model with their new rules and the number of
 /// samples used. `tick` counts the exploration's ticks.
+/// Transitions of the alarmed action a swap needs at least, and the share of them its own rules
+/// must fail to predict: a fault that makes one action run another's motion contradicts nearly
+/// every transition, where a flaky action (a pick-up that fails half the time) does not.
+pub const SWAP_MIN_SAMPLES: usize = 2;
+pub const SWAP_MIN_CONTRADICTED: f64 = 0.8;
+
 impl Adapter {
+    /// The repair "action `a` runs another action's motion": when every change `a` made since its
+    /// first contradiction is one exactly one other (non-designer) action `b`'s rules predict, and
+    /// most are ones `a`'s own rules do not, the two actions' rules are swapped and the network
+    /// relabelled (what ran `a` runs `b`, and the other way round); the relabelled network is
+    /// verified against the swapped model, with no exploration and no compile.
+    fn swap_repair(
+        &mut self,
+        cx: &mut Context<'_>,
+        a: ActionId,
+        ev: &Event,
+        rules_before: Vec<String>,
+    ) -> Option<Decision> {
+        let model = cx.model;
+        let started = Instant::now();
+        let space = model.space_set();
+        let changes: Vec<&Sample> = self.history.get(&a)?.iter().filter(|s| s.from != s.to).collect();
+        if changes.len() < SWAP_MIN_SAMPLES {
+            return None;
+        }
+        let predicts = |b: ActionId, s: &Sample| {
+            model
+                .action_successors(b, s.from, |t| space.get(t))
+                .binary_search(&s.to)
+                .is_ok()
+        };
+        let contradicted = changes.iter().filter(|s| !predicts(a, s)).count();
+        if (contradicted as f64) < SWAP_MIN_CONTRADICTED * changes.len() as f64 {
+            return None;
+        }
+        let fitting: Vec<ActionId> = (0..model.actions.len())
+            .map(|i| ActionId(i as u32))
+            .filter(|&b| b != a && !self.is_designer(model, b))
+            .filter(|&b| changes.iter().all(|s| predicts(b, s)))
+            .collect();
+        // Two or more fit: the data cannot tell them apart; relearning decides.
+        let [b] = fitting[..] else { return None };
+        let mut swapped = model.clone();
+        let rules_a = std::mem::take(&mut swapped.actions[a.idx()].rules);
+        let rules_b = std::mem::replace(&mut swapped.actions[b.idx()].rules, rules_a);
+        swapped.actions[a.idx()].rules = rules_b;
+        let mut ran = cx.ran.clone();
+        let (name_a, name_b) = (model.action(a).name.clone(), model.action(b).name.clone());
+        for beh in &mut ran.behaviours {
+            let (from, to) = if beh.action == a {
+                (&name_a, &name_b)
+            } else if beh.action == b {
+                (&name_b, &name_a)
+            } else {
+                continue;
+            };
+            beh.action = if beh.action == a { b } else { a };
+            if let Some(rest) = beh.name.strip_prefix(from.as_str()) {
+                beh.name = format!("{to}{rest}");
+            }
+        }
+        let report = verify::verify(&swapped, &ran, &VerifyOptions::default()).ok()?;
+        if !report.verdict.is_pass() {
+            return None;
+        }
+        let repair = format!(
+            "{name_a} runs {name_b}'s motion: their rules swapped, the network relabelled (all {} changes since the first contradiction fit {name_b}'s rules and no other action's; {contradicted} contradict {name_a}'s)",
+            changes.len()
+        );
+        self.log.push(Adaptation {
+            tick: cx.tick,
+            action: format!("{name_a}, {name_b}"),
+            contradiction: format!("{} -> {}", model.state_text(ev.from), model.state_text(ev.to)),
+            rules_before,
+            rules_after: rules_of(&swapped, &[a, b]),
+            samples: changes.len() as u64,
+            exploration_ticks: 0,
+            compile_ms: started.elapsed().as_secs_f64() * 1000.0,
+            reused_network: false,
+            verdict: Some(report.verdict),
+            note: None,
+            repair: Some(repair),
+        });
+        self.contradictions.clear();
+        self.history.clear();
+        self.model = Some(swapped.clone());
+        Some(Decision::Switch {
+            model: Box::new(swapped),
+            ran: Some(ran),
+        })
+    }
+
     fn relearn(&mut self, cx: &mut Context<'_>, targets: &[ActionId]) -> (Model, u64) {
         let (model, opts, history) = (cx.model, &self.opts, &self.history);
         let mut samples: BTreeMap<ActionId, Vec<Sample>> = targets

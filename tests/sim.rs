@@ -263,11 +263,11 @@ fn no_alarm_when_only_the_speed_changes() {
     assert_eq!(runs.iter().map(|(_, a)| a.len()).sum::<usize>(), 0);
 }
 
-/// Reversed turns defeat the fixed network; with adaptation the rover
-/// relearns the turns, recompiles and gets there in most worlds (the rate
-/// over 500 worlds is in docs/adaptation.md).
+/// Reversed turns defeat the fixed network; with adaptation the rover finds that each turn now
+/// runs the other's motion, swaps their rules, relabels the network (no exploration, no compile)
+/// and gets there: 100 worlds (the rates over 500 are in docs/adaptation.md).
 #[test]
-fn reversed_turns_are_relearned_and_the_mission_completes() {
+fn reversed_turns_are_repaired_by_a_swap_and_the_mission_completes() {
     use rayon::prelude::*;
     let model = rover_model();
     let ran = ranc::compile::compile(&model, &Default::default())
@@ -275,7 +275,7 @@ fn reversed_turns_are_relearned_and_the_mission_completes() {
         .ran;
     let fault = "reverse-turn@200".parse().ok();
     type Adapted = (ranc::sim::SimRun, Vec<ranc::adapt::Adaptation>);
-    let runs: Vec<(ranc::sim::SimRun, Adapted)> = (1..=6u64)
+    let runs: Vec<(ranc::sim::SimRun, Adapted)> = (1..=100u64)
         .into_par_iter()
         .map(|seed| {
             let world = World::generate(seed, &Default::default());
@@ -289,11 +289,22 @@ fn reversed_turns_are_relearned_and_the_mission_completes() {
         })
         .collect();
     let ok = |r: &ranc::sim::SimRun| r.summary.outcome == ranc::exec::Outcome::Success;
-    assert_eq!(runs.iter().filter(|(f, _)| ok(f)).count(), 0, "the fixed network fails");
+    let fixed_ok = runs.iter().filter(|(f, _)| ok(f)).count();
+    assert!(fixed_ok <= 2, "the fixed network fails: {fixed_ok} of 100 succeed");
     let adapted: Vec<&Adapted> = runs.iter().map(|(_, a)| a).filter(|a| ok(&a.0)).collect();
-    assert!(adapted.len() >= 3, "{} of 6", adapted.len());
+    assert!(adapted.len() >= 95, "{} of 100", adapted.len());
     let a = &adapted[0].1[0];
-    assert!(a.action.contains("turn_"), "{}", a.action);
+    assert!(
+        a.action.contains("turn_right") && a.action.contains("turn_left"),
+        "{}",
+        a.action
+    );
+    assert!(
+        a.repair.as_deref().is_some_and(|r| r.contains("swapped")),
+        "{:?}",
+        a.repair
+    );
+    assert_eq!(a.exploration_ticks, 0, "a repair explores nothing");
     assert!(!a.rules_before.is_empty() && !a.rules_after.is_empty());
     assert!(
         !adapted[0].0.log.adapted.is_empty(),

@@ -212,18 +212,25 @@ fn print_run(model: &Model, r: &sim::SimRun, adaptations: &[ranc::adapt::Adaptat
             args.alarm_after.max(1),
             a.contradiction
         );
-        println!(
-            "  relearned from {} transitions ({} ticks exploring); recompiled in {:.0} ms{}; verdict: {}",
-            a.samples,
-            a.exploration_ticks,
-            a.compile_ms,
-            if a.reused_network {
-                " (the old network still verifies: kept)"
-            } else {
-                ""
-            },
-            a.outcome_text()
-        );
+        match &a.repair {
+            Some(repair) => println!(
+                "  repaired, not relearned: {repair}; verified in {:.1} ms; verdict: {}",
+                a.compile_ms,
+                a.outcome_text()
+            ),
+            None => println!(
+                "  relearned from {} transitions ({} ticks exploring); recompiled in {:.0} ms{}; verdict: {}",
+                a.samples,
+                a.exploration_ticks,
+                a.compile_ms,
+                if a.reused_network {
+                    " (the old network still verifies: kept)"
+                } else {
+                    ""
+                },
+                a.outcome_text()
+            ),
+        }
         for r in &a.rules_before {
             println!("  - {r}");
         }
