@@ -35,6 +35,7 @@ fn adapted_rover(rover: &Model) -> Model {
         max_ticks: 20_000,
         keep_trace: false,
         fault: Some("reverse-turn@200".parse().expect("fault")),
+        faults: Vec::new(),
     };
     for seed in 1..50 {
         let world = World::generate(seed, &GenParams::default());

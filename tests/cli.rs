@@ -422,13 +422,13 @@ fn simulate_faults_are_checked_and_adaptation_is_logged() {
     let (code, _, err) = ranc(&["simulate", "specs/rover.bnet", "--fault", "wobble@3"]);
     assert_eq!(code, 2);
     assert!(err.contains("unknown fault `wobble`"), "{err}");
-    // World 6 with a gripper that fails half the time: pick_up contradicts
+    // World 9 with a gripper that fails half the time: pick_up contradicts
     // its rules twice, is relearned, and the mission completes.
     let (code, out, _) = ranc(&[
         "simulate",
         "specs/rover.bnet",
         "--seed",
-        "6",
+        "9",
         "--fault",
         "flaky-pickup@0",
         "--adapt",
@@ -545,5 +545,50 @@ fn learn_reports_the_validation_gate_and_writes_a_failure_as_a_failure() {
     assert!(
         out.contains("// Validation gate FAILED"),
         "the spec on standard output says it too"
+    );
+}
+
+/// `--fault-file`: faults described by what they change. The built-in `reverse-turn` is two
+/// `behaves_as` entries, so the file and the flag run the same mission; a bad file is an input
+/// error that says where and what.
+#[test]
+fn a_fault_file_describes_faults_by_what_they_change() {
+    let file = tmp("reverse-turn.toml");
+    std::fs::write(
+        &file,
+        "[[fault]]\ntick = 200\naction = \"turn_right\"\nbehaves_as = \"turn_left\"\n\n[[fault]]\ntick = 200\naction = \"turn_left\"\nbehaves_as = \"turn_right\"\n",
+    )
+    .unwrap();
+    let by_file = ranc(&[
+        "simulate",
+        "specs/rover.bnet",
+        "--seed",
+        "3",
+        "--fault-file",
+        file.to_str().unwrap(),
+        "--json",
+    ]);
+    let by_flag = ranc(&[
+        "simulate",
+        "specs/rover.bnet",
+        "--seed",
+        "3",
+        "--fault",
+        "reverse-turn@200",
+        "--json",
+    ]);
+    assert_eq!(by_file.1, by_flag.1);
+    assert!(by_file.1.contains("\"outcome\""), "{}", by_file.1);
+    let bad = tmp("bad-fault.toml");
+    std::fs::write(
+        &bad,
+        "[[fault]]\ntick = 200\nsensor = \"sonar\"\nreads = \"inverted\"\n",
+    )
+    .unwrap();
+    let (code, _, err) = ranc(&["simulate", "specs/rover.bnet", "--fault-file", bad.to_str().unwrap()]);
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("fault 1: `sensor`: the rover has no sensor `sonar`"),
+        "{err}"
     );
 }

@@ -195,6 +195,7 @@ fn adaptive_run(
         max_ticks: ranc::sim::DEFAULT_MAX_TICKS,
         keep_trace: false,
         fault,
+        faults: Vec::new(),
     };
     let mut adapter = ranc::adapt::Adapter::new(&ranc::adapt::AdaptOptions {
         seed,
@@ -283,6 +284,7 @@ fn reversed_turns_are_repaired_by_a_swap_and_the_mission_completes() {
                 max_ticks: ranc::sim::DEFAULT_MAX_TICKS,
                 keep_trace: false,
                 fault,
+                faults: Vec::new(),
             };
             let fixed = ranc::sim::simulate_with(&model, &ran, &world, &opts, None).unwrap();
             (fixed, adaptive_run(&model, &ran, &world, fault, seed))

@@ -42,6 +42,10 @@ pub struct SimArgs {
     /// flaky-pickup, as `reverse-turn@300`.
     #[arg(long, value_name = "KIND@TICK")]
     fault: Option<ranc::sim::plant::Fault>,
+    /// Inject the faults a TOML file describes, by what they change from a tick on (keys `tick`,
+    /// `action` with `behaves_as`, `fails_with` or `speed`, `sensor` with `reads`; docs/adaptation.md).
+    #[arg(long, value_name = "FILE")]
+    fault_file: Option<String>,
     /// Adapt at run time: on repeated contradictions of an action, relearn
     /// it by local exploration, recompile, verify, and resume.
     #[arg(long)]
@@ -55,11 +59,12 @@ pub struct SimArgs {
 }
 
 impl SimArgs {
-    fn sim_options(&self, keep_trace: bool) -> SimOptions {
+    fn sim_options(&self, keep_trace: bool, faults: &[sim::fault::FaultSpec]) -> SimOptions {
         SimOptions {
             max_ticks: self.max_ticks,
             keep_trace,
             fault: self.fault,
+            faults: faults.to_vec(),
         }
     }
 
@@ -83,6 +88,22 @@ pub fn run(args: &SimArgs) -> u8 {
     if let Err(c) = check_outputs(&inputs, &outputs) {
         return c;
     }
+    let faults = match &args.fault_file {
+        None => Vec::new(),
+        Some(p) => {
+            let text = match read_file(p) {
+                Ok(t) => t,
+                Err(c) => return c,
+            };
+            match sim::fault::parse(p, &text) {
+                Ok(f) => f,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return EXIT_INPUT;
+                }
+            }
+        }
+    };
     let model = match load_model(&args.spec, spec::DEFAULT_MAX_STATES) {
         Ok(m) => m,
         Err(c) => return c,
@@ -117,7 +138,7 @@ pub fn run(args: &SimArgs) -> u8 {
             eprintln!("error: --runs takes generated worlds and writes no picture or trace");
             return EXIT_INPUT;
         }
-        return simulate_many(&model, &ran, seed, n, args);
+        return simulate_many(&model, &ran, seed, n, args, &faults);
     }
     let world = match &args.world {
         Some(p) => {
@@ -137,7 +158,7 @@ pub fn run(args: &SimArgs) -> u8 {
     };
     let mut adapter = args.adapt_options(seed).map(|o| Adapter::new(&o));
     let supervisor = adapter.as_mut().map(|a| a as &mut dyn Supervisor);
-    let r = match sim::simulate_with(&model, &ran, &world, &args.sim_options(true), supervisor) {
+    let r = match sim::simulate_with(&model, &ran, &world, &args.sim_options(true, &faults), supervisor) {
         Ok(r) => r,
         Err(e) => {
             eprintln!("error: {e}");
@@ -261,7 +282,7 @@ fn trace_text(model: &Model, ran: &Ran, world: &World, r: &sim::SimRun) -> Strin
     text
 }
 
-fn simulate_many(model: &Model, ran: &Ran, seed: u64, n: u64, args: &SimArgs) -> u8 {
+fn simulate_many(model: &Model, ran: &Ran, seed: u64, n: u64, args: &SimArgs, faults: &[sim::fault::FaultSpec]) -> u8 {
     let factory = |run_seed: u64| {
         args.adapt_options(run_seed)
             .map(|o| Box::new(Adapter::new(&o)) as Box<dyn Supervisor>)
@@ -271,7 +292,7 @@ fn simulate_many(model: &Model, ran: &Ran, seed: u64, n: u64, args: &SimArgs) ->
         ran,
         seed,
         n,
-        &args.sim_options(false),
+        &args.sim_options(false, faults),
         &factory,
         &progress("runs", n),
     ) {

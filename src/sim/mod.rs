@@ -5,6 +5,7 @@
 //! this module.
 
 pub mod explore;
+pub mod fault;
 pub mod planner;
 pub mod plant;
 pub mod render;
@@ -81,6 +82,8 @@ pub struct SimOptions {
     pub max_ticks: u64,
     pub keep_trace: bool,
     pub fault: Option<plant::Fault>,
+    /// Faults described as data (`--fault-file`), beside `fault`.
+    pub faults: Vec<fault::FaultSpec>,
 }
 
 /// Runs a network in a world.
@@ -103,7 +106,9 @@ pub fn simulate_with(
     supervisor: Option<&mut dyn Supervisor>,
 ) -> Result<SimRun, SimError> {
     let mut plant = RoverPlant::new(world, model)?;
-    plant.fault = opts.fault;
+    let mut faults: Vec<fault::FaultSpec> = opts.fault.map(fault::builtin).unwrap_or_default();
+    faults.extend(opts.faults.iter().cloned());
+    plant.set_faults(&faults);
     let run = exec::run_supervised(model, ran, &mut plant, opts.max_ticks, opts.keep_trace, supervisor).run;
     let mut log = plant.log;
     for &t in &run.interventions {

@@ -53,6 +53,47 @@ const ACTIONS: [(&str, Act); 7] = [
     ("plan_path", Act::PlanPath),
 ];
 
+/// The rover's sensor names, in its own order (fault files name them).
+pub const SENSOR_NAMES: [&str; 8] = [
+    SENSORS[0].0,
+    SENSORS[1].0,
+    SENSORS[2].0,
+    SENSORS[3].0,
+    SENSORS[4].0,
+    SENSORS[5].0,
+    SENSORS[6].0,
+    SENSORS[7].0,
+];
+
+/// The rover's action names (fault files name them).
+pub const ACTION_NAMES: [&str; 7] = [
+    ACTIONS[0].0,
+    ACTIONS[1].0,
+    ACTIONS[2].0,
+    ACTIONS[3].0,
+    ACTIONS[4].0,
+    ACTIONS[5].0,
+    ACTIONS[6].0,
+];
+
+/// A fault entry resolved against the rover's own sensors and motions.
+#[derive(Clone, Debug)]
+enum Active {
+    BehavesAs(Act, Act),
+    /// A sensor (the rover's own index) and what it reads.
+    Reads(usize, super::fault::Reading),
+    FailsWith(Act, f64),
+    Speed(Act, f64),
+}
+
+fn act_named(name: &str) -> Act {
+    ACTIONS
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map(|(_, a)| *a)
+        .expect("fault files are checked against ACTION_NAMES")
+}
+
 /// Checks that the plant has every sensor and action the spec names, with
 /// the right types, and returns the binding.
 pub fn bind(model: &Model) -> Result<(Vec<usize>, Vec<Act>), SimError> {
@@ -193,7 +234,11 @@ pub struct RoverPlant<'a> {
     world: &'a World,
     /// Where the object lies (a flaky gripper can knock it away).
     object: Point2<f64>,
-    pub fault: Option<Fault>,
+    /// The faults injected, each from its tick on ([`RoverPlant::set_faults`]).
+    faults: Vec<(u64, Active)>,
+    /// The true sensor values and readings of the last ticks (the rover's own sensor order), for
+    /// delayed readings; the newest last.
+    past: std::collections::VecDeque<([u32; 8], [f64; 8])>,
     /// Ticks applied so far.
     pub ticks: u64,
     fault_rng: crate::rng::Rng,
@@ -240,7 +285,8 @@ impl<'a> RoverPlant<'a> {
         Ok(RoverPlant {
             world,
             object: world.object,
-            fault: None,
+            faults: Vec::new(),
+            past: Default::default(),
             ticks: 0,
             // Each world its own flaky gripper, the same one every time.
             fault_rng: crate::rng::Rng::new(world.object.x.to_bits() ^ world.object.y.to_bits().rotate_left(29)),
@@ -364,21 +410,12 @@ impl<'a> RoverPlant<'a> {
         }
         let Some((_, b)) = best else { return 0 };
         let quarter = std::f64::consts::FRAC_PI_4;
-        let reading = if b.abs() <= 2.0 * quarter {
+        if b.abs() <= 2.0 * quarter {
             1 + (((b + 2.0 * quarter) / quarter).floor() as u32).min(3)
         } else {
             let rb = super::world::normalize(b - std::f64::consts::PI);
             5 + (((rb + 2.0 * quarter) / quarter).floor().max(0.0) as u32).min(3)
-        };
-        if reading == DEAD_TOUCH_SENSOR && self.faulty(FaultKind::DeadTouch) {
-            0
-        } else {
-            reading
         }
-    }
-
-    fn faulty(&self, kind: FaultKind) -> bool {
-        self.fault.is_some_and(|f| f.kind == kind && self.ticks >= f.tick)
     }
 
     /// Where a knocked object lands: 0.8 m ahead, or to a side, or behind,
@@ -404,7 +441,8 @@ impl<'a> RoverPlant<'a> {
     /// Moves by `dist` along the heading (negative: backwards), stopping at
     /// the first contact. Returns whether it hit something.
     fn drive(&mut self, dist: f64) -> bool {
-        let touch_before = self.touch();
+        // The software learns of a contact from the touch sensor as it reads (a dead sensor hides it).
+        let touch_before = self.touch_sensed();
         let dir = Vector2::new(self.heading.cos(), self.heading.sin()) * dist.signum();
         let mut allowed = dist.abs();
         let mut hit = None;
@@ -438,7 +476,7 @@ impl<'a> RoverPlant<'a> {
         }
         self.log.distance += (clamped - self.pos).norm();
         self.pos = clamped;
-        if touch_before == 0 && self.touch() != 0 {
+        if touch_before == 0 && self.touch_sensed() != 0 {
             // A new contact: the plan no longer holds and the map is stale.
             self.log.collisions += 1;
             self.log.contacts.push(self.pos + dir * ROVER_RADIUS);
@@ -472,8 +510,126 @@ impl<'a> RoverPlant<'a> {
 }
 
 impl RoverPlant<'_> {
+    /// Injects these faults (names as in [`SENSOR_NAMES`] and [`ACTION_NAMES`]; a fault file is
+    /// checked against them when read), replacing any before.
+    pub fn set_faults(&mut self, specs: &[super::fault::FaultSpec]) {
+        use super::fault::Effect;
+        self.faults = specs
+            .iter()
+            .map(|f| {
+                let what = match &f.effect {
+                    Effect::BehavesAs { action, other } => Active::BehavesAs(act_named(action), act_named(other)),
+                    Effect::Reads { sensor, reading } => Active::Reads(
+                        SENSOR_NAMES
+                            .iter()
+                            .position(|n| n == sensor)
+                            .expect("fault files are checked against SENSOR_NAMES"),
+                        reading.clone(),
+                    ),
+                    Effect::FailsWith { action, probability } => Active::FailsWith(act_named(action), *probability),
+                    Effect::Speed { action, fraction } => Active::Speed(act_named(action), *fraction),
+                };
+                (f.tick, what)
+            })
+            .collect();
+        // Delayed readings start from what the sensors read now.
+        self.past.clear();
+        self.remember();
+    }
+
+    /// The touch reading with the sensor faults applied (what the software sees).
+    fn touch_sensed(&self) -> u32 {
+        if self.faults.is_empty() {
+            self.touch()
+        } else {
+            self.sensed().0[4]
+        }
+    }
+
+    /// The faults acting now.
+    fn acting(&self) -> impl Iterator<Item = &Active> + '_ {
+        self.faults.iter().filter(|(t, _)| self.ticks >= *t).map(|(_, a)| a)
+    }
+
+    /// The true values and readings with the sensor faults applied.
+    fn sensed(&self) -> ([u32; 8], [f64; 8]) {
+        use super::fault::Reading;
+        let (mut v, mut r) = (self.true_values(), self.true_readings());
+        for a in self.acting() {
+            let Active::Reads(k, reading) = a else { continue };
+            let k = *k;
+            let ty = SENSORS[k].1;
+            match reading {
+                Reading::Inverted => match ty {
+                    "real" => {
+                        v[k] = 2 - v[k];
+                        r[k] = -r[k];
+                    }
+                    "0..8" => {
+                        v[k] = 8 - v[k];
+                        r[k] = 8.0 - r[k];
+                    }
+                    _ => {
+                        v[k] = 1 - v[k];
+                        r[k] = 1.0 - r[k];
+                    }
+                },
+                Reading::Stuck(x) => {
+                    r[k] = *x;
+                    v[k] = match ty {
+                        "real" => Self::sign(*x, BAND_DEG.to_radians()),
+                        "real >= 0" => u32::from(*x > REACH),
+                        "0..8" => x.round().clamp(0.0, 8.0) as u32,
+                        _ => u32::from(*x != 0.0),
+                    };
+                }
+                Reading::Delayed(ticks) => {
+                    let n = self.past.len();
+                    if let Some((pv, pr)) = self.past.get(n.saturating_sub(1 + *ticks as usize)) {
+                        v[k] = pv[k];
+                        r[k] = pr[k];
+                    }
+                }
+                Reading::Dead(only) => {
+                    if only.is_none_or(|x| f64::from(v[k]) == x) {
+                        // The zero class: "0" is the middle class of a signed real.
+                        v[k] = u32::from(ty == "real");
+                        r[k] = 0.0;
+                    }
+                }
+            }
+        }
+        (v, r)
+    }
+
+    /// Remembers the true values for delayed readings (as many ticks as the longest delay).
+    fn remember(&mut self) {
+        let keep = self
+            .faults
+            .iter()
+            .filter_map(|(_, a)| match a {
+                Active::Reads(_, super::fault::Reading::Delayed(k)) => Some(*k as usize + 1),
+                _ => None,
+            })
+            .max()
+            .unwrap_or(0);
+        if keep == 0 {
+            return;
+        }
+        self.past.push_back((self.true_values(), self.true_readings()));
+        while self.past.len() > keep {
+            self.past.pop_front();
+        }
+    }
+
     /// The abstract state (what [`Plant::observe`] returns).
     pub fn observe_pure(&self) -> Vec<u32> {
+        let values = self.sensed().0;
+        self.sensors.iter().map(|&k| values[k]).collect()
+    }
+
+    /// The abstract values before any sensor fault, in the rover's own sensor order.
+    fn true_values(&self) -> [u32; 8] {
         let band = BAND_DEG.to_radians();
         let goal_dist = u32::from((self.pos - self.world.goal).norm() > REACH);
         let obj_dist = u32::from(!self.carrying && (self.pos - self.object).norm() > REACH);
@@ -496,7 +652,7 @@ impl RoverPlant<'_> {
                 },
             )
         };
-        let values = [
+        [
             gh,
             goal_dist,
             oh,
@@ -505,8 +661,7 @@ impl RoverPlant<'_> {
             u32::from(self.carrying),
             u32::from(self.path_valid),
             u32::from(self.map_updated),
-        ];
-        self.sensors.iter().map(|&k| values[k]).collect()
+        ]
     }
 }
 
@@ -569,6 +724,12 @@ impl RoverPlant<'_> {
     /// current target as the planned path still to drive (what driving at the next waypoint
     /// shortens), the other distance as the crow flies; in metres.
     pub fn readings_pure(&self) -> Vec<f64> {
+        let values = self.sensed().1;
+        self.sensors.iter().map(|&k| values[k]).collect()
+    }
+
+    /// The readings before any sensor fault, in the rover's own sensor order.
+    fn true_readings(&self) -> [f64; 8] {
         let straight = |p: Point2<f64>| (self.pos - p).norm();
         let (goal_dist, obj_dist) = if self.carrying {
             (self.path_left(), 0.0)
@@ -583,7 +744,7 @@ impl RoverPlant<'_> {
                 bearing_right(self.pos, self.heading, self.aim()),
             )
         };
-        let values = [
+        [
             gh,
             goal_dist,
             oh,
@@ -592,8 +753,7 @@ impl RoverPlant<'_> {
             f64::from(u8::from(self.carrying)),
             f64::from(u8::from(self.path_valid)),
             f64::from(u8::from(self.map_updated)),
-        ];
-        self.sensors.iter().map(|&k| values[k]).collect()
+        ]
     }
 }
 
@@ -626,20 +786,39 @@ impl Plant for RoverPlant<'_> {
         // the world allows (the paper's "until at least one sensor changes").
         const SUB: u32 = 8;
         self.ticks += 1;
-        let act = match self.actions[action.idx()] {
-            Act::TurnRight if self.faulty(FaultKind::ReverseTurn) => Act::TurnLeft,
-            Act::TurnLeft if self.faulty(FaultKind::ReverseTurn) => Act::TurnRight,
-            a => a,
-        };
-        let step = if self.faulty(FaultKind::SlowDrive) {
-            STEP / 2.0
-        } else {
-            STEP
-        };
-        if matches!(act, Act::TurnRight | Act::TurnLeft | Act::Forward | Act::Backward) {
+        let commanded = self.actions[action.idx()];
+        // The motion that runs: another's where a fault says so (each action looked up once, so
+        // that two actions can swap).
+        let act = self
+            .acting()
+            .find_map(|a| match a {
+                Active::BehavesAs(from, to) if *from == commanded => Some(*to),
+                _ => None,
+            })
+            .unwrap_or(commanded);
+        let speed: f64 = self
+            .acting()
+            .filter_map(|a| match a {
+                Active::Speed(x, f) if *x == commanded => Some(*f),
+                _ => None,
+            })
+            .product();
+        let fail_chance = self.acting().find_map(|a| match a {
+            Active::FailsWith(x, p) if *x == commanded => Some(*p),
+            _ => None,
+        });
+        let step = STEP * speed;
+        let is_motion = matches!(act, Act::TurnRight | Act::TurnLeft | Act::Forward | Act::Backward);
+        if is_motion && fail_chance.is_some_and(|p| self.fault_rng.uniform(0.0, 1.0) < p) {
+            // A failed motion: nothing moves this tick.
+            self.log.trajectory.push((self.pos, None));
+            self.remember();
+            return;
+        }
+        if is_motion {
             let before = self.observe();
             let mut changed: Option<Vec<u32>> = None;
-            let turn = TURN_DEG.to_radians() / f64::from(SUB);
+            let turn = TURN_DEG.to_radians() * speed / f64::from(SUB);
             for _ in 0..SUB {
                 let saved = (self.pos, self.heading, self.log.distance);
                 let hit = match act {
@@ -649,7 +828,7 @@ impl Plant for RoverPlant<'_> {
                         false
                     }
                     Act::Forward => self.drive(step / f64::from(SUB)),
-                    _ => self.drive(-STEP / f64::from(SUB)),
+                    _ => self.drive(-step / f64::from(SUB)),
                 };
                 if hit {
                     break;
@@ -666,13 +845,14 @@ impl Plant for RoverPlant<'_> {
                 }
             }
             self.log.trajectory.push((self.pos, None));
+            self.remember();
             return;
         }
         match act {
             Act::TurnRight | Act::TurnLeft | Act::Forward | Act::Backward => {}
             Act::PickUp => {
                 if !self.carrying && (self.pos - self.object).norm() <= REACH {
-                    if self.faulty(FaultKind::FlakyPickup) && self.fault_rng.chance(1, 2) {
+                    if fail_chance.is_some_and(|p| self.fault_rng.uniform(0.0, 1.0) < p) {
                         self.knock_object();
                     } else {
                         self.carrying = true;
@@ -700,6 +880,7 @@ impl Plant for RoverPlant<'_> {
             }
         }
         self.log.trajectory.push((self.pos, None));
+        self.remember();
     }
 }
 
@@ -726,5 +907,64 @@ mod fault_tests {
             .parse::<Fault>()
             .unwrap_err()
             .contains("not a tick number"));
+    }
+}
+
+#[cfg(test)]
+mod sensor_fault_tests {
+    use super::*;
+    use crate::exec::Plant;
+    use crate::sim::fault::{Effect, FaultSpec, Reading};
+
+    fn rover() -> Model {
+        let c = crate::spec::check_text(
+            "rover.bnet",
+            include_str!("../../specs/rover.bnet"),
+            &crate::spec::CheckOptions::default(),
+        );
+        c.model.expect("the rover spec checks")
+    }
+
+    fn reads(sensor: &str, reading: Reading) -> FaultSpec {
+        FaultSpec {
+            tick: 0,
+            effect: Effect::Reads {
+                sensor: sensor.into(),
+                reading,
+            },
+        }
+    }
+
+    #[test]
+    fn sensor_faults_change_what_the_rover_reads_not_what_it_does() {
+        let model = rover();
+        let world = World::generate(1, &Default::default());
+        let oh = model.sensor_by_name("obj_heading").unwrap().idx();
+        let mut clean = RoverPlant::new(&world, &model).unwrap();
+        let mut inverted = RoverPlant::new(&world, &model).unwrap();
+        inverted.set_faults(&[reads("obj_heading", Reading::Inverted)]);
+        let mut stuck = RoverPlant::new(&world, &model).unwrap();
+        stuck.set_faults(&[reads("obj_heading", Reading::Stuck(0.0))]);
+        let mut delayed = RoverPlant::new(&world, &model).unwrap();
+        delayed.set_faults(&[reads("obj_heading", Reading::Delayed(40))]);
+        let turn = model.action_by_name("turn_left").unwrap();
+        let start = clean.observe()[oh];
+        let mut seen_change = false;
+        for _ in 0..60 {
+            for p in [&mut clean, &mut inverted, &mut stuck, &mut delayed] {
+                p.apply(turn);
+            }
+            let (c, i, s, d) = (clean.observe(), inverted.observe(), stuck.observe(), delayed.observe());
+            assert_eq!(i[oh], 2 - c[oh], "inverted: the sign flipped");
+            assert_eq!(s[oh], 1, "stuck at 0: always the zero class");
+            assert_eq!(clean.readings_pure()[oh], -inverted.readings_pure()[oh]);
+            // The motion is the same: only the reading differs.
+            assert_eq!((clean.pos, clean.heading), (inverted.pos, inverted.heading));
+            seen_change |= c[oh] != start;
+            if clean.ticks <= 40 {
+                assert_eq!(d[oh], start, "delayed by 40 ticks: still the first reading");
+            }
+        }
+        assert!(seen_change, "turning changed the object's bearing class");
     }
 }
