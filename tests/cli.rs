@@ -588,7 +588,7 @@ fn a_fault_file_describes_faults_by_what_they_change() {
     let (code, _, err) = ranc(&["simulate", "specs/rover.bnet", "--fault-file", bad.to_str().unwrap()]);
     assert_eq!(code, 2);
     assert!(
-        err.contains("fault 1: `sensor`: the rover has no sensor `sonar`"),
+        err.contains("fault 1: `sensor`: the plant has no sensor `sonar`"),
         "{err}"
     );
 }

@@ -95,7 +95,7 @@ pub fn run(args: &SimArgs) -> u8 {
                 Ok(t) => t,
                 Err(c) => return c,
             };
-            match sim::fault::parse(p, &text) {
+            match sim::plant::parse_fault_file(p, &text) {
                 Ok(f) => f,
                 Err(e) => {
                     eprintln!("error: {e}");

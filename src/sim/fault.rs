@@ -1,6 +1,7 @@
 //! Faults as data (`ranc simulate --fault-file FILE`, docs/adaptation.md): each entry says what it
 //! changes from a tick on, and entries compose. The built-in kinds of `--fault KIND@TICK` are
-//! defined through the same entries ([`builtin`]).
+//! defined through the same entries (`plant::builtin_faults`). This module knows no plant: the
+//! names a file may use are given to [`parse`].
 //!
 //! ```toml
 //! [[fault]]
@@ -24,8 +25,6 @@
 //! action = "move_forward"
 //! speed = 0.5                    # fraction of nominal speed
 //! ```
-
-use super::plant::{Fault, FaultKind, ACTION_NAMES, DEAD_TOUCH_SENSOR, SENSOR_NAMES};
 
 /// What a sensor reads under a fault.
 #[derive(Clone, Debug, PartialEq)]
@@ -72,38 +71,9 @@ pub struct FaultSpec {
     pub effect: Effect,
 }
 
-/// The built-in kind as fault entries.
-pub fn builtin(f: Fault) -> Vec<FaultSpec> {
-    let at = |effect| FaultSpec { tick: f.tick, effect };
-    let s = |x: &str| x.to_string();
-    match f.kind {
-        FaultKind::ReverseTurn => vec![
-            at(Effect::BehavesAs {
-                action: s("turn_right"),
-                other: s("turn_left"),
-            }),
-            at(Effect::BehavesAs {
-                action: s("turn_left"),
-                other: s("turn_right"),
-            }),
-        ],
-        FaultKind::DeadTouch => vec![at(Effect::Reads {
-            sensor: s("touch"),
-            reading: Reading::Dead(Some(f64::from(DEAD_TOUCH_SENSOR))),
-        })],
-        FaultKind::SlowDrive => vec![at(Effect::Speed {
-            action: s("move_forward"),
-            fraction: 0.5,
-        })],
-        FaultKind::FlakyPickup => vec![at(Effect::FailsWith {
-            action: s("pick_up"),
-            probability: 0.5,
-        })],
-    }
-}
-
-/// Reads a fault file. Errors name the file, the entry and the key, with what was expected.
-pub fn parse(file: &str, text: &str) -> Result<Vec<FaultSpec>, String> {
+/// Reads a fault file whose faults may name these sensors and actions. Errors name the file, the
+/// entry and the key, with what was expected.
+pub fn parse(file: &str, text: &str, sensor_names: &[&str], action_names: &[&str]) -> Result<Vec<FaultSpec>, String> {
     let doc: toml::Table = text
         .parse()
         .map_err(|e: toml::de::Error| format!("{file}: {}", e.message().trim()))?;
@@ -166,7 +136,7 @@ pub fn parse(file: &str, text: &str) -> Result<Vec<FaultSpec>, String> {
                     let s = v.as_str().ok_or_else(|| at(format!("`{key}` must be a string")))?;
                     if !known.contains(&s) {
                         return Err(at(format!(
-                            "`{key}`: the rover has no {} `{s}`; it has: {}",
+                            "`{key}`: the plant has no {} `{s}`; it has: {}",
                             if key == "sensor" { "sensor" } else { "action" },
                             known.join(", ")
                         )));
@@ -177,9 +147,9 @@ pub fn parse(file: &str, text: &str) -> Result<Vec<FaultSpec>, String> {
         };
         let tick = int("tick")?.ok_or_else(|| at("missing `tick` (the tick from which it acts)".into()))?;
         let tick = u64::try_from(tick).map_err(|_| at("`tick` must not be negative".into()))?;
-        let action = name("action", &ACTION_NAMES)?;
-        let sensor = name("sensor", &SENSOR_NAMES)?;
-        let behaves_as = name("behaves_as", &ACTION_NAMES)?;
+        let action = name("action", action_names)?;
+        let sensor = name("sensor", sensor_names)?;
+        let behaves_as = name("behaves_as", action_names)?;
         let fails_with = num("fails_with")?;
         let speed = num("speed")?;
         let reads = match t.get("reads") {
@@ -243,7 +213,9 @@ mod tests {
     #[test]
     fn the_issues_example_reads_and_bad_files_say_where_and_what() {
         let text = "[[fault]]\ntick = 200\naction = \"move_forward\"\nbehaves_as = \"move_backward\"\n\n[[fault]]\ntick = 200\nsensor = \"obj_heading\"\nreads = \"inverted\"\n\n[[fault]]\ntick = 200\naction = \"pick_up\"\nfails_with = 0.5\n\n[[fault]]\ntick = 200\naction = \"move_forward\"\nspeed = 0.5\n\n[[fault]]\ntick = 5\nsensor = \"touch\"\nreads = \"delayed\"\nticks = 3\n";
-        let f = parse("f.toml", text).unwrap();
+        const SENSORS: [&str; 2] = ["obj_heading", "touch"];
+        const ACTIONS: [&str; 4] = ["turn_right", "move_forward", "move_backward", "pick_up"];
+        let f = parse("f.toml", text, &SENSORS, &ACTIONS).unwrap();
         assert_eq!(f.len(), 5);
         assert_eq!(
             f[0].effect,
@@ -259,7 +231,7 @@ mod tests {
                 reading: Reading::Delayed(3)
             }
         );
-        let err = |t: &str| parse("f.toml", t).unwrap_err();
+        let err = |t: &str| parse("f.toml", t, &SENSORS, &ACTIONS).unwrap_err();
         assert!(err("[[fault]]\naction = \"pick_up\"\nspeed = 2\n").contains("fault 1: missing `tick`"));
         assert!(
             err("[[fault]]\ntick = 1\naction = \"fly\"\nspeed = 2\n").contains("no action `fly`; it has: turn_right")
@@ -269,9 +241,5 @@ mod tests {
         assert!(err("[[fault]]\ntick = 1\naction = \"pick_up\"\nspped = 2\n").contains("unknown key `spped`"));
         assert!(err("tick = 1\n").contains("unknown table `tick`"));
         assert!(err("[[fault]\n").starts_with("f.toml: "));
-        // The built-in kinds are entries too.
-        let rt = builtin("reverse-turn@7".parse().unwrap());
-        assert_eq!(rt.len(), 2);
-        assert!(rt.iter().all(|f| f.tick == 7));
     }
 }

@@ -106,7 +106,7 @@ pub fn simulate_with(
     supervisor: Option<&mut dyn Supervisor>,
 ) -> Result<SimRun, SimError> {
     let mut plant = RoverPlant::new(world, model)?;
-    let mut faults: Vec<fault::FaultSpec> = opts.fault.map(fault::builtin).unwrap_or_default();
+    let mut faults: Vec<fault::FaultSpec> = opts.fault.map(plant::builtin_faults).unwrap_or_default();
     faults.extend(opts.faults.iter().cloned());
     plant.set_faults(&faults);
     let run = exec::run_supervised(model, ran, &mut plant, opts.max_ticks, opts.keep_trace, supervisor).run;

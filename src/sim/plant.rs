@@ -76,6 +76,42 @@ pub const ACTION_NAMES: [&str; 7] = [
     ACTIONS[6].0,
 ];
 
+/// The built-in kind as fault entries ([`super::fault`]).
+pub fn builtin_faults(f: Fault) -> Vec<super::fault::FaultSpec> {
+    use super::fault::{Effect, FaultSpec, Reading};
+    let at = |effect| FaultSpec { tick: f.tick, effect };
+    let s = |x: &str| x.to_string();
+    match f.kind {
+        FaultKind::ReverseTurn => vec![
+            at(Effect::BehavesAs {
+                action: s("turn_right"),
+                other: s("turn_left"),
+            }),
+            at(Effect::BehavesAs {
+                action: s("turn_left"),
+                other: s("turn_right"),
+            }),
+        ],
+        FaultKind::DeadTouch => vec![at(Effect::Reads {
+            sensor: s("touch"),
+            reading: Reading::Dead(Some(f64::from(DEAD_TOUCH_SENSOR))),
+        })],
+        FaultKind::SlowDrive => vec![at(Effect::Speed {
+            action: s("move_forward"),
+            fraction: 0.5,
+        })],
+        FaultKind::FlakyPickup => vec![at(Effect::FailsWith {
+            action: s("pick_up"),
+            probability: 0.5,
+        })],
+    }
+}
+
+/// Reads a fault file for the rover (its sensor and action names).
+pub fn parse_fault_file(file: &str, text: &str) -> Result<Vec<super::fault::FaultSpec>, String> {
+    super::fault::parse(file, text, &SENSOR_NAMES, &ACTION_NAMES)
+}
+
 /// A fault entry resolved against the rover's own sensors and motions.
 #[derive(Clone, Debug)]
 enum Active {
@@ -933,6 +969,15 @@ mod sensor_fault_tests {
                 reading,
             },
         }
+    }
+
+    #[test]
+    fn the_built_in_kinds_are_fault_entries() {
+        let rt = builtin_faults("reverse-turn@7".parse().unwrap());
+        assert_eq!(rt.len(), 2);
+        assert!(rt.iter().all(|f| f.tick == 7));
+        let err = parse_fault_file("f.toml", "[[fault]]\ntick = 1\naction = \"fly\"\nspeed = 2\n").unwrap_err();
+        assert!(err.contains("no action `fly`; it has: turn_right, turn_left"), "{err}");
     }
 
     #[test]
