@@ -151,6 +151,10 @@ pub struct Adaptation {
     /// `turn_right and turn_left swapped`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub repair: Option<String>,
+    /// The repairs considered and ruled out, each with the transition that ruled it out
+    /// (`move_forward: ruled out by ... -> ...`).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub ruled_out: Vec<String>,
 }
 
 impl Adaptation {
@@ -319,6 +323,7 @@ impl Adapter {
             verdict: None,
             note: None,
             repair: None,
+            ruled_out: Vec::new(),
         };
         self.contradictions.clear();
         self.history.clear();
@@ -450,11 +455,23 @@ impl Adapter {
         if (contradicted as f64) < SWAP_MIN_CONTRADICTED * changes.len() as f64 {
             return None;
         }
-        let fitting: Vec<ActionId> = (0..model.actions.len())
-            .map(|i| ActionId(i as u32))
-            .filter(|&b| b != a && !self.is_designer(model, b))
-            .filter(|&b| changes.iter().all(|s| predicts(b, s)))
-            .collect();
+        let mut fitting: Vec<ActionId> = Vec::new();
+        let mut ruled_out: Vec<String> = Vec::new();
+        for b in (0..model.actions.len()).map(|i| ActionId(i as u32)) {
+            if b == a || self.is_designer(model, b) {
+                continue;
+            }
+            match changes.iter().find(|s| !predicts(b, s)) {
+                None => fitting.push(b),
+                Some(s) => ruled_out.push(format!(
+                    "{} runs {}'s motion: ruled out by {} -> {}",
+                    model.action(a).name,
+                    model.action(b).name,
+                    model.state_text(s.from),
+                    model.state_text(s.to)
+                )),
+            }
+        }
         // Two or more fit: the data cannot tell them apart; relearning decides.
         let [b] = fitting[..] else { return None };
         let mut swapped = model.clone();
@@ -497,6 +514,7 @@ impl Adapter {
             verdict: Some(report.verdict),
             note: None,
             repair: Some(repair),
+            ruled_out,
         });
         self.contradictions.clear();
         self.history.clear();

@@ -307,6 +307,14 @@ fn reversed_turns_are_repaired_by_a_swap_and_the_mission_completes() {
         a.repair
     );
     assert_eq!(a.exploration_ticks, 0, "a repair explores nothing");
+    // The other candidates were ruled out, each by a transition.
+    assert!(
+        a.ruled_out
+            .iter()
+            .any(|r| r.contains("move_forward's motion: ruled out by")),
+        "{:?}",
+        a.ruled_out
+    );
     assert!(!a.rules_before.is_empty() && !a.rules_after.is_empty());
     assert!(
         !adapted[0].0.log.adapted.is_empty(),

@@ -234,11 +234,16 @@ fn print_run(model: &Model, r: &sim::SimRun, adaptations: &[ranc::adapt::Adaptat
             a.contradiction
         );
         match &a.repair {
-            Some(repair) => println!(
-                "  repaired, not relearned: {repair}; verified in {:.1} ms; verdict: {}",
-                a.compile_ms,
-                a.outcome_text()
-            ),
+            Some(repair) => {
+                println!(
+                    "  repaired, not relearned: {repair}; verified in {:.1} ms; verdict: {}",
+                    a.compile_ms,
+                    a.outcome_text()
+                );
+                for r in &a.ruled_out {
+                    println!("  (not: {r})");
+                }
+            }
             None => println!(
                 "  relearned from {} transitions ({} ticks exploring); recompiled in {:.0} ms{}; verdict: {}",
                 a.samples,
