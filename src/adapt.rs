@@ -481,14 +481,12 @@ impl Adapter {
         let mut ran = cx.ran.clone();
         let (name_a, name_b) = (model.action(a).name.clone(), model.action(b).name.clone());
         for beh in &mut ran.behaviours {
-            let (from, to) = if beh.action == a {
-                (&name_a, &name_b)
-            } else if beh.action == b {
-                (&name_b, &name_a)
-            } else {
-                continue;
+            let (other, from, to) = match beh.action {
+                x if x == a => (b, &name_a, &name_b),
+                x if x == b => (a, &name_b, &name_a),
+                _ => continue,
             };
-            beh.action = if beh.action == a { b } else { a };
+            beh.action = other;
             if let Some(rest) = beh.name.strip_prefix(from.as_str()) {
                 beh.name = format!("{to}{rest}");
             }

@@ -47,8 +47,9 @@ pub struct LearnOptions {
     pub min_success: f64,
 }
 
-/// The first on-policy mission: far from the gate's held-out missions (which start at 1), so that
-/// no world the gate runs was explored.
+/// The first on-policy mission: far from the gate's held-out missions (from
+/// [`gate::GATE_FIRST_MISSION`] on) and from the worlds `ranc simulate` runs by default, so that no
+/// world the gate or a user's test runs was explored.
 pub const ON_POLICY_FIRST_MISSION: u64 = 1_000_000_000;
 
 impl Default for LearnOptions {

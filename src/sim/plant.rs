@@ -578,7 +578,7 @@ impl RoverPlant<'_> {
         if self.faults.is_empty() {
             self.touch()
         } else {
-            self.sensed().0[4]
+            self.sensed(false).0[4]
         }
     }
 
@@ -588,9 +588,12 @@ impl RoverPlant<'_> {
     }
 
     /// The true values and readings with the sensor faults applied.
-    fn sensed(&self) -> ([u32; 8], [f64; 8]) {
+    /// The readings only when asked (`want_readings`; else zeros): the abstract state is observed
+    /// at every sub-step of a motion, and the readings (path lengths, bearings) cost more.
+    fn sensed(&self, want_readings: bool) -> ([u32; 8], [f64; 8]) {
         use super::fault::Reading;
-        let (mut v, mut r) = (self.true_values(), self.true_readings());
+        let mut v = self.true_values();
+        let mut r = if want_readings { self.true_readings() } else { [0.0; 8] };
         for a in self.acting() {
             let Active::Reads(k, reading) = a else { continue };
             let k = *k;
@@ -660,7 +663,7 @@ impl RoverPlant<'_> {
 
     /// The abstract state (what [`Plant::observe`] returns).
     pub fn observe_pure(&self) -> Vec<u32> {
-        let values = self.sensed().0;
+        let values = self.sensed(false).0;
         self.sensors.iter().map(|&k| values[k]).collect()
     }
 
@@ -760,7 +763,7 @@ impl RoverPlant<'_> {
     /// current target as the planned path still to drive (what driving at the next waypoint
     /// shortens), the other distance as the crow flies; in metres.
     pub fn readings_pure(&self) -> Vec<f64> {
-        let values = self.sensed().1;
+        let values = self.sensed(true).1;
         self.sensors.iter().map(|&k| values[k]).collect()
     }
 
