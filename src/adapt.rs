@@ -13,7 +13,7 @@
 use crate::compile::{self, CompileOptions, Failure};
 use crate::exec::{self, Context, Decision, Event, Plant, Run, Supervisor};
 use crate::learn::{self, Sample, Tuning};
-use crate::model::{ActionId, Model, Origin};
+use crate::model::{ActionId, Effect, Formula, Model, Origin, Rule, SensorId, ValueSet};
 use crate::ran::Ran;
 use crate::rng::Rng;
 use crate::verify::{self, Verdict, VerifyOptions};
@@ -155,6 +155,26 @@ pub struct Adaptation {
     /// (`move_forward: ruled out by ... -> ...`).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub ruled_out: Vec<String>,
+    /// CPU time of the whole adaptation on the mission's thread (repair, probes, exploration of the
+    /// simulated plant, compile), in ms; `None` where the platform cannot tell.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cpu_ms: Option<f64>,
+}
+
+/// The CPU time the calling thread has used, in ms (Unix; `None` elsewhere). Missions run in
+/// parallel, so the process's time would mix them.
+fn thread_cpu_ms() -> Option<f64> {
+    #[cfg(unix)]
+    {
+        let mut t = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+        // SAFETY: `clock_gettime` writes only into the `timespec` it is given.
+        let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut t) };
+        (rc == 0).then(|| t.tv_sec as f64 * 1000.0 + t.tv_nsec as f64 / 1e6)
+    }
+    #[cfg(not(unix))]
+    {
+        None
+    }
 }
 
 impl Adaptation {
@@ -267,9 +287,22 @@ impl Adapter {
         *n >= self.opts.alarm_after && (self.log.len() as u32) < self.opts.max_adaptations
     }
 
-    /// Stops, relearns where the robot stands, recompiles, and says what
-    /// to run next.
+    /// Stops, repairs or relearns where the robot stands, and says what to run next; the
+    /// adaptation's log entry gets the CPU time it took.
     fn adapt(&mut self, cx: &mut Context<'_>, a: ActionId, ev: &Event) -> Decision {
+        let (cpu0, n_logged) = (thread_cpu_ms(), self.log.len());
+        let decision = self.repair_or_relearn(cx, a, ev);
+        if let (Some(t0), Some(t1), true) = (cpu0, thread_cpu_ms(), self.log.len() > n_logged) {
+            if let Some(event) = self.log.last_mut() {
+                event.cpu_ms = Some(t1 - t0);
+            }
+        }
+        decision
+    }
+
+    /// Tries the repairs, cheapest first (a swap, added rules), then relearns where the robot
+    /// stands and recompiles.
+    fn repair_or_relearn(&mut self, cx: &mut Context<'_>, a: ActionId, ev: &Event) -> Decision {
         let model = cx.model;
         // The alarmed action, and every other action contradicted since the
         // last adaptation (a fault seldom touches one action alone: a
@@ -284,8 +317,20 @@ impl Adapter {
         let rules_before = rules_of(model, &targets);
         let t0 = cx.tick;
         // Repair before relearning: the transitions fit another action's rules.
-        if let Some(d) = self.swap_repair(cx, a, ev, rules_before.clone()) {
-            return d;
+        let mut ruled_out = match self.swap_repair(cx, a, ev, rules_before.clone()) {
+            Ok(d) => return d,
+            Err(ruled_out) => ruled_out,
+        };
+        // Next: the outcomes seen are new ones, and the old rules still hold elsewhere.
+        match self.add_rule_repair(cx, a, ev, rules_before.clone()) {
+            Ok(d) => {
+                if let Some(event) = self.log.last_mut() {
+                    event.ruled_out = ruled_out;
+                }
+                return d;
+            }
+            Err(Some(why)) => ruled_out.push(why),
+            Err(None) => {}
         }
         let (mut new_model, mut n_samples) = self.relearn(cx, &targets);
         let started_compile = Instant::now();
@@ -323,7 +368,8 @@ impl Adapter {
             verdict: None,
             note: None,
             repair: None,
-            ruled_out: Vec::new(),
+            ruled_out,
+            cpu_ms: None,
         };
         self.contradictions.clear();
         self.history.clear();
@@ -415,71 +461,157 @@ pub fn run_adaptive(
     }
 }
 
-/// Relearns `targets` by local exploration on `plant` (the mission's
-/// transitions of each since its first contradiction, in `history`, come
-/// first), and returns the model with their new rules and the number of
-/// samples used. `tick` counts the exploration's ticks.
-/// Transitions of the alarmed action a swap needs at least, and the share of them its own rules
-/// must fail to predict: a fault that makes one action run another's motion contradicts nearly
-/// every transition, where a flaky action (a pick-up that fails half the time) does not.
+/// Transitions of the alarmed action that its rules fail to predict, at least, before a swap is
+/// considered (a stall that raised the alarm counts as one); and the share of the transitions since
+/// the first contradiction that must contradict them for a swap taken without a probe: a fault that
+/// makes one action run another's motion contradicts nearly every transition, where a flaky action
+/// (a pick-up that fails half the time) does not. Below that share only a probe can confirm a swap.
 pub const SWAP_MIN_SAMPLES: usize = 2;
 pub const SWAP_MIN_CONTRADICTED: f64 = 0.8;
+/// Probing actions a swap repair may try before it commits, at most: where the transitions since
+/// the first contradiction cannot tell the candidates apart (another action's rules say nothing
+/// where they happened), running a candidate once shows whether it now does what the alarmed
+/// action's rules predict.
+pub const SWAP_MAX_PROBES: usize = 3;
+
+/// How one observed transition of the alarmed action bears on "it runs `b`'s motion".
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Bearing {
+    /// `b`'s rules predict it.
+    Fits,
+    /// `b`'s rules say nothing in the state it started from.
+    Silent,
+    /// `b`'s rules predict something else there.
+    Refutes,
+}
+
+/// A candidate of the swap repair: the other action, and how many transitions its rules predict.
+struct SwapCandidate {
+    b: ActionId,
+    fits: usize,
+    silent: usize,
+}
 
 impl Adapter {
-    /// The repair "action `a` runs another action's motion": when every change `a` made since its
-    /// first contradiction is one exactly one other (non-designer) action `b`'s rules predict, and
-    /// most are ones `a`'s own rules do not, the two actions' rules are swapped and the network
-    /// relabelled (what ran `a` runs `b`, and the other way round); the relabelled network is
-    /// verified against the swapped model, with no exploration and no compile.
+    /// The repair "action `a` runs another action's motion, and the other runs `a`'s": the two
+    /// actions' rules are swapped and the network relabelled (what ran `a` runs `b`, and the other
+    /// way round); the relabelled network is verified against the swapped model, with no
+    /// exploration and no compile. A candidate `b` must fit every change `a` made since its first
+    /// contradiction where `b`'s rules speak, and most of the changes must contradict `a`'s own
+    /// rules. When exactly one candidate predicts all of them, it is taken; otherwise (where `b`'s
+    /// rules are silent, as the rover's `move_backward` is away from a contact) up to
+    /// [`SWAP_MAX_PROBES`] candidates are probed: run once where the rover stands, the candidate
+    /// must do what `a`'s rules predict there, magnitudes included.
     fn swap_repair(
         &mut self,
         cx: &mut Context<'_>,
         a: ActionId,
         ev: &Event,
         rules_before: Vec<String>,
-    ) -> Option<Decision> {
+    ) -> Result<Decision, Vec<String>> {
         let model = cx.model;
         let started = Instant::now();
+        let t0 = cx.tick;
         let space = model.space_set();
-        let changes: Vec<&Sample> = self.history.get(&a)?.iter().filter(|s| s.from != s.to).collect();
-        if changes.len() < SWAP_MIN_SAMPLES {
-            return None;
+        let mut evidence: Vec<Sample> = self
+            .history
+            .get(&a)
+            .map(|h| h.iter().filter(|s| s.from != s.to).cloned().collect())
+            .unwrap_or_default();
+        // A stall is evidence too: `a` did nothing where its rules predict a change.
+        if ev.from == ev.to {
+            evidence.push(Sample::new(a, ev.from, ev.from));
         }
-        let predicts = |b: ActionId, s: &Sample| {
-            model
-                .action_successors(b, s.from, |t| space.get(t))
-                .binary_search(&s.to)
-                .is_ok()
+        if evidence.len() < SWAP_MIN_SAMPLES {
+            return Err(Vec::new());
+        }
+        let bearing = |b: ActionId, s: &Sample| {
+            let succ = model.action_successors(b, s.from, |t| space.get(t));
+            if succ.binary_search(&s.to).is_ok() {
+                Bearing::Fits
+            } else if succ.is_empty() {
+                Bearing::Silent
+            } else {
+                Bearing::Refutes
+            }
         };
-        let contradicted = changes.iter().filter(|s| !predicts(a, s)).count();
-        if (contradicted as f64) < SWAP_MIN_CONTRADICTED * changes.len() as f64 {
-            return None;
+        let contradicted = evidence
+            .iter()
+            .filter(|s| s.from == s.to || bearing(a, s) != Bearing::Fits)
+            .count();
+        if contradicted < SWAP_MIN_SAMPLES {
+            return Err(Vec::new());
         }
-        let mut fitting: Vec<ActionId> = Vec::new();
+        // Without a probe the evidence alone must speak: most of it contradicts `a`.
+        let mostly_contradicted = contradicted as f64 >= SWAP_MIN_CONTRADICTED * evidence.len() as f64;
+        let (name_a, n_evidence) = (model.action(a).name.clone(), evidence.len());
+        let mut candidates: Vec<SwapCandidate> = Vec::new();
         let mut ruled_out: Vec<String> = Vec::new();
         for b in (0..model.actions.len()).map(|i| ActionId(i as u32)) {
             if b == a || self.is_designer(model, b) {
                 continue;
             }
-            match changes.iter().find(|s| !predicts(b, s)) {
-                None => fitting.push(b),
-                Some(s) => ruled_out.push(format!(
-                    "{} runs {}'s motion: ruled out by {} -> {}",
-                    model.action(a).name,
+            let bearings: Vec<Bearing> = evidence.iter().map(|s| bearing(b, s)).collect();
+            match bearings.iter().position(|&x| x == Bearing::Refutes) {
+                None => candidates.push(SwapCandidate {
+                    b,
+                    fits: bearings.iter().filter(|&&x| x == Bearing::Fits).count(),
+                    silent: bearings.iter().filter(|&&x| x == Bearing::Silent).count(),
+                }),
+                Some(k) => ruled_out.push(format!(
+                    "{name_a} runs {}'s motion: ruled out by {} -> {}",
                     model.action(b).name,
-                    model.state_text(s.from),
-                    model.state_text(s.to)
+                    model.state_text(evidence[k].from),
+                    model.state_text(evidence[k].to)
                 )),
             }
         }
-        // Two or more fit: the data cannot tell them apart; relearning decides.
-        let [b] = fitting[..] else { return None };
+        // Candidates that predict more of the evidence first (the sort is stable: then by action).
+        candidates.sort_by_key(|c| std::cmp::Reverse(c.fits));
+        let exact: Vec<&SwapCandidate> = candidates.iter().filter(|c| c.silent == 0).collect();
+        let (b, why) = if let ([only], true) = (&exact[..], mostly_contradicted) {
+            let b = only.b;
+            (
+                b,
+                format!(
+                    "all {n_evidence} changes since the first contradiction fit {}'s rules and no other action's; {contradicted} contradict {name_a}'s",
+                    model.action(b).name
+                ),
+            )
+        } else {
+            // Several fit, or none fits everywhere: the data cannot tell; probes may.
+            let to_probe: Vec<(ActionId, usize)> = if exact.len() >= 2 {
+                exact.iter().map(|c| (c.b, c.fits)).collect()
+            } else {
+                candidates.iter().map(|c| (c.b, c.fits)).collect()
+            };
+            let mut confirmed = None;
+            for &(b, fits) in to_probe.iter().take(SWAP_MAX_PROBES) {
+                match self.probe(cx, a, b) {
+                    Ok(seen) => {
+                        confirmed = Some((
+                            b,
+                            format!(
+                                "of {n_evidence} transitions since the first contradiction {fits} fit {}'s rules and none contradicts them; a probe did what the other action's rules predict: {seen}",
+                                model.action(b).name
+                            ),
+                        ));
+                        break;
+                    }
+                    Err(why) => ruled_out.push(format!("{name_a} runs {}'s motion: {why}", model.action(b).name)),
+                }
+            }
+            match confirmed {
+                Some(c) => c,
+                None => return Err(ruled_out),
+            }
+        };
         let mut swapped = model.clone();
         let rules_a = std::mem::take(&mut swapped.actions[a.idx()].rules);
         let rules_b = std::mem::replace(&mut swapped.actions[b.idx()].rules, rules_a);
         swapped.actions[a.idx()].rules = rules_b;
         let mut ran = cx.ran.clone();
-        let (name_a, name_b) = (model.action(a).name.clone(), model.action(b).name.clone());
+        let name_b = model.action(b).name.clone();
         for beh in &mut ran.behaviours {
             let (other, from, to) = match beh.action {
                 x if x == a => (b, &name_a, &name_b),
@@ -491,38 +623,242 @@ impl Adapter {
                 beh.name = format!("{to}{rest}");
             }
         }
-        let report = verify::verify(&swapped, &ran, &VerifyOptions::default()).ok()?;
-        if !report.verdict.is_pass() {
-            return None;
-        }
-        let repair = format!(
-            "{name_a} runs {name_b}'s motion: their rules swapped, the network relabelled (all {} changes since the first contradiction fit {name_b}'s rules and no other action's; {contradicted} contradict {name_a}'s)",
-            changes.len()
-        );
+        let report = match verify::verify(&swapped, &ran, &VerifyOptions::default()) {
+            Ok(report) if report.verdict.is_pass() => report,
+            _ => {
+                ruled_out.push(format!(
+                    "{name_a} runs {name_b}'s motion: the relabelled network does not verify against the swapped rules"
+                ));
+                return Err(ruled_out);
+            }
+        };
+        let repair = format!("{name_a} runs {name_b}'s motion: their rules swapped, the network relabelled ({why})");
         self.log.push(Adaptation {
-            tick: cx.tick,
+            tick: t0,
             action: format!("{name_a}, {name_b}"),
             contradiction: format!("{} -> {}", model.state_text(ev.from), model.state_text(ev.to)),
             rules_before,
             rules_after: rules_of(&swapped, &[a, b]),
-            samples: changes.len() as u64,
-            exploration_ticks: 0,
+            samples: n_evidence as u64,
+            exploration_ticks: cx.tick - t0,
             compile_ms: started.elapsed().as_secs_f64() * 1000.0,
             reused_network: false,
             verdict: Some(report.verdict),
             note: None,
             repair: Some(repair),
             ruled_out,
+            cpu_ms: None,
         });
         self.contradictions.clear();
         self.history.clear();
         self.model = Some(swapped.clone());
-        Some(Decision::Switch {
+        Ok(Decision::Switch {
             model: Box::new(swapped),
             ran: Some(ran),
         })
     }
 
+    /// The repair "`a` has outcomes its rules lack": each outcome `a` showed since its first
+    /// contradiction that no rule of it predicts becomes a rule of its own, whose condition is the
+    /// least general one that covers the states it was seen from (per sensor, the values seen) and
+    /// whose effect is the change seen; the old rules stay. Taken only when the alarm is not a
+    /// stall (a stall says an old rule is wrong, which an added rule cannot mend) and the network,
+    /// reused where it still verifies or else recompiled, passes. `Err(Some(..))` says why it was
+    /// ruled out; `Err(None)`: not applicable.
+    fn add_rule_repair(
+        &mut self,
+        cx: &mut Context<'_>,
+        a: ActionId,
+        ev: &Event,
+        rules_before: Vec<String>,
+    ) -> Result<Decision, Option<String>> {
+        let model = cx.model;
+        if ev.from == ev.to {
+            return Err(None);
+        }
+        let started = Instant::now();
+        let space = model.space_set();
+        let unpredicted: Vec<&Sample> = self
+            .history
+            .get(&a)
+            .map(|h| {
+                h.iter()
+                    .filter(|s| s.from != s.to)
+                    .filter(|s| {
+                        model
+                            .action_successors(a, s.from, |t| space.get(t))
+                            .binary_search(&s.to)
+                            .is_err()
+                    })
+                    .collect()
+            })
+            .unwrap_or_default();
+        if unpredicted.is_empty() {
+            return Err(None);
+        }
+        // Group the outcomes by the change (sensor, value) they made, in the order first seen.
+        let (mut from_digits, mut to_digits) = (Vec::new(), Vec::new());
+        // (the change as (sensor, new value) pairs, the values seen per sensor where it started)
+        type Group = (Vec<(usize, u32)>, Vec<ValueSet>);
+        let mut groups: Vec<Group> = Vec::new();
+        for s in &unpredicted {
+            model.decode(s.from, &mut from_digits);
+            model.decode(s.to, &mut to_digits);
+            let change: Vec<(usize, u32)> = (0..from_digits.len())
+                .filter(|&i| from_digits[i] != to_digits[i])
+                .map(|i| (i, to_digits[i]))
+                .collect();
+            let k = match groups.iter().position(|(c, _)| *c == change) {
+                Some(k) => k,
+                None => {
+                    let empty = model.sensors.iter().map(|x| ValueSet::empty(x.domain.size())).collect();
+                    groups.push((change, empty));
+                    groups.len() - 1
+                }
+            };
+            for (i, &v) in from_digits.iter().enumerate() {
+                groups[k].1[i].insert(v);
+            }
+        }
+        let mut repaired = model.clone();
+        let rules = &mut repaired.actions[a.idx()].rules;
+        let first_at = rules.iter().filter(|r| r.origin == Origin::Action).count();
+        let mut added = Vec::new();
+        for (at, (change, seen)) in (first_at..).zip(groups) {
+            let cond = Formula::and(
+                seen.into_iter()
+                    .enumerate()
+                    .filter(|(_, vs)| !vs.is_full())
+                    .map(|(i, vs)| Formula::In(SensorId(i as u32), vs))
+                    .collect(),
+            );
+            let effects = change
+                .into_iter()
+                .map(|(i, v)| {
+                    let mut values = ValueSet::empty(model.sensors[i].domain.size());
+                    values.insert(v);
+                    Effect {
+                        sensor: SensorId(i as u32),
+                        values,
+                    }
+                })
+                .collect();
+            let rule = Rule {
+                cond,
+                effects,
+                magnitudes: Vec::new(),
+                origin: Origin::Action,
+                span: Default::default(),
+            };
+            added.push(format!(
+                "when {} then {}",
+                model.formula_text(&rule.cond),
+                model.rule_effects_text(&rule)
+            ));
+            rules.insert(at, rule);
+        }
+        let name_a = model.action(a).name.clone();
+        let r = match recompile(&repaired, cx.ran, &self.opts.compile) {
+            Ok(r) if r.verdict.is_pass() => r,
+            Ok(_) => {
+                return Err(Some(format!(
+                    "{name_a} gains {} rules: no passing network",
+                    added.len()
+                )))
+            }
+            Err(f) => return Err(Some(format!("{name_a} gains {} rules: {}", added.len(), f.one_line()))),
+        };
+        let repair = format!(
+            "{name_a} has outcomes its rules lacked: {} added for the {} no rule predicted, the old rules kept ({}){}",
+            crate::text::count(added.len() as u64, "rule", "rules"),
+            crate::text::count(unpredicted.len() as u64, "transition", "transitions"),
+            added.join("; "),
+            if r.reused {
+                "; the old network still verifies"
+            } else {
+                "; recompiled"
+            }
+        );
+        self.log.push(Adaptation {
+            tick: cx.tick,
+            action: name_a,
+            contradiction: format!("{} -> {}", model.state_text(ev.from), model.state_text(ev.to)),
+            rules_before,
+            rules_after: rules_of(&repaired, &[a]),
+            samples: unpredicted.len() as u64,
+            exploration_ticks: 0,
+            compile_ms: started.elapsed().as_secs_f64() * 1000.0,
+            reused_network: r.reused,
+            verdict: Some(r.verdict),
+            note: None,
+            repair: Some(repair),
+            ruled_out: Vec::new(),
+            cpu_ms: None,
+        });
+        self.contradictions.clear();
+        self.history.clear();
+        self.model = Some(repaired.clone());
+        Ok(Decision::Switch {
+            model: Box::new(repaired),
+            ran: (!r.reused).then_some(r.ran),
+        })
+    }
+
+    /// Tests the swap of `a` and `b` once where the plant stands: runs `b` and checks that it does
+    /// what `a`'s rules predict there, or, where they predict nothing, runs `a` and checks it against
+    /// `b`'s rules (each half of the swap is a prediction). The action is held until a change, at most
+    /// as long as a stall takes to be noticed; magnitude claims are checked where the plant reports
+    /// readings. `Ok` has the transition seen; `Err` says why the probe rules the candidate out.
+    fn probe(&self, cx: &mut Context<'_>, a: ActionId, b: ActionId) -> Result<String, String> {
+        let model = cx.model;
+        let space = model.space_set();
+        let from = model.encode(&cx.plant.observe());
+        let predicted = |x: ActionId| model.action_successors(x, from, |t| space.get(t));
+        let (run, rules_of, expected) = match (predicted(a), predicted(b)) {
+            (e, _) if !e.is_empty() => (b, a, e),
+            (_, e) if !e.is_empty() => (a, b, e),
+            _ => {
+                return Err(format!(
+                    "not probed: neither action's rules predict anything in {}",
+                    model.state_text(from)
+                ))
+            }
+        };
+        let hold = if cx.plant.is_instant(run) {
+            u64::from(self.opts.hold_ticks_instant)
+        } else {
+            self.opts.stall_ticks
+        };
+        let hold = hold.min(cx.max_ticks.saturating_sub(cx.tick)).min(u64::from(u32::MAX)) as u32;
+        let start = exec::Readings::of(&*cx.plant, model);
+        let (s, used) = learn::explore::sample_once(model, &mut *cx.plant, run, hold);
+        cx.tick += u64::from(used);
+        let seen = format!(
+            "{} from {} -> {}",
+            model.action(run).name,
+            model.state_text(s.from),
+            model.state_text(s.to)
+        );
+        if expected.binary_search(&s.to).is_err() {
+            return Err(format!("ruled out by a probe, {seen}"));
+        }
+        if let (Some(start), Some(end)) = (start, exec::Readings::of(&*cx.plant, model)) {
+            let mut monitor = exec::Monitor::default();
+            monitor.check_magnitudes(model, &space, rules_of, (s.from, s.to), (&start, &end));
+            if monitor.magnitude_contradictions > 0 {
+                return Err(format!(
+                    "ruled out by a probe whose readings contradict {}'s magnitude claims, {seen}",
+                    model.action(rules_of).name
+                ));
+            }
+        }
+        Ok(seen)
+    }
+
+    /// Relearns `targets` by local exploration on `plant` (the mission's
+    /// transitions of each since its first contradiction, in `history`, come
+    /// first), and returns the model with their new rules and the number of
+    /// samples used. `tick` counts the exploration's ticks.
     fn relearn(&mut self, cx: &mut Context<'_>, targets: &[ActionId]) -> (Model, u64) {
         let (model, opts, history) = (cx.model, &self.opts, &self.history);
         let mut samples: BTreeMap<ActionId, Vec<Sample>> = targets
@@ -621,13 +957,11 @@ action down {
 }
 ";
 
-    /// The lift's `up` and `down` swap after the first tick: the network
-    /// (up until floor 3) goes down and then stalls at floor 0; the rover
-    /// relearns `up` exactly (it now does what `down` did), finds no network
-    /// with the old `down`, relearns every action where it stands, and reaches
-    /// the goal with `down`.
+    /// The lift's `up` and `down` swap after the first tick: the network (up until floor 3) goes
+    /// down. Both changes fit `down`'s rules and contradict `up`'s, so the rules are swapped and
+    /// the network relabelled, with no exploration; the goal is reached.
     #[test]
-    fn an_action_that_changes_mid_run_is_relearned_exactly_and_the_goal_is_reached() {
+    fn an_action_that_changes_mid_run_is_repaired_exactly_and_the_goal_is_reached() {
         let model = check_text("lift.bnet", LIFT, &CheckOptions::default()).model.unwrap();
         let up = model.action_by_name("up").unwrap();
         let down = model.action_by_name("down").unwrap();
@@ -653,7 +987,9 @@ action down {
         plant.misbehave_from = 1;
         let r = run_adaptive(&model, &ran, &mut plant, 20_000, &AdaptOptions::default(), false);
         assert_eq!(r.run.outcome, Outcome::Success, "{:?}", r.adaptations);
-        assert!(!r.adaptations.is_empty());
+        let repair = r.adaptations[0].repair.as_deref().unwrap_or_default();
+        assert!(repair.contains("up runs down's motion"), "{repair}");
+        assert_eq!(r.adaptations[0].exploration_ticks, 0);
         // `up` is learned exactly: in every state it now does what `down` does.
         for s in space.ones() {
             assert_eq!(
@@ -663,6 +999,47 @@ action down {
                 model.state_text(s)
             );
         }
+    }
+
+    /// `up` from floor 0 now skips a floor: a new outcome, which an added rule states (its
+    /// condition the floor it was seen from); the old rules stay, the old network still verifies,
+    /// and nothing is explored.
+    #[test]
+    fn a_new_outcome_is_repaired_by_an_added_rule_without_exploring() {
+        let model = check_text("lift.bnet", LIFT, &CheckOptions::default()).model.unwrap();
+        let up = model.action_by_name("up").unwrap();
+        let ran = compile::compile(&model, &CompileOptions::default())
+            .expect("the lift compiles")
+            .ran;
+        let m = &model;
+        let mut plant = SpecPlant::new(&model, 0, 3, 0);
+        plant.misbehave = vec![(
+            up,
+            Box::new(move |s: u64| {
+                let mut d = Vec::new();
+                m.decode(s, &mut d);
+                if d[0] == 0 {
+                    Some(m.encode(&[2]))
+                } else {
+                    m.action_successors(up, s, |_| true).first().copied()
+                }
+            }),
+        )];
+        let opts = AdaptOptions {
+            alarm_after: 1,
+            ..AdaptOptions::default()
+        };
+        let r = run_adaptive(&model, &ran, &mut plant, 1_000, &opts, false);
+        assert_eq!(r.run.outcome, Outcome::Success, "{:?}", r.adaptations);
+        let [a] = &r.adaptations[..] else {
+            panic!("{:?}", r.adaptations)
+        };
+        let repair = a.repair.as_deref().unwrap_or_default();
+        assert!(repair.contains("when floor = 0 then floor = 2"), "{repair}");
+        assert!(repair.contains("the old network still verifies"), "{repair}");
+        assert_eq!(a.exploration_ticks, 0);
+        // The old rules stay beside the new one.
+        assert_eq!(r.model.action(up).rules.len(), model.action(up).rules.len() + 1);
     }
 
     #[test]

@@ -18,6 +18,11 @@ pub fn shorten(text: &str, max: usize) -> String {
     format!("{head}...{tail}")
 }
 
+/// `n` and the noun in the number it needs: `1 tick`, `2 ticks`.
+pub fn count(n: u64, one: &str, many: &str) -> String {
+    format!("{n} {}", if n == 1 { one } else { many })
+}
+
 /// Rows as left-aligned columns two spaces apart, each line indented by two
 /// spaces, trailing blanks trimmed. Cells are shortened to [`MAX_CELL`];
 /// padding is written out, never passed to `format!` as a width (a width
@@ -58,6 +63,13 @@ pub fn table(rows: &[Vec<String>]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_count_agrees_with_its_noun() {
+        assert_eq!(count(1, "tick", "ticks"), "1 tick");
+        assert_eq!(count(0, "tick", "ticks"), "0 ticks");
+        assert_eq!(count(2, "behaviour", "behaviours"), "2 behaviours");
+    }
 
     #[test]
     fn columns_align_and_long_cells_are_shortened() {

@@ -189,13 +189,14 @@ fn adaptive_run(
     ran: &ranc::ran::Ran,
     world: &World,
     fault: Option<ranc::sim::plant::Fault>,
+    faults: &[ranc::sim::fault::FaultSpec],
     seed: u64,
 ) -> (ranc::sim::SimRun, Vec<ranc::adapt::Adaptation>) {
     let opts = ranc::sim::SimOptions {
         max_ticks: ranc::sim::DEFAULT_MAX_TICKS,
         keep_trace: false,
         fault,
-        faults: Vec::new(),
+        faults: faults.to_vec(),
     };
     let mut adapter = ranc::adapt::Adapter::new(&ranc::adapt::AdaptOptions {
         seed,
@@ -217,7 +218,16 @@ fn adapt_runs(
         .ran;
     (1..=n)
         .into_par_iter()
-        .map(|seed| adaptive_run(&model, &ran, &World::generate(seed, &Default::default()), fault, seed))
+        .map(|seed| {
+            adaptive_run(
+                &model,
+                &ran,
+                &World::generate(seed, &Default::default()),
+                fault,
+                &[],
+                seed,
+            )
+        })
         .collect()
 }
 
@@ -287,7 +297,7 @@ fn reversed_turns_are_repaired_by_a_swap_and_the_mission_completes() {
                 faults: Vec::new(),
             };
             let fixed = ranc::sim::simulate_with(&model, &ran, &world, &opts, None).unwrap();
-            (fixed, adaptive_run(&model, &ran, &world, fault, seed))
+            (fixed, adaptive_run(&model, &ran, &world, fault, &[], seed))
         })
         .collect();
     let ok = |r: &ranc::sim::SimRun| r.summary.outcome == ranc::exec::Outcome::Success;
@@ -320,4 +330,49 @@ fn reversed_turns_are_repaired_by_a_swap_and_the_mission_completes() {
         !adapted[0].0.log.adapted.is_empty(),
         "the picture marks where it adapted"
     );
+}
+
+/// Swapped drive directions, from a fault file: `move_forward` backs up and `move_backward`
+/// drives on. The rover's `move_backward` has rules only at a front contact, so the transitions
+/// alone cannot show that `move_forward` runs its motion; a probe (one run of the candidate where
+/// the alarmed action's rules predict something) confirms the swap before it is made. 100 worlds
+/// (the rates over 500 are in docs/adaptation.md).
+#[test]
+fn swapped_drive_directions_are_repaired_after_a_probe() {
+    use rayon::prelude::*;
+    let model = rover_model();
+    let ran = ranc::compile::compile(&model, &Default::default())
+        .expect("compiles")
+        .ran;
+    let text = "[[fault]]\ntick = 200\naction = \"move_forward\"\nbehaves_as = \"move_backward\"\n\n\
+                [[fault]]\ntick = 200\naction = \"move_backward\"\nbehaves_as = \"move_forward\"\n";
+    let faults = ranc::sim::plant::parse_fault_file("swap.toml", text).expect("a valid fault file");
+    let runs: Vec<_> = (1..=100u64)
+        .into_par_iter()
+        .map(|seed| {
+            adaptive_run(
+                &model,
+                &ran,
+                &World::generate(seed, &Default::default()),
+                None,
+                &faults,
+                seed,
+            )
+        })
+        .collect();
+    let ok: Vec<_> = runs
+        .iter()
+        .filter(|(r, _)| r.summary.outcome == ranc::exec::Outcome::Success)
+        .collect();
+    assert!(ok.len() >= 90, "{} of 100", ok.len());
+    let probed = runs
+        .iter()
+        .flat_map(|(_, a)| a.iter())
+        .filter(|a| {
+            a.repair
+                .as_deref()
+                .is_some_and(|r| r.contains("move_forward runs move_backward's motion") && r.contains("a probe"))
+        })
+        .count();
+    assert!(probed >= 90, "{probed} probed swaps in 100 runs");
 }

@@ -233,19 +233,25 @@ fn print_run(model: &Model, r: &sim::SimRun, adaptations: &[ranc::adapt::Adaptat
             args.alarm_after.max(1),
             a.contradiction
         );
+        let cpu = a
+            .cpu_ms
+            .map(|ms| format!("; {ms:.1} ms CPU in all"))
+            .unwrap_or_default();
         match &a.repair {
             Some(repair) => {
+                let probed = if a.exploration_ticks > 0 {
+                    format!("; {} probing", ranc::text::count(a.exploration_ticks, "tick", "ticks"))
+                } else {
+                    String::new()
+                };
                 println!(
-                    "  repaired, not relearned: {repair}; verified in {:.1} ms; verdict: {}",
+                    "  repaired, not relearned: {repair}; verified in {:.1} ms{probed}{cpu}; verdict: {}",
                     a.compile_ms,
                     a.outcome_text()
                 );
-                for r in &a.ruled_out {
-                    println!("  (not: {r})");
-                }
             }
             None => println!(
-                "  relearned from {} transitions ({} ticks exploring); recompiled in {:.0} ms{}; verdict: {}",
+                "  relearned from {} transitions ({} ticks exploring); recompiled in {:.0} ms{}{cpu}; verdict: {}",
                 a.samples,
                 a.exploration_ticks,
                 a.compile_ms,
@@ -256,6 +262,9 @@ fn print_run(model: &Model, r: &sim::SimRun, adaptations: &[ranc::adapt::Adaptat
                 },
                 a.outcome_text()
             ),
+        }
+        for r in &a.ruled_out {
+            println!("  (not: {r})");
         }
         for r in &a.rules_before {
             println!("  - {r}");
