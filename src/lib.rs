@@ -10,6 +10,7 @@ pub mod bitset;
 pub mod compile;
 pub mod diag;
 pub mod exec;
+pub mod export;
 pub mod gen;
 pub mod learn;
 pub mod model;

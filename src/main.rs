@@ -34,6 +34,9 @@ enum Command {
     /// Learn the rules of every action declared without rules, by exploring
     /// the bundled rover simulator, and write the completed spec.
     Learn(cli::learn::LearnArgs),
+    /// Write a network for other tools: BehaviorTree.CPP v4 XML, Promela for SPIN, Graphviz,
+    /// the RAN file, or the per-state table.
+    Export(cli::export::ExportArgs),
     /// Re-check a certificate written by `ranc verify --certificate`.
     CheckCert(cli::verify::CheckCertArgs),
     /// Write a generated spec (and, for the chain family, its network).
@@ -54,6 +57,7 @@ fn main() -> ExitCode {
         Command::Simulate(args) => cli::simulate::run(&args),
         Command::Compile(args) => cli::compile::run(&args),
         Command::Learn(args) => cli::learn::run(&args),
+        Command::Export(args) => cli::export::run(&args),
     };
     ExitCode::from(code)
 }

@@ -592,3 +592,112 @@ fn a_fault_file_describes_faults_by_what_they_change() {
         "{err}"
     );
 }
+
+/// `ranc export`: every format from one command; the rover's tree and Promela model are the files
+/// in docs/ byte for byte (docs/interop.md shows them; a change to either export shows up here).
+#[test]
+fn export_writes_each_format_and_the_rover_files_in_docs() {
+    let (code, xml, err) = ranc(&[
+        "export",
+        "specs/rover.bnet",
+        "specs/rover.ran.json",
+        "--format",
+        "btcpp",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(xml, std::fs::read_to_string("docs/rover.btcpp.xml").unwrap());
+    let (code, pml, _) = ranc(&[
+        "export",
+        "specs/rover.bnet",
+        "specs/rover.ran.json",
+        "--format",
+        "promela",
+    ]);
+    assert_eq!(code, 0);
+    assert_eq!(pml, std::fs::read_to_string("docs/rover.pml").unwrap());
+    let (code, json, _) = ranc(&["export", "specs/rover.bnet", "specs/rover.ran.json", "--format", "json"]);
+    assert_eq!(code, 0);
+    let file: ranc::ran::RanFile = serde_json::from_str(&json).unwrap();
+    assert_eq!(file.behaviours.len(), 11);
+    let (code, dot, _) = ranc(&["export", "specs/rover.bnet", "specs/rover.ran.json", "--format", "dot"]);
+    assert_eq!(code, 0);
+    assert!(dot.starts_with("digraph \"rover\""), "{dot}");
+    let (code, states, _) = ranc(&[
+        "export",
+        "specs/rover.bnet",
+        "specs/rover.ran.json",
+        "--format",
+        "states",
+    ]);
+    assert_eq!(code, 0);
+    let rows: Vec<serde_json::Value> = states.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(rows.len(), 1512, "one row per state of the space");
+    let fired = rows.iter().find(|r| !r["fires"].is_null()).unwrap();
+    assert!(fired["fires"]["behaviour"].as_u64().unwrap() >= 1, "1-based: {fired}");
+    assert!(fired["blackboard"]["goal_heading"].is_i64());
+    // -o writes, says so, and does not overwrite without --force; never an input.
+    let out = tmp("tree.xml");
+    let out_s = out.to_str().unwrap();
+    let _ = std::fs::remove_file(&out);
+    let args = [
+        "export",
+        "specs/rover.bnet",
+        "specs/rover.ran.json",
+        "--format",
+        "btcpp",
+        "-o",
+        out_s,
+    ];
+    let (code, _, err) = ranc(&args);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("verifies as `terminating`"), "{err}");
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), xml);
+    let (code, _, err) = ranc(&args);
+    assert_eq!(code, 2);
+    assert!(err.contains("exists") && err.contains("--force"), "{err}");
+    let mut forced = args.to_vec();
+    forced.push("--force");
+    assert_eq!(ranc(&forced).0, 0);
+    let (code, _, err) = ranc(&[
+        "export",
+        "specs/rover.bnet",
+        "specs/rover.ran.json",
+        "--format",
+        "dot",
+        "-o",
+        "specs/rover.ran.json",
+        "--force",
+    ]);
+    assert_eq!(code, 2);
+    assert!(err.contains("would be overwritten"), "{err}");
+    // A failing network is exported with a warning: the export says what it does, not that it works.
+    let mut file: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string("specs/rover.ran.json").unwrap()).unwrap();
+    file["behaviours"].as_array_mut().unwrap().remove(0);
+    let broken = tmp("no-recovery.ran.json");
+    std::fs::write(&broken, file.to_string()).unwrap();
+    let (code, _, err) = ranc(&[
+        "export",
+        "specs/rover.bnet",
+        broken.to_str().unwrap(),
+        "--format",
+        "promela",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("fails verification"), "{err}");
+}
+
+/// `ranc gen random SEED --ran FILE` also writes a random network (of any verdict) for the spec.
+#[test]
+fn gen_random_writes_a_network_on_request() {
+    let ran = tmp("random1.ran.json");
+    let _ = std::fs::remove_file(&ran);
+    let (code, spec, err) = ranc(&["gen", "random", "1", "--ran", ran.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    assert!(spec.starts_with("spec "), "{spec}");
+    let file: ranc::ran::RanFile = serde_json::from_str(&std::fs::read_to_string(&ran).unwrap()).unwrap();
+    assert!(!file.behaviours.is_empty());
+    let (code, _, err) = ranc(&["gen", "random", "1", "--ran", ran.to_str().unwrap()]);
+    assert_eq!(code, 2, "an existing file is not overwritten");
+    assert!(err.contains("exists"), "{err}");
+}

@@ -22,7 +22,12 @@ pub enum GenFamily {
         out_dir: String,
     },
     /// A random small spec from a seed, printed to standard output.
-    Random { seed: u64 },
+    Random {
+        seed: u64,
+        /// Also write a random network for the spec (not compiled, so of any verdict) to this file.
+        #[arg(long, value_name = "FILE")]
+        ran: Option<String>,
+    },
     /// A generated rover world (TOML), printed to standard output.
     World { seed: u64 },
 }
@@ -74,8 +79,26 @@ pub fn run(family: GenFamily) -> u8 {
             );
             0
         }
-        GenFamily::Random { seed } => {
-            print!("{}", ranc::gen::random_spec(seed, ranc::gen::RandomSize::default()));
+        GenFamily::Random { seed, ran } => {
+            let spec = ranc::gen::random_spec(seed, ranc::gen::RandomSize::default());
+            if let Some(path) = ran {
+                if std::path::Path::new(&path).exists() {
+                    eprintln!("error: `{path}` exists; not overwriting it (nothing was written)");
+                    return EXIT_INPUT;
+                }
+                let checked = ranc::spec::check_text(&format!("random-{seed}.bnet"), &spec, &Default::default());
+                let Some(model) = checked.model else {
+                    eprintln!("error: the random spec of seed {seed} does not check (its invariant or goal leaves no state); try another seed");
+                    return EXIT_INPUT;
+                };
+                let file = ranc::gen::random_ran(&model, seed, 4);
+                let text = serde_json::to_string_pretty(&file).expect("a RAN file serializes") + "\n";
+                if let Err(e) = std::fs::write(&path, text) {
+                    eprintln!("error: cannot write `{path}`: {e}");
+                    return EXIT_INPUT;
+                }
+            }
+            print!("{spec}");
             0
         }
     }

@@ -4,6 +4,7 @@
 pub mod check;
 pub mod common;
 pub mod compile;
+pub mod export;
 pub mod fmt;
 pub mod gen;
 pub mod learn;
