@@ -1,7 +1,7 @@
 //! The dependency rule of docs/architecture.md, checked on the source:
 //! which top-level module of the library may use which. The layers, bottom
 //! up: the front end (bitset, diag, rng, svg, text, model, spec, ran, gen), then
-//! verify, compile, exec, then sim and learn (side by side), then adapt, then
+//! verify, compile, exec and export (side by side), then sim and learn (side by side), then adapt, then
 //! the CLI. No module uses one above it; verify never uses compile; nothing
 //! below `sim` names a rover sensor or action; sim and learn do not use each other. The module graph has no
 //! cycle.
@@ -14,7 +14,7 @@ use std::path::Path;
 /// Each module's layer; a module may use modules of lower layers and of its
 /// own layer (for the front end, whose modules use one another freely
 /// without cycles).
-const LAYERS: [(&str, u32); 16] = [
+const LAYERS: [(&str, u32); 17] = [
     ("bitset", 0),
     ("diag", 0),
     ("rng", 0),
@@ -27,6 +27,7 @@ const LAYERS: [(&str, u32); 16] = [
     ("verify", 1),
     ("compile", 2),
     ("exec", 3),
+    ("export", 3),
     ("sim", 4),
     ("learn", 4),
     ("adapt", 5),
