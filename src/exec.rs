@@ -243,6 +243,19 @@ pub enum Outcome {
     Livelock,
 }
 
+impl Outcome {
+    /// The outcome in words, as the reports print it.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Outcome::Success => "success",
+            Outcome::Timeout => "timeout",
+            Outcome::Stuck => "stuck",
+            Outcome::GaveUp => "gave up",
+            Outcome::Livelock => "livelock",
+        }
+    }
+}
+
 /// One tick of a run, for traces.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize)]
 pub struct Tick {

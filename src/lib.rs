@@ -18,6 +18,7 @@ pub mod ran;
 pub mod rng;
 pub mod sim;
 pub mod spec;
+pub mod spec_plant;
 pub mod svg;
 pub mod text;
 pub mod verify;

@@ -701,3 +701,104 @@ fn gen_random_writes_a_network_on_request() {
     assert_eq!(code, 2, "an existing file is not overwritten");
     assert!(err.contains("exists"), "{err}");
 }
+
+/// A robot that is not the rover, through every command: the warehouse picker of
+/// specs/warehouse.bnet is checked, compiled, run 1000 times against a plant that follows its spec,
+/// learned (its motions) from that plant, and exported.
+#[test]
+fn a_non_rover_spec_runs_through_every_command() {
+    assert_eq!(ranc(&["check", "specs/warehouse.bnet"]).0, 0);
+    let ran = tmp("warehouse.ran.json");
+    let ran_s = ran.to_str().unwrap();
+    let (code, out, err) = ranc(&["compile", "specs/warehouse.bnet", "-o", ran_s]);
+    assert_eq!(code, 0, "{out}{err}");
+    assert!(out.contains("verdict: fair"), "{out}");
+    let (code, out, err) = ranc(&[
+        "simulate",
+        "specs/warehouse.bnet",
+        "--ran",
+        ran_s,
+        "--plant",
+        "spec",
+        "--runs",
+        "1000",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.starts_with("runs: 1000; successes: 1000 (100.0%)"), "{out}");
+    assert!(!out.contains("collisions"), "no rover statistics: {out}");
+    // One run, with its trace: states as objects of sensor values, behaviours by name and 1-based index.
+    let trace = tmp("warehouse.trace");
+    let (code, out, _) = ranc(&[
+        "simulate",
+        "specs/warehouse.bnet",
+        "--plant",
+        "spec",
+        "--seed",
+        "4",
+        "--trace",
+        trace.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0);
+    assert!(out.contains("outcome: success;"), "{out}");
+    let first: serde_json::Value =
+        serde_json::from_str(std::fs::read_to_string(&trace).unwrap().lines().next().unwrap()).unwrap();
+    assert!(first["state"]["target_bearing"].is_string(), "{first}");
+    // The rover simulator refuses it, and says what to do instead.
+    let (code, _, err) = ranc(&["simulate", "specs/warehouse.bnet"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("--plant spec"), "{err}");
+    // Learning the motions from a plant that follows the full spec.
+    let learned = tmp("warehouse.learned.bnet");
+    let _ = std::fs::remove_file(&learned);
+    let (code, out, err) = ranc(&[
+        "learn",
+        "specs/learn/warehouse.bnet",
+        "--plant",
+        "spec",
+        "--plant-spec",
+        "specs/warehouse.bnet",
+        "--samples",
+        "5000",
+        "--rounds",
+        "1",
+        "-o",
+        learned.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{out}{err}");
+    let text = std::fs::read_to_string(&learned).unwrap();
+    assert!(text.contains("Validation gate passed: 200 of 200"), "{text}");
+    assert!(text.contains("action drive {"), "{text}");
+    // Without the truth to follow, learning says what is missing.
+    let (code, _, err) = ranc(&["learn", "specs/learn/warehouse.bnet", "--plant", "spec"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("--plant-spec"), "{err}");
+    // And the export for BehaviorTree.CPP.
+    let (code, xml, _) = ranc(&["export", "specs/warehouse.bnet", ran_s, "--format", "btcpp"]);
+    assert_eq!(code, 0);
+    assert!(xml.contains("<grip name=\"grip\"/>"), "{xml}");
+}
+
+/// Faults from a file apply to the spec plant too: `turn_left` runs `turn_right`'s rules.
+#[test]
+fn a_fault_file_applies_to_the_spec_plant() {
+    let faults = tmp("warehouse-faults.toml");
+    std::fs::write(
+        &faults,
+        "[[fault]]\ntick = 0\naction = \"turn_left\"\nbehaves_as = \"turn_right\"\n",
+    )
+    .unwrap();
+    let (code, out, err) = ranc(&[
+        "simulate",
+        "specs/warehouse.bnet",
+        "--plant",
+        "spec",
+        "--runs",
+        "200",
+        "--fault-file",
+        faults.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    // Turning left now turns right: the network still gets there (the bearing sweeps round), but the
+    // monitor sees transitions the spec does not predict.
+    assert!(out.contains("unpredicted by action: turn_left"), "{out}");
+}

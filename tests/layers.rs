@@ -14,7 +14,7 @@ use std::path::Path;
 /// Each module's layer; a module may use modules of lower layers and of its
 /// own layer (for the front end, whose modules use one another freely
 /// without cycles).
-const LAYERS: [(&str, u32); 17] = [
+const LAYERS: [(&str, u32); 18] = [
     ("bitset", 0),
     ("diag", 0),
     ("rng", 0),
@@ -30,6 +30,7 @@ const LAYERS: [(&str, u32); 17] = [
     ("export", 3),
     ("sim", 4),
     ("learn", 4),
+    ("spec_plant", 4),
     ("adapt", 5),
     ("cli", 6),
 ];

@@ -11,7 +11,15 @@ use ranc::spec;
 
 #[derive(clap::Args)]
 pub struct LearnArgs {
+    /// The spec whose actions declared without rules are learned.
     spec: String,
+    /// What to explore: the rover simulator, or a plant that follows a spec (--plant-spec).
+    #[arg(long, value_enum, default_value = "rover")]
+    plant: super::simulate::PlantKind,
+    /// With --plant spec: the spec the plant follows, the truth to learn (same sensors, in the same
+    /// order, and every action with rules).
+    #[arg(long, value_name = "FILE")]
+    plant_spec: Option<String>,
     /// Transitions to record in exploration, over all actions.
     /// 1 to 10 000 000.
     #[arg(long, default_value_t = ranc::learn::explore::DEFAULT_SAMPLES, value_parser = clap::value_parser!(u64).range(1..=10_000_000))]
@@ -86,14 +94,46 @@ pub fn run(args: &LearnArgs) -> u8 {
         Ok(t) => t,
         Err(c) => return c,
     };
-    let rover = match RoverExplorer::new(&model) {
-        Ok(r) => r,
-        Err(e) => {
-            eprintln!("error: `{}`: {e}", args.spec);
-            eprintln!(
-                "hint: `ranc learn` explores the bundled rover simulator; the spec must use its sensor and action names"
-            );
-            return EXIT_INPUT;
+    let truth_owned;
+    let spec_episodes;
+    let rover;
+    let plant: &dyn ranc::exec::Explorable = match args.plant {
+        super::simulate::PlantKind::Rover => {
+            if args.plant_spec.is_some() {
+                eprintln!("error: --plant-spec is for --plant spec");
+                return EXIT_INPUT;
+            }
+            rover = match RoverExplorer::new(&model) {
+                Ok(r) => r,
+                Err(e) => {
+                    eprintln!("error: `{}`: {e}", args.spec);
+                    eprintln!(
+                        "hint: `ranc learn` explores the bundled rover simulator by default; to learn any spec, explore a plant that follows a spec with the true rules: `--plant spec --plant-spec FILE`"
+                    );
+                    return EXIT_INPUT;
+                }
+            };
+            &rover
+        }
+        super::simulate::PlantKind::Spec => {
+            let Some(p) = &args.plant_spec else {
+                eprintln!("error: --plant spec needs --plant-spec FILE: the spec with the true rules the plant follows (SPEC's own actions to learn have none)");
+                return EXIT_INPUT;
+            };
+            truth_owned = match load_model(p, spec::DEFAULT_MAX_STATES) {
+                Ok(m) => m,
+                Err(c) => return c,
+            };
+            match ranc::spec_plant::Binding::new(&model, &truth_owned, &[]) {
+                Ok(b) => {
+                    spec_episodes = ranc::spec_plant::SpecEpisodes::new(b);
+                    &spec_episodes
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return EXIT_INPUT;
+                }
+            }
         }
     };
     let inputs: Vec<&str> = [Some(args.spec.as_str()), args.compare.as_deref()]
@@ -115,12 +155,21 @@ pub fn run(args: &LearnArgs) -> u8 {
     let opts = LearnOptions {
         samples: args.samples,
         seed: args.seed,
-        command: format!(
-            "ranc learn {} --samples {} --seed {}",
-            args.spec, args.samples, args.seed
-        ),
+        command: match (&args.plant, &args.plant_spec) {
+            (super::simulate::PlantKind::Spec, Some(p)) => format!(
+                "ranc learn {} --plant spec --plant-spec {p} --samples {} --seed {}",
+                args.spec, args.samples, args.seed
+            ),
+            _ => format!(
+                "ranc learn {} --samples {} --seed {}",
+                args.spec, args.samples, args.seed
+            ),
+        },
         file_name: args.output.clone().unwrap_or("learned.bnet".into()),
-        plant_name: "rover simulator".into(),
+        plant_name: match &args.plant_spec {
+            Some(p) if args.plant == super::simulate::PlantKind::Spec => format!("plant that follows {p}"),
+            _ => "rover simulator".into(),
+        },
         invariants: (args.invariants || !args.no_invariants).then(Default::default),
         rounds: args.rounds,
         tuning: ranc::learn::Tuning {
@@ -139,7 +188,7 @@ pub fn run(args: &LearnArgs) -> u8 {
         }),
         ..Default::default()
     };
-    let s = match session::learn_spec(&model, &text, &rover, &opts, &progress("exploring", args.samples)) {
+    let s = match session::learn_spec(&model, &text, plant, &opts, &progress("exploring", args.samples)) {
         Ok(s) => s,
         Err(LearnError::LearnedSpecInvalid { text, errors }) => {
             let src = diag::Source::new(&opts.file_name, text);
@@ -238,7 +287,7 @@ pub fn run(args: &LearnArgs) -> u8 {
         }
     }
     if args.eval {
-        if let Err(c) = evaluate(&model, &rover, &opts, &s, args, &mut lines, &mut report) {
+        if let Err(c) = evaluate(&model, plant, &opts, &s, args, &mut lines, &mut report) {
             return c;
         }
     }
@@ -268,7 +317,7 @@ pub fn run(args: &LearnArgs) -> u8 {
 /// `--eval`, `--compare`, `--curve`: held-out scores and the learning curve.
 fn evaluate(
     model: &Model,
-    rover: &RoverExplorer<'_>,
+    plant: &dyn ranc::exec::Explorable,
     opts: &LearnOptions,
     s: &Session,
     args: &LearnArgs,
@@ -276,7 +325,7 @@ fn evaluate(
     report: &mut serde_json::Value,
 ) -> Result<(), u8> {
     let held_n = (args.samples / 4).max(1);
-    let (held, held_seed) = session::held_out(model, rover, opts, &progress("held-out", held_n)).map_err(|e| {
+    let (held, held_seed) = session::held_out(model, plant, opts, &progress("held-out", held_n)).map_err(|e| {
         eprintln!("error: {e}");
         EXIT_INPUT
     })?;

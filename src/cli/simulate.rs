@@ -9,9 +9,27 @@ use ranc::ran::Ran;
 use ranc::sim::{self, world::GenParams, world::World, Batch, SimOptions};
 use ranc::spec;
 
+/// What the network runs against.
+#[derive(Clone, Copy, clap::ValueEnum, PartialEq, Eq, Debug)]
+pub enum PlantKind {
+    /// The bundled rover simulator (the spec must use the rover's sensors and actions).
+    Rover,
+    /// A plant that follows a spec itself (SPEC, or --plant-spec FILE): each tick the running
+    /// action moves to one of the successors its rules predict, drawn at random (seeded, uniform).
+    Spec,
+}
+
 #[derive(clap::Args)]
 pub struct SimArgs {
+    /// The spec (a .bnet file).
     spec: String,
+    /// What to run against: the rover simulator, or a plant that follows the spec.
+    #[arg(long, value_enum, default_value = "rover")]
+    plant: PlantKind,
+    /// With --plant spec: the spec the plant follows (same sensors, in the same order, and every
+    /// action of SPEC with rules); default SPEC itself.
+    #[arg(long, value_name = "FILE", requires = "plant")]
+    plant_spec: Option<String>,
     /// The network to run (default: compile the spec).
     #[arg(long, value_name = "RAN")]
     ran: Option<String>,
@@ -108,8 +126,18 @@ pub fn run(args: &SimArgs) -> u8 {
         Ok(m) => m,
         Err(c) => return c,
     };
+    if args.plant == PlantKind::Spec {
+        return simulate_spec_plant(&model, args);
+    }
+    if args.plant_spec.is_some() {
+        eprintln!("error: --plant-spec is for --plant spec");
+        return EXIT_INPUT;
+    }
     if let Err(e) = sim::plant::bind(&model) {
         eprintln!("error: {e}");
+        eprintln!(
+            "hint: the rover simulator runs only specs with the rover's sensors and actions; run any spec against a plant that follows it with `--plant spec`"
+        );
         return EXIT_INPUT;
     }
     let mut ran = match &args.ran {
@@ -211,8 +239,8 @@ fn print_run(model: &Model, r: &sim::SimRun, adaptations: &[ranc::adapt::Adaptat
         return;
     }
     println!(
-        "outcome: {:?}; ticks: {}; distance: {:.1} m; collisions: {}; re-plans: {}; behaviour switches: {}; unpredicted transitions: {}",
-        s.outcome, s.ticks, s.distance, s.collisions, s.replans, s.switches, s.unpredicted
+        "outcome: {}; ticks: {}; distance: {:.1} m; collisions: {}; re-plans: {}; behaviour switches: {}; unpredicted transitions: {}",
+        s.outcome.as_str(), s.ticks, s.distance, s.collisions, s.replans, s.switches, s.unpredicted
     );
     print_magnitudes(s.magnitude_checked, s.magnitude_contradictions, &s.magnitude_per_rule);
     for u in r.run.monitor.unpredicted.iter().take(5) {
@@ -224,6 +252,15 @@ fn print_run(model: &Model, r: &sim::SimRun, adaptations: &[ranc::adapt::Adaptat
             model.state_text(u.to)
         );
     }
+    print_adaptations(adaptations, args);
+    if let Some(why) = &r.run.stopped {
+        println!("stopped: {why}");
+    }
+}
+
+/// Each adaptation of a run: the alarm, the repair or relearning, the candidates ruled out, the
+/// rules before and after.
+fn print_adaptations(adaptations: &[ranc::adapt::Adaptation], args: &SimArgs) {
     for (k, a) in adaptations.iter().enumerate() {
         println!(
             "adaptation {} at tick {}: `{}` contradicted its rules {} times; last: {}",
@@ -273,9 +310,6 @@ fn print_run(model: &Model, r: &sim::SimRun, adaptations: &[ranc::adapt::Adaptat
             println!("  + {r}");
         }
     }
-    if let Some(why) = &r.run.stopped {
-        println!("stopped: {why}");
-    }
 }
 
 /// The run tick by tick as JSON lines.
@@ -294,6 +328,177 @@ fn trace_text(model: &Model, ran: &Ran, world: &World, r: &sim::SimRun) -> Strin
         text.push('\n');
     }
     text
+}
+
+/// The network: the one given, or the spec compiled.
+fn network(model: &Model, args: &SimArgs) -> Result<Ran, u8> {
+    match &args.ran {
+        Some(p) => load_ran(model, p),
+        None => ranc::compile::compile(model, &Default::default())
+            .map(|c| c.ran)
+            .map_err(|_| {
+                eprintln!(
+                    "error: the spec does not compile; run `ranc compile {}` for the reason",
+                    args.spec
+                );
+                EXIT_FAIL
+            }),
+    }
+}
+
+/// `--plant spec`: runs on a plant that follows SPEC (or `--plant-spec`), one run or a batch.
+fn simulate_spec_plant(model: &Model, args: &SimArgs) -> u8 {
+    if args.world.is_some() || args.svg.is_some() || args.baseline || args.fault.is_some() {
+        eprintln!("error: --world, --svg, --baseline and --fault are the rover simulator's; with --plant spec give faults in a --fault-file");
+        return EXIT_INPUT;
+    }
+    let truth_owned;
+    let truth = match &args.plant_spec {
+        None => model,
+        Some(p) => {
+            truth_owned = match load_model(p, spec::DEFAULT_MAX_STATES) {
+                Ok(m) => m,
+                Err(c) => return c,
+            };
+            &truth_owned
+        }
+    };
+    let faults = match &args.fault_file {
+        None => Vec::new(),
+        Some(p) => {
+            let text = match read_file(p) {
+                Ok(t) => t,
+                Err(c) => return c,
+            };
+            let sensors: Vec<&str> = truth.sensors.iter().map(|s| s.name.as_str()).collect();
+            let actions: Vec<&str> = truth.actions.iter().map(|a| a.name.as_str()).collect();
+            match sim::fault::parse(p, &text, &sensors, &actions) {
+                Ok(f) => f,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return EXIT_INPUT;
+                }
+            }
+        }
+    };
+    let binding = match ranc::spec_plant::Binding::new(model, truth, &faults) {
+        Ok(b) => b,
+        Err(e) => {
+            eprintln!("error: {e}");
+            if args.plant_spec.is_none() {
+                eprintln!("hint: give the spec the plant should follow with --plant-spec FILE");
+            }
+            return EXIT_INPUT;
+        }
+    };
+    let ran = match network(model, args) {
+        Ok(r) => r,
+        Err(c) => return c,
+    };
+    let starts = ranc::spec_plant::start_states(model, &ran);
+    if starts.is_empty() {
+        eprintln!("error: every state of the spec is a goal state: there is nothing to run");
+        return EXIT_INPUT;
+    }
+    let seed = args.seed.unwrap_or(1);
+    let runs = ranc::spec_plant::SpecRuns {
+        model,
+        ran: &ran,
+        binding: &binding,
+        starts: &starts,
+        max_ticks: args.max_ticks,
+    };
+    let adapt = |run_seed: u64| {
+        args.adapt.then(|| {
+            Adapter::new(&AdaptOptions {
+                alarm_after: args.alarm_after.max(1),
+                seed: run_seed,
+                ..Default::default()
+            })
+        })
+    };
+    let n = args.runs.unwrap_or(1);
+    if args.runs.is_some() {
+        if args.trace.is_some() {
+            eprintln!("error: --runs writes no trace");
+            return EXIT_INPUT;
+        }
+        use rayon::prelude::*;
+        let bar = progress("runs", n);
+        let done = std::sync::atomic::AtomicU64::new(0);
+        let results: Vec<sim::Summary> = (0..n)
+            .into_par_iter()
+            .map(|i| {
+                let mut adapter = adapt(seed + i);
+                let sup = adapter.as_mut().map(|a| a as &mut dyn Supervisor);
+                let run = runs.run(seed + i, false, sup);
+                bar(done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1);
+                ranc::spec_plant::summary(model, &run)
+            })
+            .collect();
+        return print_batch(&Batch::of(&results), args, false);
+    }
+    let mut adapter = adapt(seed);
+    let sup = adapter.as_mut().map(|a| a as &mut dyn Supervisor);
+    let run = runs.run(seed, true, sup);
+    let adaptations = adapter.map(|a| a.log).unwrap_or_default();
+    let first = run.trace.first().map(|t| model.state_text(t.state)).unwrap_or_default();
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&serde_json::json!({
+                "summary": ranc::spec_plant::summary(model, &run), "start": first,
+                "monitor": run.monitor, "adaptations": adaptations, "gave_up": run.stopped,
+            }))
+            .expect("serializes")
+        );
+    } else {
+        println!("plant: follows `{}` (seed {seed}); start: {first}", truth.name);
+        println!(
+            "outcome: {}; ticks: {}; behaviour switches: {}; unpredicted transitions: {}",
+            run.outcome.as_str(),
+            run.ticks,
+            run.switches,
+            run.monitor.unpredicted.len()
+        );
+        for u in run.monitor.unpredicted.iter().take(5) {
+            println!(
+                "  unpredicted at tick {}: {} from {} to {}",
+                u.tick,
+                u.action,
+                model.state_text(u.from),
+                model.state_text(u.to)
+            );
+        }
+        print_adaptations(&adaptations, args);
+        if let Some(why) = &run.stopped {
+            println!("stopped: {why}");
+        }
+    }
+    if let Some(p) = &args.trace {
+        let mut text = String::new();
+        for t in &run.trace {
+            let mut digits = Vec::new();
+            model.decode(t.state, &mut digits);
+            let values: serde_json::Map<String, serde_json::Value> = model
+                .sensors
+                .iter()
+                .zip(&digits)
+                .map(|(x, &v)| (x.name.clone(), serde_json::Value::String(x.domain.label(v))))
+                .collect();
+            let line = serde_json::json!({
+                "tick": t.tick,
+                "state": values,
+                "behaviour": t.behaviour.map(|b| serde_json::json!({"index": b + 1, "name": ran.behaviours[b].name})),
+            });
+            text.push_str(&line.to_string());
+            text.push('\n');
+        }
+        if let Err(c) = write_file(p, &text) {
+            return c;
+        }
+    }
+    u8::from(run.outcome != Outcome::Success)
 }
 
 fn simulate_many(model: &Model, ran: &Ran, seed: u64, n: u64, args: &SimArgs, faults: &[sim::fault::FaultSpec]) -> u8 {
@@ -316,14 +521,23 @@ fn simulate_many(model: &Model, ran: &Ran, seed: u64, n: u64, args: &SimArgs, fa
             return EXIT_INPUT;
         }
     };
-    let b = Batch::of(&results);
+    print_batch(&Batch::of(&results), args, true)
+}
+
+/// A batch's statistics; `rover` adds the rover's collisions. Exit 1 when no run reached the goal.
+fn print_batch(b: &Batch, args: &SimArgs, rover: bool) -> u8 {
     if args.json {
-        println!("{}", serde_json::to_value(&b).expect("serializes"));
+        println!("{}", serde_json::to_value(b).expect("serializes"));
         return u8::from(b.successes == 0);
     }
+    let collisions = if rover {
+        format!("; collisions per run: {:.2}", b.collisions_per_run)
+    } else {
+        String::new()
+    };
     println!(
-        "runs: {}; successes: {} ({:.1}%); timeouts: {}; stuck: {}; livelocks: {}; ticks (successful runs): mean {:.0}, median {}; collisions per run: {:.2}; unpredicted transitions: {}",
-        b.runs, b.successes, b.success_rate * 100.0, b.timeouts, b.stuck, b.livelocks, b.mean_ticks, b.median_ticks, b.collisions_per_run, b.unpredicted
+        "runs: {}; successes: {} ({:.1}%); timeouts: {}; stuck: {}; livelocks: {}; ticks (successful runs): mean {:.0}, median {}{collisions}; unpredicted transitions: {}",
+        b.runs, b.successes, b.success_rate * 100.0, b.timeouts, b.stuck, b.livelocks, b.mean_ticks, b.median_ticks, b.unpredicted
     );
     print_magnitudes(b.magnitude_checked, b.magnitude_contradictions, &b.magnitude_per_rule);
     if args.adapt || b.gave_up > 0 {

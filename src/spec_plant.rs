@@ -1,0 +1,443 @@
+//! Any spec in closed loop, without a simulator: a plant that follows a spec itself
+//! (`ranc simulate SPEC --plant spec`, `ranc learn SPEC --plant spec`). Each tick the running
+//! action moves the state to one of the successors its rules predict, drawn uniformly with a seeded
+//! generator; the faults of a fault file change that (an action running another's rules, failing,
+//! slowed down, a sensor misread). The plant may follow another spec than the network's, with the
+//! same sensors (`--plant-spec FILE`): the truth a learner explores, or a model the network was not
+//! compiled for.
+
+use crate::bitset::Bitset;
+use crate::exec::{self, Explorable, Plant, Supervisor};
+use crate::model::{ActionId, Domain, Model};
+use crate::ran::Ran;
+use crate::rng::Rng;
+use crate::sim::fault::{Effect, FaultSpec, Reading};
+use crate::sim::Summary;
+
+/// Why a plant cannot follow a spec for a network's model.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Mismatch(pub String);
+
+impl std::fmt::Display for Mismatch {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+/// A fault with its names resolved against the followed spec.
+#[derive(Clone, Debug)]
+enum Active {
+    BehavesAs(ActionId, ActionId),
+    Reads(usize, Reading),
+    FailsWith(ActionId, f64),
+    Speed(ActionId, f64),
+}
+
+/// How the plant follows `truth` for a network over `model`: the action of `model` each of
+/// `truth`'s actions is, by name.
+#[derive(Clone, Debug)]
+pub struct Binding<'a> {
+    pub truth: &'a Model,
+    /// `model`'s action `i` is `truth`'s action `actions[i]`.
+    actions: Vec<ActionId>,
+    faults: Vec<(u64, Active)>,
+}
+
+impl<'a> Binding<'a> {
+    /// Checks that `truth` has `model`'s sensors (same names and domains, in the same order) and
+    /// every one of its actions, and that each of `model`'s actions has rules in `truth` (a plant
+    /// cannot follow an action the spec says nothing about).
+    pub fn new(model: &Model, truth: &'a Model, faults: &[FaultSpec]) -> Result<Binding<'a>, Mismatch> {
+        if model.sensors.len() != truth.sensors.len()
+            || model
+                .sensors
+                .iter()
+                .zip(&truth.sensors)
+                .any(|(a, b)| a.name != b.name || a.domain != b.domain)
+        {
+            let names = |m: &Model| m.sensors.iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(", ");
+            return Err(Mismatch(format!(
+                "the plant's spec `{}` must declare the same sensors, with the same types, in the same order, as `{}` (it has: {}; the network's spec has: {})",
+                truth.name,
+                model.name,
+                names(truth),
+                names(model)
+            )));
+        }
+        let mut actions = Vec::new();
+        for a in &model.actions {
+            let Some(t) = truth.action_by_name(&a.name) else {
+                return Err(Mismatch(format!(
+                    "the plant's spec `{}` has no action `{}`",
+                    truth.name, a.name
+                )));
+            };
+            if truth.action(t).to_learn || truth.action(t).rules.is_empty() {
+                return Err(Mismatch(format!(
+                    "the action `{}` has no rules in `{}`, so a plant that follows that spec cannot run it",
+                    a.name, truth.name
+                )));
+            }
+            actions.push(t);
+        }
+        let action = |name: &str| {
+            truth
+                .action_by_name(name)
+                .ok_or_else(|| Mismatch(format!("no action `{name}`")))
+        };
+        let sensor = |name: &str| {
+            truth
+                .sensors
+                .iter()
+                .position(|s| s.name == name)
+                .ok_or_else(|| Mismatch(format!("no sensor `{name}`")))
+        };
+        let mut resolved = Vec::new();
+        for f in faults {
+            let a = match &f.effect {
+                Effect::BehavesAs { action: a, other } => Active::BehavesAs(action(a)?, action(other)?),
+                Effect::Reads { sensor: s, reading } => Active::Reads(sensor(s)?, reading.clone()),
+                Effect::FailsWith { action: a, probability } => Active::FailsWith(action(a)?, *probability),
+                Effect::Speed { action: a, fraction } => Active::Speed(action(a)?, *fraction),
+            };
+            resolved.push((f.tick, a));
+        }
+        Ok(Binding {
+            truth,
+            actions,
+            faults: resolved,
+        })
+    }
+
+    /// The plant, in `start` (a state of `truth`), drawing outcomes from `seed`.
+    pub fn plant(&self, start: u64, seed: u64) -> SpecFollower<'a> {
+        SpecFollower {
+            binding: self.clone(),
+            space: self.truth.space_set(),
+            state: start,
+            rng: Rng::new(seed),
+            ticks: 0,
+            progress: 0,
+            history: Vec::new(),
+        }
+    }
+}
+
+/// The plant that follows a spec (see the module's documentation).
+pub struct SpecFollower<'a> {
+    binding: Binding<'a>,
+    space: Bitset,
+    state: u64,
+    rng: Rng,
+    ticks: u64,
+    /// Ticks the running action has spent toward its next transition (a slowed action needs more).
+    progress: u32,
+    /// The true sensor values of the last ticks, for delayed readings.
+    history: Vec<Vec<u32>>,
+}
+
+/// Longest delay a delayed reading can look back, in ticks.
+const MAX_DELAY: usize = 10_000;
+
+impl SpecFollower<'_> {
+    fn active(&self) -> impl Iterator<Item = &Active> {
+        let ticks = self.ticks;
+        self.binding
+            .faults
+            .iter()
+            .filter(move |(t, _)| ticks >= *t)
+            .map(|(_, a)| a)
+    }
+
+    /// A sensor's value (a digit of its domain) as a reading of `x` gives it.
+    fn digit_of(domain: &Domain, x: f64) -> u32 {
+        match domain {
+            Domain::Bool => u32::from(x != 0.0),
+            Domain::Real => {
+                if x < 0.0 {
+                    0
+                } else if x > 0.0 {
+                    2
+                } else {
+                    1
+                }
+            }
+            Domain::RealNonNeg => u32::from(x > 0.0),
+            Domain::Int { lo, hi } => ((x.round() as i64).clamp(*lo, *hi) - lo) as u32,
+        }
+    }
+
+    /// The digit of the value 0 (false for a bool; the lowest value where 0 is out of range).
+    fn zero(domain: &Domain) -> u32 {
+        Self::digit_of(domain, 0.0)
+    }
+}
+
+impl Plant for SpecFollower<'_> {
+    fn observe(&mut self) -> Vec<u32> {
+        let truth = self.binding.truth;
+        let mut d = Vec::new();
+        truth.decode(self.state, &mut d);
+        let real = d.clone();
+        for a in self.active() {
+            let Active::Reads(s, reading) = a else { continue };
+            let domain = &truth.sensors[*s].domain;
+            let size = domain.size() as u32;
+            d[*s] = match reading {
+                // The sign flipped, a bool negated, an integer mirrored in its range (a `real >= 0`
+                // reads 0 and + swapped).
+                Reading::Inverted => size - 1 - real[*s],
+                Reading::Stuck(x) => Self::digit_of(domain, *x),
+                Reading::Delayed(k) => {
+                    let k = *k as usize;
+                    if k == 0 || self.history.len() < k {
+                        real[*s]
+                    } else {
+                        self.history[self.history.len() - k][*s]
+                    }
+                }
+                Reading::Dead(None) => Self::zero(domain),
+                Reading::Dead(Some(v)) if real[*s] == Self::digit_of(domain, *v) => Self::zero(domain),
+                Reading::Dead(Some(_)) => real[*s],
+            };
+        }
+        d
+    }
+
+    fn apply(&mut self, action: ActionId) {
+        self.ticks += 1;
+        let mut d = Vec::new();
+        self.binding.truth.decode(self.state, &mut d);
+        self.history.push(d);
+        if self.history.len() > MAX_DELAY {
+            self.history.remove(0);
+        }
+        let mut acting = self.binding.actions[action.idx()];
+        let mut needed = 1u32;
+        let mut fails = 0.0;
+        for a in self.active() {
+            match *a {
+                Active::BehavesAs(x, y) if x == acting => acting = y,
+                Active::Speed(x, f) if x == self.binding.actions[action.idx()] && f > 0.0 => {
+                    needed = (1.0 / f).ceil().min(f64::from(u32::MAX)) as u32
+                }
+                Active::FailsWith(x, p) if x == self.binding.actions[action.idx()] => fails = p,
+                _ => {}
+            }
+        }
+        self.progress += 1;
+        if self.progress < needed {
+            return;
+        }
+        self.progress = 0;
+        // Failure: this tick does nothing (the plant's own failure, in a plant that is only a spec).
+        if fails > 0.0 && (self.rng.below(1 << 20) as f64) < fails * f64::from(1u32 << 20) {
+            return;
+        }
+        let succ = self
+            .binding
+            .truth
+            .action_successors(acting, self.state, |t| self.space.get(t));
+        if !succ.is_empty() {
+            self.state = succ[self.rng.below(succ.len() as u64) as usize];
+        }
+    }
+}
+
+/// The states a run may start from: the non-goal states of the network's space (its domain, for a
+/// partial network), in index order.
+pub fn start_states(model: &Model, ran: &Ran) -> Vec<u64> {
+    let mut digits = Vec::new();
+    let domain = ran.domain.as_ref();
+    model
+        .space_set()
+        .ones()
+        .filter(|&s| {
+            model.decode(s, &mut digits);
+            !model.goal.eval(&digits) && domain.is_none_or(|d| d.eval(&digits))
+        })
+        .collect()
+}
+
+/// Runs of a network on a plant following a binding's spec, each from the start state its seed
+/// draws (uniformly among [`start_states`]), its outcomes drawn from the same seed.
+pub struct SpecRuns<'a> {
+    pub model: &'a Model,
+    pub ran: &'a Ran,
+    pub binding: &'a Binding<'a>,
+    pub starts: &'a [u64],
+    pub max_ticks: u64,
+}
+
+impl SpecRuns<'_> {
+    pub fn run(&self, seed: u64, keep_trace: bool, supervisor: Option<&mut dyn Supervisor>) -> exec::Run {
+        let mut rng = Rng::new(seed ^ 0x5eed_5bec);
+        let start = if self.starts.is_empty() {
+            0
+        } else {
+            self.starts[rng.below(self.starts.len() as u64) as usize]
+        };
+        let mut plant = self.binding.plant(start, rng.next_u64());
+        exec::run_supervised(self.model, self.ran, &mut plant, self.max_ticks, keep_trace, supervisor).run
+    }
+}
+
+/// A run's summary in the form the rover's batches use (no distance, collisions or re-plans).
+pub fn summary(model: &Model, run: &exec::Run) -> Summary {
+    Summary {
+        outcome: run.outcome,
+        ticks: run.ticks,
+        distance: 0.0,
+        collisions: 0,
+        replans: 0,
+        switches: run.switches,
+        unpredicted: run.monitor.unpredicted.len() as u64,
+        unpredicted_by_action: run.monitor.per_action.clone(),
+        first_unpredicted: run.monitor.unpredicted.first().map(|u| {
+            format!(
+                "{}: {} -> {}",
+                u.action,
+                model.state_text(u.from),
+                model.state_text(u.to)
+            )
+        }),
+        adaptations: run.interventions.len() as u64,
+        gave_up: run.stopped.clone(),
+        magnitude_checked: run.monitor.magnitude_checked,
+        magnitude_contradictions: run.monitor.magnitude_contradictions,
+        magnitude_per_rule: run.monitor.magnitude_per_rule.clone(),
+    }
+}
+
+/// Exploration and missions on a plant that follows a spec, for the learner: an episode starts in
+/// a state of the followed spec's space drawn by the episode's generator; a mission in a non-goal
+/// state drawn from the mission's seed.
+pub struct SpecEpisodes<'a> {
+    pub binding: Binding<'a>,
+    states: Vec<u64>,
+    non_goal: Vec<u64>,
+}
+
+impl<'a> SpecEpisodes<'a> {
+    pub fn new(binding: Binding<'a>) -> SpecEpisodes<'a> {
+        let truth = binding.truth;
+        let states: Vec<u64> = truth.space_set().ones().collect();
+        let mut digits = Vec::new();
+        let non_goal = states
+            .iter()
+            .copied()
+            .filter(|&s| {
+                truth.decode(s, &mut digits);
+                !truth.goal.eval(&digits)
+            })
+            .collect();
+        SpecEpisodes {
+            binding,
+            states,
+            non_goal,
+        }
+    }
+}
+
+impl Explorable for SpecEpisodes<'_> {
+    fn episode(&self, _episode_seed: u64, rng: &mut Rng, explore: &mut dyn FnMut(&mut dyn Plant, &mut Rng)) {
+        let start = self.states[rng.below(self.states.len().max(1) as u64) as usize % self.states.len().max(1)];
+        let mut plant = self.binding.plant(start, rng.next_u64());
+        explore(&mut plant, rng);
+    }
+
+    fn mission(&self, mission_seed: u64, rng: &mut Rng, run: &mut dyn FnMut(&mut dyn Plant, &mut Rng)) {
+        let mut r = Rng::new(mission_seed);
+        let pool = if self.non_goal.is_empty() {
+            &self.states
+        } else {
+            &self.non_goal
+        };
+        let start = pool[r.below(pool.len().max(1) as u64) as usize % pool.len().max(1)];
+        let mut plant = self.binding.plant(start, r.next_u64());
+        run(&mut plant, rng);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::spec::{check_text, CheckOptions};
+
+    const LIFT: &str = "spec lift
+sensor floor: 0..3
+goal floor = 3
+action up {
+  when floor < 3 then floor = *, inc floor
+}
+action down {
+  when floor > 0 then floor = *, dec floor
+}
+";
+
+    fn lift() -> Model {
+        check_text("lift.bnet", LIFT, &CheckOptions::default())
+            .model
+            .expect("checks")
+    }
+
+    #[test]
+    fn the_plant_moves_only_to_predicted_successors() {
+        let m = lift();
+        let b = Binding::new(&m, &m, &[]).unwrap();
+        let up = m.action_by_name("up").unwrap();
+        let mut p = b.plant(m.encode(&[0]), 7);
+        let mut seen = Vec::new();
+        for _ in 0..3 {
+            let before = p.observe()[0];
+            p.apply(up);
+            let after = p.observe()[0];
+            assert!(after > before || before == 3, "{before} -> {after}");
+            seen.push(after);
+            if after == 3 {
+                break;
+            }
+        }
+        assert_eq!(seen.last(), Some(&3));
+    }
+
+    #[test]
+    fn a_swap_fault_runs_the_other_actions_rules() {
+        let m = lift();
+        let faults = [FaultSpec {
+            tick: 0,
+            effect: Effect::BehavesAs {
+                action: "up".into(),
+                other: "down".into(),
+            },
+        }];
+        let b = Binding::new(&m, &m, &faults).unwrap();
+        let up = m.action_by_name("up").unwrap();
+        let mut p = b.plant(m.encode(&[2]), 1);
+        p.apply(up);
+        assert!(p.observe()[0] < 2);
+    }
+
+    #[test]
+    fn a_plant_spec_without_the_networks_sensors_is_refused() {
+        let m = lift();
+        let other = check_text(
+            "o.bnet",
+            "spec o\nsensor x: bool\ngoal x\naction up { when !x then x }\n",
+            &CheckOptions::default(),
+        )
+        .model
+        .unwrap();
+        let e = Binding::new(&m, &other, &[]).unwrap_err();
+        assert!(e.0.contains("same sensors"), "{e}");
+        let rule_less = check_text(
+            "r.bnet",
+            "spec r\nsensor floor: 0..3\ngoal floor = 3\naction up\naction down\n",
+            &CheckOptions::default(),
+        )
+        .model
+        .unwrap();
+        let e = Binding::new(&m, &rule_less, &[]).unwrap_err();
+        assert!(e.0.contains("has no rules"), "{e}");
+    }
+}
