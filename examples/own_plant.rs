@@ -154,11 +154,15 @@ fn main() {
     let mut successes = 0;
     let mut unpredicted = 0;
     for _ in 0..100 {
-        let mut dock = Dock::new(&model, rng.uniform(-5.0, 5.0), rng.uniform(-5.0, 5.0), rng.uniform(-3.1, 3.1));
+        let mut dock = Dock::new(
+            &model,
+            rng.uniform(-5.0, 5.0),
+            rng.uniform(-5.0, 5.0),
+            rng.uniform(-3.1, 3.1),
+        );
         let run = exec::run(&model, &compiled.ran, &mut dock, 10_000, false);
         successes += u32::from(run.outcome == Outcome::Success);
         unpredicted += run.monitor.unpredicted.len();
-
     }
     println!("the compiled network docks from {successes} of 100 random poses; {unpredicted} unpredicted transitions");
 

@@ -762,11 +762,14 @@ impl Adapter {
             Ok(r) if r.verdict.is_pass() => r,
             Ok(_) => {
                 return Err(Some(format!(
-                    "{name_a} gains {} rules: no passing network",
-                    added.len()
+                    "{name_a} gains {}: no passing network",
+                    crate::text::count(added.len() as u64, "rule", "rules")
                 )))
             }
-            Err(f) => return Err(Some(format!("{name_a} gains {} rules: {}", added.len(), f.one_line()))),
+            Err(f) => {
+                let n = crate::text::count(added.len() as u64, "rule", "rules");
+                return Err(Some(format!("{name_a} gains {n}: {}", f.one_line())));
+            }
         };
         let repair = format!(
             "{name_a} has outcomes its rules lacked: {} added for the {} no rule predicted, the old rules kept ({}){}",

@@ -11,7 +11,8 @@ use std::process::ExitCode;
 #[command(
     name = "ranc",
     version,
-    about = "Compile robot behaviour rules into a verified reflex action network"
+    about = "Compile robot behaviour rules into a verified reflex action network",
+    after_help = "Exit codes, the same for every command:\n  0  success (check: no errors; verify: the verdict required; simulate: the goal reached, by at least one run of a batch)\n  1  a negative answer (a failing network, no network exists, the goal not reached) or errors in a spec\n  2  usage, I/O or input errors (a bad flag value, a missing file, a file that does not load, an output that would overwrite an input)\n  3  stopped by a limit (--timeout, --max-nodes, --max-memory), with the limit and the phase named (a spec over --max-states is an error in the spec: exit 1)\n\nDocumentation: README.md and docs/ (language.md, semantics.md, interop.md, ...)."
 )]
 struct Cli {
     #[command(subcommand)]

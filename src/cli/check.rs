@@ -4,6 +4,7 @@ use super::common::{check_outputs, color, EXIT_FAIL, EXIT_INPUT};
 use clap::ValueEnum;
 use ranc::diag::{self, Diagnostic, Source};
 use ranc::spec::{self, CheckOptions};
+use ranc::text::count;
 
 #[derive(Clone, Copy, ValueEnum, PartialEq, Eq)]
 pub enum Format {
@@ -14,6 +15,7 @@ pub enum Format {
 #[derive(clap::Args)]
 pub struct CheckArgs {
     #[arg(required = true)]
+    /// The spec files (.bnet) to check.
     files: Vec<String>,
     /// How to print diagnostics.
     #[arg(long, value_enum, default_value = "human")]
@@ -73,15 +75,15 @@ pub fn run(args: &CheckArgs) -> u8 {
                 let n_rules: usize = model.actions.iter().map(|a| a.rules.len()).sum();
                 let warnings = checked.diags.len();
                 println!(
-                    "{path}: ok: spec `{}`, {} sensors, {} states ({} valuations), {} actions, {} rules{}",
+                    "{path}: ok: spec `{}`, {}, {} ({}), {}, {}{}",
                     model.name,
-                    model.sensors.len(),
-                    n_states,
-                    model.n_valuations,
-                    model.actions.len(),
-                    n_rules,
+                    count(model.sensors.len() as u64, "sensor", "sensors"),
+                    count(n_states, "state", "states"),
+                    count(model.n_valuations, "valuation", "valuations"),
+                    count(model.actions.len() as u64, "action", "actions"),
+                    count(n_rules as u64, "rule", "rules"),
                     if warnings > 0 {
-                        format!(", {warnings} warnings")
+                        format!(", {}", count(warnings as u64, "warning", "warnings"))
                     } else {
                         String::new()
                     }

@@ -11,6 +11,7 @@ use std::time::Duration;
 
 #[derive(clap::Args)]
 pub struct CompileArgs {
+    /// The spec (a .bnet file).
     spec: String,
     /// Write the network as a RAN file.
     #[arg(short = 'o', long = "output", value_name = "FILE")]
@@ -203,8 +204,10 @@ pub fn run(args: &CompileArgs) -> u8 {
 /// statistics.
 fn print_network(model: &Model, c: &Compiled, stats: bool) {
     println!(
-        "network for spec `{}`: {} behaviours, {} stimulus literals (highest priority first)",
-        model.name, c.n_behaviours, c.n_literals
+        "network for spec `{}`: {}, {} (highest priority first)",
+        model.name,
+        ranc::text::count(c.n_behaviours as u64, "behaviour", "behaviours"),
+        ranc::text::count(c.n_literals as u64, "stimulus literal", "stimulus literals")
     );
     if let Some(d) = &c.ran.domain {
         println!(
@@ -257,8 +260,8 @@ fn print_network(model: &Model, c: &Compiled, stats: bool) {
             c.steps, c.optimal_steps
         ),
         Optimality::Unproven { lower_bound, reason } => println!(
-            "NOT PROVEN OPTIMAL: stopped by the {reason}; best found has {} behaviours, at least {lower_bound} are needed (gap {})",
-            c.n_behaviours,
+            "NOT PROVEN OPTIMAL: stopped by the {reason}; best found has {}, at least {lower_bound} are needed (gap {})",
+            ranc::text::count(c.n_behaviours as u64, "behaviour", "behaviours"),
             c.n_behaviours.saturating_sub(*lower_bound)
         ),
     }

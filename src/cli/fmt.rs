@@ -6,6 +6,7 @@ use ranc::spec;
 
 #[derive(clap::Args)]
 pub struct FmtArgs {
+    /// The spec file (.bnet) to format.
     file: String,
     /// Rewrite the file in place (left untouched when it has errors).
     #[arg(long)]

@@ -14,6 +14,7 @@ pub enum ChainVariant {
 pub enum GenFamily {
     /// N bool sensors, N actions: 2^N states; writes chainN.bnet and chainN.ran.json.
     Chain {
+        /// The number of bool sensors and actions: 2 to 32.
         n: usize,
         #[arg(long, value_enum, default_value = "strong")]
         variant: ChainVariant,
@@ -23,13 +24,17 @@ pub enum GenFamily {
     },
     /// A random small spec from a seed, printed to standard output.
     Random {
+        /// The generator's seed: the same seed gives the same spec.
         seed: u64,
         /// Also write a random network for the spec (not compiled, so of any verdict) to this file.
         #[arg(long, value_name = "FILE")]
         ran: Option<String>,
     },
     /// A generated rover world (TOML), printed to standard output.
-    World { seed: u64 },
+    World {
+        /// The generator's seed (as `ranc simulate --seed`).
+        seed: u64,
+    },
 }
 
 pub fn run(family: GenFamily) -> u8 {

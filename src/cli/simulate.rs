@@ -542,8 +542,10 @@ fn print_batch(b: &Batch, args: &SimArgs, rover: bool) -> u8 {
     print_magnitudes(b.magnitude_checked, b.magnitude_contradictions, &b.magnitude_per_rule);
     if args.adapt || b.gave_up > 0 {
         println!(
-            "adaptations: {} in {} runs; gave up (no network any more): {}",
-            b.adaptations, b.adapted_runs, b.gave_up
+            "adaptations: {} in {}; gave up (no network any more): {}",
+            b.adaptations,
+            ranc::text::count(b.adapted_runs, "run", "runs"),
+            b.gave_up
         );
         for why in &b.gave_up_reasons {
             println!("  e.g. {why}");

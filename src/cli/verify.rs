@@ -19,7 +19,9 @@ pub enum Require {
 
 #[derive(clap::Args)]
 pub struct VerifyArgs {
+    /// The spec (a .bnet file).
     spec: String,
+    /// The network (a RAN file, ran/1 JSON).
     ran: String,
     /// Write the certificate (a rank per state) as JSON.
     #[arg(long, value_name = "FILE")]
@@ -49,8 +51,11 @@ pub struct VerifyArgs {
 
 #[derive(clap::Args)]
 pub struct CheckCertArgs {
+    /// The spec (a .bnet file).
     spec: String,
+    /// The network (a RAN file).
     ran: String,
+    /// The certificate `ranc verify --certificate` wrote.
     cert: String,
     /// The largest state space (valuations) to check: 1 to 2^32.
     #[arg(long, default_value_t = spec::DEFAULT_MAX_STATES, value_parser = clap::value_parser!(u64).range(1..=spec::HARD_MAX_STATES))]

@@ -12,8 +12,11 @@ pub fn summary(model: &Model, report: &Report) -> String {
         out.push_str("partial network: the verdict is about the states of its domain and the states the loop reaches from them\n");
     }
     out.push_str(&format!(
-        "states: {} ({} goal) of {} valuations; {} transitions\n",
-        report.n_states, report.n_goal, report.n_valuations, report.n_transitions
+        "states: {} ({} goal) of {}; {}\n",
+        report.n_states,
+        report.n_goal,
+        crate::text::count(report.n_valuations, "valuation", "valuations"),
+        crate::text::count(report.n_transitions, "transition", "transitions")
     ));
     match v {
         Verdict::Strong => out.push_str(&format!(
