@@ -80,14 +80,6 @@ impl Suppressions {
     pub fn topological_order(&self) -> Option<Vec<usize>> {
         petgraph::algo::toposort(&self.graph, None).ok()
     }
-
-    /// The edges that no two-step path (higher -> k -> lower) implies:
-    /// what a picture needs to draw.
-    pub fn without_two_step_paths(&self) -> Vec<(usize, usize)> {
-        self.edges()
-            .filter(|&(h, l)| !(h + 1..l).any(|k| self.suppresses(h, k) && self.suppresses(k, l)))
-            .collect()
-    }
 }
 
 /// A network resolved against a model.
@@ -402,12 +394,6 @@ mod tests {
         for (h, l) in edges {
             assert!(h < l, "suppression runs from higher to lower priority");
             assert!(pos(h) < pos(l));
-        }
-        // The picture's edges are a subset, and drop only implied ones.
-        let drawn = sup.without_two_step_paths();
-        assert!(drawn.len() <= sup.edges().count());
-        for (h, l) in sup.edges().filter(|e| !drawn.contains(e)) {
-            assert!((h + 1..l).any(|k| sup.suppresses(h, k) && sup.suppresses(k, l)));
         }
     }
 }
