@@ -74,6 +74,8 @@ pub enum Code {
     MagnitudeConflict,
     /// E0025: a magnitude effect that contradicts the rule's value effect on the same sensor.
     MagnitudeImpossible,
+    /// E0026: a network made for another version of the spec (its `spec_hash` differs).
+    StaleNetwork,
     /// W0101: a rule whose condition no state satisfies.
     DeadRule,
     /// W0102: a rule that can never change the state.
@@ -115,6 +117,7 @@ impl Code {
             Code::MagnitudeType => "E0023",
             Code::MagnitudeConflict => "E0024",
             Code::MagnitudeImpossible => "E0025",
+            Code::StaleNetwork => "E0026",
             Code::DeadRule => "W0101",
             Code::NoChange => "W0102",
             Code::NoRules => "W0103",

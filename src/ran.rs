@@ -219,7 +219,7 @@ pub fn load(model: &Model, src: &Source) -> Result<Ran, Vec<Diagnostic>> {
         let now = model.spec_hash();
         if *h != now {
             diags.push(
-                Diagnostic::error(Code::Unknown, "the spec has changed since this network was made")
+                Diagnostic::error(Code::StaleNetwork, "the spec has changed since this network was made")
                     .with_label(strings.nth(h, 0).unwrap_or(whole), format!("the spec's hash is now `{now}`"))
                     .with_note("help: compile the spec again, or delete `spec_hash` to verify the network against the spec as it is"),
             );

@@ -225,6 +225,7 @@ fn a_spec_hash_mismatch_is_refused() {
     file.spec_hash = Some("fnv1a64:0000000000000000".into());
     let err = ranc::ran::load(&model, &Source::new("x.json", serde_json::to_string(&file).unwrap())).unwrap_err();
     assert!(err[0].message.contains("spec has changed"), "{:?}", err[0]);
+    assert_eq!(err[0].code.as_str(), "E0026", "a stale network has its own code");
     file.spec_hash = Some(model.spec_hash());
     assert!(ranc::ran::load(&model, &Source::new("x.json", serde_json::to_string(&file).unwrap())).is_ok());
 }

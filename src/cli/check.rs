@@ -66,6 +66,15 @@ pub fn run(args: &CheckArgs) -> u8 {
         );
         print_diags(&checked.source, &checked.diags, format);
         if checked.has_errors() {
+            if format == Format::Human {
+                let errors = checked.diags.iter().filter(|d| d.is_error()).count() as u64;
+                let warnings = checked.diags.len() as u64 - errors;
+                let mut line = format!("{path}: {}", count(errors, "error", "errors"));
+                if warnings > 0 {
+                    line.push_str(&format!(", {}", count(warnings, "warning", "warnings")));
+                }
+                eprintln!("{line}");
+            }
             worst = worst.max(EXIT_FAIL);
             continue;
         }

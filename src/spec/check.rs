@@ -155,9 +155,12 @@ fn declare_sensors(file: &ast::SpecFile, diags: &mut Vec<Diagnostic>) -> (Vec<Se
                                 .with_label(sd.ty_span, "the lower bound exceeds the upper bound")
                                 .with_note(format!("help: write `{hi}..{lo}`")),
                         );
-                        continue;
+                        // Still declared (as the range it most likely means), so that its uses
+                        // resolve and the one mistake gives one error, not one per use.
+                        Domain::Int { lo: hi, hi: lo }
+                    } else {
+                        Domain::Int { lo, hi }
                     }
-                    Domain::Int { lo, hi }
                 }
             };
             sensor_decl_spans.insert(sd.name.name.clone(), sd.name.span);

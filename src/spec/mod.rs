@@ -62,6 +62,9 @@ pub fn check_source(source: Source, mut diags: Vec<Diagnostic>, opts: &CheckOpti
             model = check::check(&file, &source.name, opts, &mut diags);
         }
     }
+    // In source order, as a reader goes through the file (the checker finds them pass by pass);
+    // the ones about the whole file, without a place, last.
+    diags.sort_by_key(|d| d.primary_span().map_or(usize::MAX, |s| s.start));
     cap(&mut diags);
     Checked { source, model, diags }
 }

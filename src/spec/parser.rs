@@ -81,13 +81,39 @@ impl<'a> Parser<'a> {
         let span = self.span();
         let mut d = Diagnostic::error(Code::Syntax, format!("expected {what}, found {found}"))
             .with_label(span, format!("expected {what}"));
-        if let Tok::Ident(w) = self.peek() {
+        if let Some(help) = self.slip_hint() {
+            d = d.with_note(format!("help: {help}"));
+        } else if let Tok::Ident(w) = self.peek() {
             if let Some(kw) = keyword_hint(w) {
                 d = d.with_note(format!("help: did you mean the keyword `{kw}`?"));
             }
         }
         self.diags.push(d);
         Reported
+    }
+
+    /// A hint for the slips of other languages' syntax, from the token found and the one before.
+    fn slip_hint(&self) -> Option<String> {
+        let prev = (self.pos > 0).then(|| &self.toks[self.pos - 1].tok);
+        match (prev, self.peek()) {
+            (Some(Tok::Eq), Tok::Eq) => Some("a test is written with one `=`: `x = 1`".into()),
+            (Some(Tok::Amp), Tok::Amp) => Some("`and` is written with one `&`: `a & b`".into()),
+            (Some(Tok::Pipe), Tok::Pipe) => Some("`or` is written with one `|`: `a | b`".into()),
+            (_, Tok::Ident(w)) => match w.as_str() {
+                "and" | "AND" => Some("`and` is written `&`: `a & b`".into()),
+                "or" | "OR" => Some("`or` is written `|`: `a | b`".into()),
+                "not" | "NOT" => Some("`not` is written `!`: `!a`".into()),
+                "int" | "integer" | "i32" | "i64" | "u8" | "u32" | "nat" => {
+                    Some("an integer sensor is a range of values: `sensor n: 0..10`".into())
+                }
+                "boolean" | "Bool" | "Boolean" => Some("the type is written `bool`".into()),
+                "float" | "double" | "f32" | "f64" | "number" | "Real" => {
+                    Some("a continuous sensor is `real` (abstracted to its sign: -, 0, +) or `real >= 0`".into())
+                }
+                _ => None,
+            },
+            _ => None,
+        }
     }
     fn expect(&mut self, tok: Tok) -> PResult<Span> {
         if self.peek() == &tok {
@@ -322,6 +348,14 @@ impl<'a> Parser<'a> {
         let mut effects = vec![self.effect()?];
         while self.eat(&Tok::Comma) {
             effects.push(self.effect()?);
+        }
+        if self.peek() == &Tok::Amp {
+            self.diags.push(
+                Diagnostic::error(Code::Syntax, "effects are separated by `,`, not `&`")
+                    .with_label(self.span(), "write `,` here")
+                    .with_note("help: `then a = 2, b = 0` sets both; `&` joins the tests of a condition"),
+            );
+            return Err(Reported);
         }
         Ok(Rule {
             cond,
