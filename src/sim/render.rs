@@ -133,8 +133,16 @@ fn legend(out: &mut String, ran: &Ran, log: &Log, title: &str, lx: f64) {
     ));
     if !log.adapted.is_empty() {
         out.push_str(&format!(
-            "<text x=\"{lx:.0}\" y=\"{:.0}\">purple diamond: relearned and recompiled (colours: the first network)</text>\n",
-            ly + 32.0
+            "<text x=\"{lx:.0}\" y=\"{:.0}\">purple diamond: an adaptation (repair or</text>\n<text x=\"{lx:.0}\" y=\"{:.0}\">relearning); colours: the behaviours'</text>\n<text x=\"{lx:.0}\" y=\"{:.0}\">numbers in the network then running</text>\n",
+            ly + 32.0,
+            ly + 46.0,
+            ly + 60.0
         ));
     }
+    out.push_str(&format!(
+        "<rect x=\"{lx:.0}\" y=\"{:.0}\" width=\"14\" height=\"4\" fill=\"#000\"/><text x=\"{:.0}\" y=\"{:.0}\">no behaviour firing (exploring, probing)</text>\n",
+        ly + 78.0,
+        lx + 20.0,
+        ly + 82.0
+    ));
 }
