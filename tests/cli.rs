@@ -161,11 +161,11 @@ fn output_does_not_depend_on_the_number_of_threads() {
     let one = run("1", dir.join("c1.json").to_str().unwrap());
     let two = run("2", dir.join("c2.json").to_str().unwrap());
     let four = run("4", dir.join("c4.json").to_str().unwrap());
-    // The text says where the certificate went; compare the rest.
+    // Standard error says where the certificate went; compare the rest.
     let strip = |b: &[u8]| {
         String::from_utf8_lossy(b)
             .lines()
-            .filter(|l| !l.starts_with("certificate written"))
+            .filter(|l| !l.starts_with("wrote "))
             .collect::<Vec<_>>()
             .join("\n")
     };
@@ -381,7 +381,7 @@ fn learn_writes_a_spec_that_checks_and_is_deterministic() {
             p.to_str().unwrap(),
         ]);
         assert_eq!(code, 0, "{out}{err}");
-        assert!(out.contains("turn_right:") && out.contains("wrote"), "{out}");
+        assert!(out.contains("turn_right:") && err.contains("wrote"), "{out}{err}");
     }
     let text = std::fs::read_to_string(&a).unwrap();
     assert_eq!(text, std::fs::read_to_string(&b).unwrap(), "same seed, same spec");

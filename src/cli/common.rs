@@ -62,11 +62,15 @@ pub fn read_file(path: &str) -> Result<String, u8> {
     })
 }
 
+/// Writes an output file and says so on standard error (`wrote PATH`), as every command does for
+/// every file it writes.
 pub fn write_file(path: &str, text: &str) -> Result<(), u8> {
     std::fs::write(path, text).map_err(|e| {
         eprintln!("error: cannot write `{path}`: {e}");
         EXIT_INPUT
-    })
+    })?;
+    eprintln!("wrote {path}");
+    Ok(())
 }
 
 /// The longest `--timeout` accepted, in seconds (about 11.6 days).

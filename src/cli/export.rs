@@ -90,7 +90,7 @@ pub fn run(args: &ExportArgs) -> u8 {
             if let Err(code) = write_file(out, &text) {
                 return code;
             }
-            eprintln!("wrote {out} (the network verifies as `{}`)", verdict.as_str());
+            eprintln!("the network verifies as `{}`", verdict.as_str());
         }
         None => print!("{text}"),
     }

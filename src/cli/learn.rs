@@ -235,8 +235,8 @@ pub fn run(args: &LearnArgs) -> u8 {
     for la in &s.learned {
         let name = &model.action(la.action).name;
         lines.push(format!(
-            "{name}: {} rules from {} samples ({} without change, {} by the designer's events, {} unexplained)",
-            la.rules.len(),
+            "{name}: {} from {} samples ({} without change, {} by the designer's events, {} unexplained)",
+            ranc::text::count(la.rules.len() as u64, "rule", "rules"),
             la.samples,
             la.no_change,
             la.by_designer,
@@ -296,7 +296,6 @@ pub fn run(args: &LearnArgs) -> u8 {
             if let Err(c) = write_file(p, &s.text) {
                 return c;
             }
-            lines.push(format!("wrote {p}"));
         }
         None => print!("{}", s.text),
     }

@@ -134,9 +134,6 @@ pub fn run(args: &VerifyArgs) -> u8 {
                 if let Err(c) = write_file(path, &(text + "\n")) {
                     return c;
                 }
-                if !json {
-                    println!("certificate written to {path}");
-                }
             }
             None => eprintln!("no certificate: the network fails"),
         }
