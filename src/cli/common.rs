@@ -185,3 +185,61 @@ pub fn progress(label: &'static str, total: u64) -> impl Fn(u64) + Sync {
         }
     }
 }
+
+/// The compiler's progress on standard error while it searches, redrawn five times a second: the
+/// nodes of the search running now and the best network found so far. Drawn only on a terminal
+/// (quiet when piped); cleared when dropped.
+pub struct SearchSpinner {
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl SearchSpinner {
+    pub fn start(progress: std::sync::Arc<ranc::compile::search::SearchProgress>, start: Instant) -> SearchSpinner {
+        use std::sync::atomic::{AtomicBool, Ordering};
+        let stop = std::sync::Arc::new(AtomicBool::new(false));
+        if !std::io::stderr().is_terminal() {
+            return SearchSpinner { stop, thread: None };
+        }
+        let flag = stop.clone();
+        let thread = std::thread::spawn(move || {
+            let bar = ProgressBar::new_spinner();
+            // Nothing for the first second: a quick compile shows no flicker.
+            let mut waited = 0;
+            while !flag.load(Ordering::Relaxed) {
+                std::thread::sleep(std::time::Duration::from_millis(200));
+                waited += 1;
+                if waited < 5 {
+                    continue;
+                }
+                let best = progress.best_behaviours.load(Ordering::Relaxed);
+                bar.set_message(format!(
+                    "compiling: {:.0} s; search nodes {} (second phase {}); best so far: {}",
+                    start.elapsed().as_secs_f64(),
+                    progress.nodes.load(Ordering::Relaxed),
+                    progress.second_phase_nodes.load(Ordering::Relaxed),
+                    if best == 0 {
+                        "none yet".to_string()
+                    } else {
+                        ranc::text::count(best, "behaviour", "behaviours")
+                    }
+                ));
+                bar.tick();
+            }
+            bar.finish_and_clear();
+        });
+        SearchSpinner {
+            stop,
+            thread: Some(thread),
+        }
+    }
+}
+
+impl Drop for SearchSpinner {
+    fn drop(&mut self) {
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}

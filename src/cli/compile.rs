@@ -86,6 +86,7 @@ pub fn run(args: &CompileArgs) -> u8 {
         return EXIT_INPUT;
     }
     let time_limit = time_left(start, args.timeout);
+    let progress = std::sync::Arc::new(compile::search::SearchProgress::default());
     let opts = CompileOptions {
         max_literals: args.max_literals,
         search: compile::search::SearchOptions {
@@ -93,6 +94,7 @@ pub fn run(args: &CompileArgs) -> u8 {
             max_nodes: args.max_nodes.max(1),
             max_second_phase_nodes: args.max_second_phase_nodes.max(1),
             time_limit,
+            progress: Some(progress.clone()),
             ..Default::default()
         },
         partial: args.partial,
@@ -100,7 +102,10 @@ pub fn run(args: &CompileArgs) -> u8 {
         max_memory: (args.max_memory_mib << 20).min(super::common::memory_ceiling().unwrap_or(u64::MAX)),
         ..Default::default()
     };
-    let c = match compile::compile(&model, &opts) {
+    let spinner = super::common::SearchSpinner::start(progress, start);
+    let result = compile::compile(&model, &opts);
+    drop(spinner);
+    let c = match result {
         Ok(c) => c,
         Err(f) => {
             let lines = f.details();

@@ -19,7 +19,22 @@ use super::candidates::Candidate;
 use crate::bitset::Bitset;
 use good_lp::{variable, Expression, ProblemVariables, Solution, SolverModel, Variable};
 use std::collections::HashMap;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
+
+/// Live counters of the running search, for a progress display (`ranc compile` on a terminal).
+/// The search only writes them (relaxed stores, once per node), so what it finds does not depend
+/// on whether anyone reads them.
+#[derive(Debug, Default)]
+pub struct SearchProgress {
+    /// Nodes of the search running now (each search of a compile starts from 0).
+    pub nodes: AtomicU64,
+    /// Second-phase nodes of the search running now.
+    pub second_phase_nodes: AtomicU64,
+    /// Behaviours of the best list the running search has found (0: none yet).
+    pub best_behaviours: AtomicU64,
+}
 
 /// The default node budget of the first phase: 200 000.
 pub const DEFAULT_MAX_NODES: u64 = 200_000;
@@ -44,6 +59,8 @@ pub struct SearchOptions {
     /// optimal policy), whose nodes cost far more. Default
     /// [`DEFAULT_MAX_SECOND_PHASE_NODES`] (20 000); range 1 to any.
     pub max_second_phase_nodes: u64,
+    /// Where to report progress. Default none.
+    pub progress: Option<Arc<SearchProgress>>,
 }
 
 impl Default for SearchOptions {
@@ -54,6 +71,7 @@ impl Default for SearchOptions {
             time_limit: None,
             max_behaviours: 64,
             max_second_phase_nodes: DEFAULT_MAX_SECOND_PHASE_NODES,
+            progress: None,
         }
     }
 }
@@ -430,6 +448,9 @@ impl<'a> Search<'a> {
         if self.stopped.is_some() {
             return true;
         }
+        if let Some(p) = &self.opts.progress {
+            p.nodes.store(self.stats.nodes, Ordering::Relaxed);
+        }
         if self.stats.nodes >= self.opts.max_nodes {
             self.stopped = Some(SearchStop::NodeLimit);
         } else if self.opts.time_limit.is_some_and(|l| self.start.elapsed() > l) {
@@ -447,6 +468,9 @@ impl<'a> Search<'a> {
             if self.best.as_ref().is_none_or(|(b, _)| c < *b) {
                 self.stats.incumbents += 1;
                 self.best = Some((c, prefix.clone()));
+                if let Some(p) = &self.opts.progress {
+                    p.best_behaviours.store(prefix.len() as u64, Ordering::Relaxed);
+                }
             }
             return;
         }
@@ -771,9 +795,16 @@ impl GeneralSearch<'_, '_> {
                 if better && (tested || g.accept.is_none_or(|accept| accept(prefix))) {
                     self.stats.incumbents += 1;
                     *self.best = Some((c, prefix.clone()));
+                    if let Some(p) = &self.opts.progress {
+                        p.best_behaviours.store(prefix.len() as u64, Ordering::Relaxed);
+                    }
                 }
             }
             return;
+        }
+        if let Some(p) = &self.opts.progress {
+            p.second_phase_nodes
+                .store(self.stats.second_phase_nodes, Ordering::Relaxed);
         }
         if self.stats.second_phase_nodes >= self.opts.max_second_phase_nodes.min(self.opts.max_nodes) {
             *self.stop = Some(SearchStop::NodeLimit);
