@@ -312,6 +312,20 @@ fn print_adaptations(adaptations: &[ranc::adapt::Adaptation], args: &SimArgs) {
     }
 }
 
+/// A state as an object of sensor values (as text: `-`, `0`, `+`, `true`, `3`).
+fn state_values(model: &Model, state: u64) -> serde_json::Value {
+    let mut digits = Vec::new();
+    model.decode(state, &mut digits);
+    serde_json::Value::Object(
+        model
+            .sensors
+            .iter()
+            .zip(&digits)
+            .map(|(x, &v)| (x.name.clone(), serde_json::Value::String(x.domain.label(v))))
+            .collect(),
+    )
+}
+
 /// The run tick by tick as JSON lines.
 fn trace_text(model: &Model, ran: &Ran, world: &World, r: &sim::SimRun) -> String {
     let mut text = String::new();
@@ -321,8 +335,8 @@ fn trace_text(model: &Model, ran: &Ran, world: &World, r: &sim::SimRun) -> Strin
             "tick": t.tick,
             "x": (pos.x * 1000.0).round() / 1000.0,
             "y": (pos.y * 1000.0).round() / 1000.0,
-            "state": model.state_text(t.state),
-            "behaviour": t.behaviour.map(|b| ran.behaviours[b].name.clone()),
+            "state": state_values(model, t.state),
+            "behaviour": t.behaviour.map(|b| serde_json::json!({"index": b + 1, "name": ran.behaviours[b].name})),
         });
         text.push_str(&line.to_string());
         text.push('\n');
@@ -478,17 +492,9 @@ fn simulate_spec_plant(model: &Model, args: &SimArgs) -> u8 {
     if let Some(p) = &args.trace {
         let mut text = String::new();
         for t in &run.trace {
-            let mut digits = Vec::new();
-            model.decode(t.state, &mut digits);
-            let values: serde_json::Map<String, serde_json::Value> = model
-                .sensors
-                .iter()
-                .zip(&digits)
-                .map(|(x, &v)| (x.name.clone(), serde_json::Value::String(x.domain.label(v))))
-                .collect();
             let line = serde_json::json!({
                 "tick": t.tick,
-                "state": values,
+                "state": state_values(model, t.state),
                 "behaviour": t.behaviour.map(|b| serde_json::json!({"index": b + 1, "name": ran.behaviours[b].name})),
             });
             text.push_str(&line.to_string());

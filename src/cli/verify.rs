@@ -104,8 +104,10 @@ pub fn run(args: &VerifyArgs) -> u8 {
     if json {
         println!(
             "{}",
-            serde_json::to_string_pretty(&serde_json::json!({ "pass": pass, "report": report }))
-                .expect("report serializes")
+            serde_json::to_string_pretty(
+                &serde_json::json!({ "pass": pass, "report": render::report_json(&model, &ran, &report) })
+            )
+            .expect("report serializes")
         );
     } else {
         print!("{}", render::summary(&model, &report));

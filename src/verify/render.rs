@@ -151,3 +151,35 @@ pub fn counterexample(model: &Model, ran: &Ran, number: usize, c: &Counterexampl
     }
     out
 }
+
+/// The report as JSON for machines (`ranc verify --json`): the report's fields, with each
+/// counterexample step decoded: the state as `{"index", "values": {sensor: value}}` and the firing
+/// behaviour as `{"index": 1-based, "name", "action"}` (or null). Regions stay formulas.
+pub fn report_json(model: &Model, ran: &Ran, report: &Report) -> serde_json::Value {
+    let mut v = serde_json::to_value(report).expect("a report serializes");
+    let mut digits = Vec::new();
+    let decode_step = |step: &crate::verify::Step, digits: &mut Vec<u32>| {
+        model.decode(step.state, digits);
+        let values: serde_json::Map<String, serde_json::Value> = model
+            .sensors
+            .iter()
+            .zip(digits.iter())
+            .map(|(s, &d)| (s.name.clone(), serde_json::Value::String(s.domain.label(d))))
+            .collect();
+        serde_json::json!({
+            "state": { "index": step.state, "values": values },
+            "behaviour": step.behaviour.map(|b| serde_json::json!({
+                "index": b + 1,
+                "name": ran.behaviours[b].name,
+                "action": model.action(ran.behaviours[b].action).name,
+            })),
+        })
+    };
+    if let Some(cexs) = v.get_mut("counterexamples").and_then(|c| c.as_array_mut()) {
+        for (cex, original) in cexs.iter_mut().zip(&report.counterexamples) {
+            let steps: Vec<serde_json::Value> = original.steps.iter().map(|s| decode_step(s, &mut digits)).collect();
+            cex["steps"] = serde_json::Value::Array(steps);
+        }
+    }
+    v
+}
