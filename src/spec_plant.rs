@@ -284,29 +284,7 @@ impl SpecRuns<'_> {
 
 /// A run's summary in the form the rover's batches use (no distance, collisions or re-plans).
 pub fn summary(model: &Model, run: &exec::Run) -> Summary {
-    Summary {
-        outcome: run.outcome,
-        ticks: run.ticks,
-        distance: 0.0,
-        collisions: 0,
-        replans: 0,
-        switches: run.switches,
-        unpredicted: run.monitor.unpredicted.len() as u64,
-        unpredicted_by_action: run.monitor.per_action.clone(),
-        first_unpredicted: run.monitor.unpredicted.first().map(|u| {
-            format!(
-                "{}: {} -> {}",
-                u.action,
-                model.state_text(u.from),
-                model.state_text(u.to)
-            )
-        }),
-        adaptations: run.interventions.len() as u64,
-        gave_up: run.stopped.clone(),
-        magnitude_checked: run.monitor.magnitude_checked,
-        magnitude_contradictions: run.monitor.magnitude_contradictions,
-        magnitude_per_rule: run.monitor.magnitude_per_rule.clone(),
-    }
+    Summary::of_run(model, run, (0.0, 0, 0))
 }
 
 /// Exploration and missions on a plant that follows a spec, for the learner: an episode starts in

@@ -106,21 +106,9 @@ pub fn run(args: &SimArgs) -> u8 {
     if let Err(c) = check_outputs(&inputs, &outputs) {
         return c;
     }
-    let faults = match &args.fault_file {
-        None => Vec::new(),
-        Some(p) => {
-            let text = match read_file(p) {
-                Ok(t) => t,
-                Err(c) => return c,
-            };
-            match sim::plant::parse_fault_file(p, &text) {
-                Ok(f) => f,
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    return EXIT_INPUT;
-                }
-            }
-        }
+    let faults = match read_faults(args, sim::plant::parse_fault_file) {
+        Ok(f) => f,
+        Err(c) => return c,
     };
     let model = match load_model(&args.spec, spec::DEFAULT_MAX_STATES) {
         Ok(m) => m,
@@ -344,6 +332,21 @@ fn trace_text(model: &Model, ran: &Ran, world: &World, r: &sim::SimRun) -> Strin
     text
 }
 
+/// The faults of `--fault-file`, read with `parse` (which knows the plant's names); none without it.
+fn read_faults(
+    args: &SimArgs,
+    parse: impl Fn(&str, &str) -> Result<Vec<sim::fault::FaultSpec>, String>,
+) -> Result<Vec<sim::fault::FaultSpec>, u8> {
+    let Some(p) = &args.fault_file else {
+        return Ok(Vec::new());
+    };
+    let text = read_file(p)?;
+    parse(p, &text).map_err(|e| {
+        eprintln!("error: {e}");
+        EXIT_INPUT
+    })
+}
+
 /// The network: the one given, or the spec compiled.
 fn network(model: &Model, args: &SimArgs) -> Result<Ran, u8> {
     match &args.ran {
@@ -377,23 +380,11 @@ fn simulate_spec_plant(model: &Model, args: &SimArgs) -> u8 {
             &truth_owned
         }
     };
-    let faults = match &args.fault_file {
-        None => Vec::new(),
-        Some(p) => {
-            let text = match read_file(p) {
-                Ok(t) => t,
-                Err(c) => return c,
-            };
-            let sensors: Vec<&str> = truth.sensors.iter().map(|s| s.name.as_str()).collect();
-            let actions: Vec<&str> = truth.actions.iter().map(|a| a.name.as_str()).collect();
-            match sim::fault::parse(p, &text, &sensors, &actions) {
-                Ok(f) => f,
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    return EXIT_INPUT;
-                }
-            }
-        }
+    let sensors: Vec<&str> = truth.sensors.iter().map(|s| s.name.as_str()).collect();
+    let actions: Vec<&str> = truth.actions.iter().map(|a| a.name.as_str()).collect();
+    let faults = match read_faults(args, |p, text| sim::fault::parse(p, text, &sensors, &actions)) {
+        Ok(f) => f,
+        Err(c) => return c,
     };
     let binding = match ranc::spec_plant::Binding::new(model, truth, &faults) {
         Ok(b) => b,

@@ -70,6 +70,36 @@ pub struct Summary {
     pub magnitude_per_rule: BTreeMap<String, u64>,
 }
 
+impl Summary {
+    /// A run's summary; `(distance, collisions, replans)` are the rover's (zeros for a plant that
+    /// has none).
+    pub fn of_run(model: &Model, run: &exec::Run, (distance, collisions, replans): (f64, u64, u64)) -> Summary {
+        Summary {
+            outcome: run.outcome,
+            ticks: run.ticks,
+            distance,
+            collisions,
+            replans,
+            switches: run.switches,
+            unpredicted: run.monitor.unpredicted.len() as u64,
+            unpredicted_by_action: run.monitor.per_action.clone(),
+            adaptations: run.interventions.len() as u64,
+            gave_up: run.stopped.clone(),
+            magnitude_checked: run.monitor.magnitude_checked,
+            magnitude_contradictions: run.monitor.magnitude_contradictions,
+            magnitude_per_rule: run.monitor.magnitude_per_rule.clone(),
+            first_unpredicted: run.monitor.unpredicted.first().map(|u| {
+                format!(
+                    "{}: {} -> {}",
+                    u.action,
+                    model.state_text(u.from),
+                    model.state_text(u.to)
+                )
+            }),
+        }
+    }
+}
+
 pub struct SimRun {
     pub summary: Summary,
     pub run: exec::Run,
@@ -124,29 +154,7 @@ pub fn simulate_with(
             }
         }
     }
-    let summary = Summary {
-        outcome: run.outcome,
-        ticks: run.ticks,
-        distance: log.distance,
-        collisions: log.collisions,
-        replans: log.replans,
-        switches: run.switches,
-        unpredicted: run.monitor.unpredicted.len() as u64,
-        unpredicted_by_action: run.monitor.per_action.clone(),
-        adaptations: run.interventions.len() as u64,
-        gave_up: run.stopped.clone(),
-        magnitude_checked: run.monitor.magnitude_checked,
-        magnitude_contradictions: run.monitor.magnitude_contradictions,
-        magnitude_per_rule: run.monitor.magnitude_per_rule.clone(),
-        first_unpredicted: run.monitor.unpredicted.first().map(|u| {
-            format!(
-                "{}: {} -> {}",
-                u.action,
-                model.state_text(u.from),
-                model.state_text(u.to)
-            )
-        }),
-    };
+    let summary = Summary::of_run(model, &run, (log.distance, log.collisions, log.replans));
     Ok(SimRun { summary, run, log })
 }
 
