@@ -231,7 +231,16 @@ fn print_run(model: &Model, r: &sim::SimRun, adaptations: &[ranc::adapt::Adaptat
         s.outcome.as_str(), s.ticks, s.distance, s.collisions, s.replans, s.switches, s.unpredicted
     );
     print_magnitudes(s.magnitude_checked, s.magnitude_contradictions, &s.magnitude_per_rule);
-    for u in r.run.monitor.unpredicted.iter().take(5) {
+    print_unpredicted(model, &r.run.monitor);
+    print_adaptations(adaptations, args);
+    if let Some(why) = &r.run.stopped {
+        println!("stopped: {why}");
+    }
+}
+
+/// The first unpredicted transitions of a run (at most 5).
+fn print_unpredicted(model: &Model, monitor: &ranc::exec::Monitor) {
+    for u in monitor.unpredicted.iter().take(5) {
         println!(
             "  unpredicted at tick {}: {} from {} to {}",
             u.tick,
@@ -239,10 +248,6 @@ fn print_run(model: &Model, r: &sim::SimRun, adaptations: &[ranc::adapt::Adaptat
             model.state_text(u.from),
             model.state_text(u.to)
         );
-    }
-    print_adaptations(adaptations, args);
-    if let Some(why) = &r.run.stopped {
-        println!("stopped: {why}");
     }
 }
 
@@ -466,15 +471,7 @@ fn simulate_spec_plant(model: &Model, args: &SimArgs) -> u8 {
             run.switches,
             run.monitor.unpredicted.len()
         );
-        for u in run.monitor.unpredicted.iter().take(5) {
-            println!(
-                "  unpredicted at tick {}: {} from {} to {}",
-                u.tick,
-                u.action,
-                model.state_text(u.from),
-                model.state_text(u.to)
-            );
-        }
+        print_unpredicted(model, &run.monitor);
         print_adaptations(&adaptations, args);
         if let Some(why) = &run.stopped {
             println!("stopped: {why}");
