@@ -195,7 +195,12 @@ pub struct SearchSpinner {
 }
 
 impl SearchSpinner {
-    pub fn start(progress: std::sync::Arc<ranc::compile::search::SearchProgress>, start: Instant) -> SearchSpinner {
+    /// Draws `label: ...` once a search has started (nothing before: a bar of its own may be showing).
+    pub fn start(
+        label: &'static str,
+        progress: std::sync::Arc<ranc::compile::search::SearchProgress>,
+        start: Instant,
+    ) -> SearchSpinner {
         use std::sync::atomic::{AtomicBool, Ordering};
         let stop = std::sync::Arc::new(AtomicBool::new(false));
         if !std::io::stderr().is_terminal() {
@@ -209,14 +214,15 @@ impl SearchSpinner {
             while !flag.load(Ordering::Relaxed) {
                 std::thread::sleep(std::time::Duration::from_millis(200));
                 waited += 1;
-                if waited < 5 {
+                let nodes = progress.nodes.load(Ordering::Relaxed);
+                if waited < 5 || nodes == 0 {
                     continue;
                 }
                 let best = progress.best_behaviours.load(Ordering::Relaxed);
                 bar.set_message(format!(
-                    "compiling: {:.0} s; search nodes {} (second phase {}); best so far: {}",
+                    "{label}: {:.0} s; search nodes {} (second phase {}); best so far: {}",
                     start.elapsed().as_secs_f64(),
-                    progress.nodes.load(Ordering::Relaxed),
+                    nodes,
                     progress.second_phase_nodes.load(Ordering::Relaxed),
                     if best == 0 {
                         "none yet".to_string()

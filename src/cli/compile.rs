@@ -102,7 +102,7 @@ pub fn run(args: &CompileArgs) -> u8 {
         max_memory: (args.max_memory_mib << 20).min(super::common::memory_ceiling().unwrap_or(u64::MAX)),
         ..Default::default()
     };
-    let spinner = super::common::SearchSpinner::start(progress, start);
+    let spinner = super::common::SearchSpinner::start("compiling", progress, start);
     let result = compile::compile(&model, &opts);
     drop(spinner);
     let c = match result {

@@ -152,6 +152,7 @@ pub fn run(args: &LearnArgs) -> u8 {
             return EXIT_INPUT;
         }
     }
+    let search_progress = std::sync::Arc::new(ranc::compile::search::SearchProgress::default());
     let opts = LearnOptions {
         samples: args.samples,
         seed: args.seed,
@@ -184,11 +185,19 @@ pub fn run(args: &LearnArgs) -> u8 {
         },
         gate: (!args.no_gate).then(|| ranc::learn::gate::GateOptions {
             missions: args.gate_missions,
+            progress: Some(search_progress.clone()),
             ..Default::default()
         }),
         ..Default::default()
     };
-    let s = match session::learn_spec(&model, &text, plant, &opts, &progress("exploring", args.samples)) {
+    let spinner = super::common::SearchSpinner::start(
+        "rounds and validation gates",
+        search_progress.clone(),
+        std::time::Instant::now(),
+    );
+    let learned = session::learn_spec(&model, &text, plant, &opts, &progress("exploring", args.samples));
+    drop(spinner);
+    let s = match learned {
         Ok(s) => s,
         Err(LearnError::LearnedSpecInvalid { text, errors }) => {
             let src = diag::Source::new(&opts.file_name, text);

@@ -27,6 +27,9 @@ pub struct GateOptions {
     /// The compile's search budgets (seconds in all, nodes per search). Defaults 20 s, 20 000 nodes.
     pub compile_seconds: f64,
     pub compile_nodes: u64,
+    /// Where the gate's compiles report their search's progress (`ranc learn` on a terminal).
+    /// Default none.
+    pub progress: Option<std::sync::Arc<crate::compile::search::SearchProgress>>,
 }
 
 impl Default for GateOptions {
@@ -37,6 +40,7 @@ impl Default for GateOptions {
             max_ticks: 20_000,
             compile_seconds: 20.0,
             compile_nodes: 20_000,
+            progress: None,
         }
     }
 }
@@ -101,6 +105,7 @@ pub fn compile_options(g: &GateOptions) -> CompileOptions {
     };
     o.search.max_nodes = g.compile_nodes;
     o.search.time_limit = Some(std::time::Duration::from_secs_f64(g.compile_seconds));
+    o.search.progress = g.progress.clone();
     o
 }
 
