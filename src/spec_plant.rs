@@ -13,6 +13,8 @@ use crate::ran::Ran;
 use crate::rng::Rng;
 use crate::sim::fault::{Effect, FaultSpec, Reading};
 use crate::sim::Summary;
+use std::collections::VecDeque;
+use std::sync::Arc;
 
 /// Why a plant cannot follow a spec for a network's model.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -41,6 +43,10 @@ pub struct Binding<'a> {
     /// `model`'s action `i` is `truth`'s action `actions[i]`.
     actions: Vec<ActionId>,
     faults: Vec<(u64, Active)>,
+    /// `truth`'s space, built once for all the plants of a batch.
+    space: Arc<Bitset>,
+    /// The longest delay a delayed reading needs (0: no past states are kept).
+    longest_delay: usize,
 }
 
 impl<'a> Binding<'a> {
@@ -102,10 +108,20 @@ impl<'a> Binding<'a> {
             };
             resolved.push((f.tick, a));
         }
+        let longest_delay = resolved
+            .iter()
+            .filter_map(|(_, a)| match a {
+                Active::Reads(_, Reading::Delayed(k)) => Some((*k as usize).min(MAX_DELAY)),
+                _ => None,
+            })
+            .max()
+            .unwrap_or(0);
         Ok(Binding {
             truth,
             actions,
             faults: resolved,
+            space: Arc::new(truth.space_set()),
+            longest_delay,
         })
     }
 
@@ -113,12 +129,11 @@ impl<'a> Binding<'a> {
     pub fn plant(&self, start: u64, seed: u64) -> SpecFollower<'a> {
         SpecFollower {
             binding: self.clone(),
-            space: self.truth.space_set(),
             state: start,
             rng: Rng::new(seed),
             ticks: 0,
-            progress: 0,
-            history: Vec::new(),
+            progress: (None, 0),
+            history: VecDeque::new(),
         }
     }
 }
@@ -126,14 +141,15 @@ impl<'a> Binding<'a> {
 /// The plant that follows a spec (see the module's documentation).
 pub struct SpecFollower<'a> {
     binding: Binding<'a>,
-    space: Bitset,
     state: u64,
     rng: Rng,
     ticks: u64,
-    /// Ticks the running action has spent toward its next transition (a slowed action needs more).
-    progress: u32,
-    /// The true sensor values of the last ticks, for delayed readings.
-    history: Vec<Vec<u32>>,
+    /// The action last applied and the ticks it has spent toward its next transition (a slowed
+    /// action needs more; another action starts from 0).
+    progress: (Option<ActionId>, u32),
+    /// The true sensor values of the last ticks (as many as the longest delayed reading needs;
+    /// none without one), newest last.
+    history: VecDeque<Vec<u32>>,
 }
 
 /// Longest delay a delayed reading can look back, in ticks.
@@ -206,11 +222,13 @@ impl Plant for SpecFollower<'_> {
 
     fn apply(&mut self, action: ActionId) {
         self.ticks += 1;
-        let mut d = Vec::new();
-        self.binding.truth.decode(self.state, &mut d);
-        self.history.push(d);
-        if self.history.len() > MAX_DELAY {
-            self.history.remove(0);
+        if self.binding.longest_delay > 0 {
+            let mut d = Vec::new();
+            self.binding.truth.decode(self.state, &mut d);
+            self.history.push_back(d);
+            if self.history.len() > self.binding.longest_delay {
+                self.history.pop_front();
+            }
         }
         let mut acting = self.binding.actions[action.idx()];
         let mut needed = 1u32;
@@ -225,11 +243,14 @@ impl Plant for SpecFollower<'_> {
                 _ => {}
             }
         }
-        self.progress += 1;
-        if self.progress < needed {
+        if self.progress.0 != Some(action) {
+            self.progress = (Some(action), 0);
+        }
+        self.progress.1 += 1;
+        if self.progress.1 < needed {
             return;
         }
-        self.progress = 0;
+        self.progress.1 = 0;
         // Failure: this tick does nothing (the plant's own failure, in a plant that is only a spec).
         if fails > 0.0 && (self.rng.below(1 << 20) as f64) < fails * f64::from(1u32 << 20) {
             return;
@@ -237,7 +258,7 @@ impl Plant for SpecFollower<'_> {
         let succ = self
             .binding
             .truth
-            .action_successors(acting, self.state, |t| self.space.get(t));
+            .action_successors(acting, self.state, |t| self.binding.space.get(t));
         if !succ.is_empty() {
             self.state = succ[self.rng.below(succ.len() as u64) as usize];
         }
@@ -299,7 +320,7 @@ pub struct SpecEpisodes<'a> {
 impl<'a> SpecEpisodes<'a> {
     pub fn new(binding: Binding<'a>) -> SpecEpisodes<'a> {
         let truth = binding.truth;
-        let states: Vec<u64> = truth.space_set().ones().collect();
+        let states: Vec<u64> = binding.space.ones().collect();
         let mut digits = Vec::new();
         let non_goal = states
             .iter()
@@ -394,6 +415,37 @@ action down {
         let mut p = b.plant(m.encode(&[2]), 1);
         p.apply(up);
         assert!(p.observe()[0] < 2);
+    }
+
+    /// At half speed a transition takes two ticks of the same action; a reading delayed by one tick
+    /// shows the state before the last tick.
+    #[test]
+    fn speed_and_delay_faults_act_as_described() {
+        let m = lift();
+        let up = m.action_by_name("up").unwrap();
+        let faults = [
+            FaultSpec {
+                tick: 0,
+                effect: Effect::Speed {
+                    action: "up".into(),
+                    fraction: 0.5,
+                },
+            },
+            FaultSpec {
+                tick: 0,
+                effect: Effect::Reads {
+                    sensor: "floor".into(),
+                    reading: Reading::Delayed(1),
+                },
+            },
+        ];
+        let b = Binding::new(&m, &m, &faults).unwrap();
+        let mut p = b.plant(m.encode(&[0]), 3);
+        p.apply(up);
+        assert_eq!(p.state, m.encode(&[0]), "one tick at half speed changes nothing");
+        p.apply(up);
+        assert_ne!(p.state, m.encode(&[0]), "the second does");
+        assert_eq!(p.observe()[0], 0, "the delayed reading still shows floor 0");
     }
 
     #[test]
