@@ -230,13 +230,7 @@ fn rules_text(model: &Model, a: ActionId) -> Vec<String> {
         .rules
         .iter()
         .filter(|r| r.origin == Origin::Action)
-        .map(|r| {
-            format!(
-                "when {} then {}",
-                model.formula_text(&r.cond),
-                model.rule_effects_text(r)
-            )
-        })
+        .map(|r| model.rule_text(r))
         .collect()
 }
 
@@ -744,6 +738,7 @@ impl Adapter {
                 })
                 .collect();
             let rule = Rule {
+                possible: false,
                 cond,
                 effects,
                 magnitudes: Vec::new(),

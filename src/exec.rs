@@ -197,12 +197,7 @@ impl Monitor {
         self.magnitude_checked += 1;
         self.magnitude_contradictions += 1;
         for r in failing {
-            let key = format!(
-                "{}: when {} then {}",
-                model.action(action).name,
-                model.formula_text(&r.cond),
-                model.rule_effects_text(r)
-            );
+            let key = format!("{}: {}", model.action(action).name, model.rule_text(r));
             *self.magnitude_per_rule.entry(key).or_insert(0) += 1;
         }
     }

@@ -78,6 +78,8 @@ pub struct RandomSize {
     /// Also measures and magnitude effects (`dec`, `inc`, `keep`). Default off, so that the specs of
     /// a seed stay what they were before magnitudes existed.
     pub magnitudes: bool,
+    /// Also `possible` rules (about one in three). Default off, as above.
+    pub possible: bool,
 }
 
 impl Default for RandomSize {
@@ -87,6 +89,7 @@ impl Default for RandomSize {
             max_actions: 3,
             max_rules: 3,
             magnitudes: false,
+            possible: false,
         }
     }
 }
@@ -212,7 +215,12 @@ pub fn random_spec(seed: u64, size: RandomSize) -> String {
             if size.magnitudes {
                 effects.extend(magnitude_effects(&mut rng, &sensors, &used, n_measures));
             }
-            out.push_str(&format!("  when {cond} then {}\n", effects.join(", ")));
+            let marker = if size.possible && rng.chance(1, 3) {
+                "possible "
+            } else {
+                ""
+            };
+            out.push_str(&format!("  {marker}when {cond} then {}\n", effects.join(", ")));
         }
         out.push_str("}\n");
     }

@@ -332,6 +332,11 @@ pub struct Magnitude {
 
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Rule {
+    /// `possible when ...`: an outcome that may happen (the monitor expects it, and every network
+    /// must be safe under it) but that no network may rely on to make progress: the data showed it
+    /// too rarely, or only from starts no mission produces (docs/semantics.md, "Possible outcomes").
+    #[serde(default)]
+    pub possible: bool,
     pub cond: Formula,
     pub effects: Vec<Effect>,
     /// The rule's magnitude effects, in the order written.
@@ -618,12 +623,28 @@ impl Model {
     /// All successors of an action in a state, deduplicated and sorted,
     /// with rule conditions evaluated directly on the state's digits.
     pub fn action_successors(&self, a: ActionId, state: u64, in_space: impl Fn(u64) -> bool + Copy) -> Vec<u64> {
+        self.successors_of(a, state, in_space, true)
+    }
+
+    /// The successors of an action a network may rely on: those of its rules that are not
+    /// `possible`.
+    pub fn action_firm_successors(&self, a: ActionId, state: u64, in_space: impl Fn(u64) -> bool + Copy) -> Vec<u64> {
+        self.successors_of(a, state, in_space, false)
+    }
+
+    fn successors_of(
+        &self,
+        a: ActionId,
+        state: u64,
+        in_space: impl Fn(u64) -> bool + Copy,
+        possible: bool,
+    ) -> Vec<u64> {
         let mut digits = Vec::new();
         self.decode(state, &mut digits);
         let mut out = Vec::new();
         let mut scratch = Vec::new();
         for r in &self.action(a).rules {
-            if r.cond.eval(&digits) {
+            if (possible || !r.possible) && r.cond.eval(&digits) {
                 RuleKernel::new(self, r).successors(state, in_space, &mut scratch, &mut |t| out.push(t));
             }
         }
@@ -774,14 +795,21 @@ impl Model {
         for a in &self.actions {
             text.push_str(&format!("action {}\n", a.name));
             for r in &a.rules {
-                text.push_str(&format!(
-                    "when {} then {}\n",
-                    self.formula_text(&r.cond),
-                    self.rule_effects_text(r)
-                ));
+                text.push_str(&self.rule_text(r));
+                text.push('\n');
             }
         }
         format!("fnv1a64:{:016x}", fnv1a(text.as_bytes()))
+    }
+
+    /// A rule in spec-language syntax: `[possible ]when COND then EFFECTS`.
+    pub fn rule_text(&self, r: &Rule) -> String {
+        format!(
+            "{}when {} then {}",
+            if r.possible { "possible " } else { "" },
+            self.formula_text(&r.cond),
+            self.rule_effects_text(r)
+        )
     }
 
     /// A formula in spec-language syntax, with as few parentheses as the

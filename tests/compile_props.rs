@@ -25,6 +25,10 @@ fn small_model(seed: u64) -> Option<Model> {
 }
 
 fn small_model_with(seed: u64, magnitudes: bool) -> Option<Model> {
+    small_model_of(seed, magnitudes, false)
+}
+
+fn small_model_of(seed: u64, magnitudes: bool, possible: bool) -> Option<Model> {
     let text = random_spec(
         seed,
         RandomSize {
@@ -32,6 +36,7 @@ fn small_model_with(seed: u64, magnitudes: bool) -> Option<Model> {
             max_actions: 3,
             max_rules: 2,
             magnitudes,
+            possible,
         },
     );
     check_text("r.bnet", &text, &CheckOptions::default()).model
@@ -148,6 +153,68 @@ fn setup(model: &Model) -> (Bitset, Bitset, Vec<Candidate>) {
     (space, goal, cands)
 }
 
+/// The compiled network verifies, and is as good as brute force's best wherever the compiler
+/// claims optimality; no network at all exactly when brute force finds none.
+fn agrees_with_brute_force(model: &Model) -> Result<(), TestCaseError> {
+    let model = model.clone();
+    let (_, _, cands) = setup(&model);
+    prop_assume!(cands.len() <= 14, "too many candidates for brute force");
+    let Some(brute) = brute_force(&model, &cands) else {
+        // No network of the space passes: the compiler must not claim one.
+        prop_assert!(compile(&model, &opts()).is_err());
+        return Ok(());
+    };
+    match compile(&model, &opts()) {
+        Ok(c) => {
+            // The compiled network verifies, and is as good as the best
+            // wherever the compiler claims optimality.
+            prop_assert!(c.report.verdict.is_pass());
+            let e = evaluate(&model, &c.ran);
+            prop_assert_eq!(e.verdict, c.report.verdict);
+            let got: Obj = (
+                if c.class == Class::Strong { 0 } else { 1 },
+                e.steps,
+                c.n_behaviours,
+                c.n_literals,
+            );
+            prop_assert_eq!(got.0, brute.0 .0, "class");
+            prop_assert!((got.1 - c.steps).abs() < 1e-6);
+            prop_assert!(
+                c.steps >= c.optimal_steps - 1e-6,
+                "the Bellman optimum bounds every network"
+            );
+            prop_assert!(got.1 >= brute.0 .1 - 1e-6, "brute force has the best steps");
+            if let Optimality::Relaxed { .. } | Optimality::FoundByFairSearch { .. } | Optimality::Unproven { .. } =
+                c.optimality
+            {
+                // Not proven: a limit stopped the search (the relaxed list is kept only when the
+                // second phase run from it was stopped; it used to be returned as it was, and the
+                // committed regression seed is a case where its steps were not the best).
+                return Ok(());
+            }
+            prop_assert!(
+                (got.1 - brute.0 .1).abs() < 1e-6,
+                "steps {} vs {} ({:?})",
+                got.1,
+                brute.0 .1,
+                c.optimality
+            );
+            prop_assert_eq!((got.2, got.3), (brute.0 .2, brute.0 .3), "size");
+        }
+        Err(Failure::NoNetworkInSpace { detail, .. }) => {
+            prop_assert!(
+                false,
+                "the compiler found nothing ({}), but brute force found {:?}",
+                detail,
+                brute
+            );
+        }
+        Err(Failure::NoPolicy { .. }) => prop_assert!(false, "brute force found a network, so a policy exists"),
+        Err(_) => prop_assert!(false, "unexpected failure"),
+    }
+    Ok(())
+}
+
 proptest! {
     #![proptest_config(ProptestConfig {
         // 2 000 by default (a few seconds); `RANC_COMPILE_CASES=N` for a campaign.
@@ -166,41 +233,19 @@ proptest! {
     fn compile_agrees_with_brute_force(seed in any::<u64>()) {
         let model = small_model(seed);
         prop_assume!(model.is_some(), "the generator gave no spec");
+        agrees_with_brute_force(&model.unwrap())?;
+    }
+
+    /// With `possible` rules: the compiler never relies on a `possible` outcome (brute force
+    /// evaluates each network with the reference, which reaches the goal through firm outcomes only
+    /// and counts their mean), and its network is as good as the best.
+    #[test]
+    fn compile_agrees_with_brute_force_with_possible_rules(seed in any::<u64>()) {
+        let model = small_model_of(seed, false, true);
+        prop_assume!(model.is_some(), "the generator gave no spec");
         let model = model.unwrap();
-        let (_, _, cands) = setup(&model);
-        prop_assume!(cands.len() <= 14, "too many candidates for brute force");
-        let Some(brute) = brute_force(&model, &cands) else {
-            // No network of the space passes: the compiler must not claim one.
-            prop_assert!(compile(&model, &opts()).is_err());
-            return Ok(());
-        };
-        match compile(&model, &opts()) {
-            Ok(c) => {
-                // The compiled network verifies, and is as good as the best
-                // wherever the compiler claims optimality.
-                prop_assert!(c.report.verdict.is_pass());
-                let e = evaluate(&model, &c.ran);
-                prop_assert_eq!(e.verdict, c.report.verdict);
-                let got: Obj = (if c.class == Class::Strong { 0 } else { 1 }, e.steps, c.n_behaviours, c.n_literals);
-                prop_assert_eq!(got.0, brute.0.0, "class");
-                prop_assert!((got.1 - c.steps).abs() < 1e-6);
-                prop_assert!(c.steps >= c.optimal_steps - 1e-6, "the Bellman optimum bounds every network");
-                prop_assert!(got.1 >= brute.0.1 - 1e-6, "brute force has the best steps");
-                if let Optimality::Relaxed { .. } | Optimality::FoundByFairSearch { .. } | Optimality::Unproven { .. } = c.optimality {
-                    // Not proven: a limit stopped the search (the relaxed list is kept only when the
-                    // second phase run from it was stopped; it used to be returned as it was, and the
-                    // committed regression seed is a case where its steps were not the best).
-                    return Ok(());
-                }
-                prop_assert!((got.1 - brute.0.1).abs() < 1e-6, "steps {} vs {} ({:?})", got.1, brute.0.1, c.optimality);
-                prop_assert_eq!((got.2, got.3), (brute.0.2, brute.0.3), "size");
-            }
-            Err(Failure::NoNetworkInSpace { detail, .. }) => {
-                prop_assert!(false, "the compiler found nothing ({}), but brute force found {:?}", detail, brute);
-            }
-            Err(Failure::NoPolicy { .. }) => prop_assert!(false, "brute force found a network, so a policy exists"),
-            Err(_) => prop_assert!(false, "unexpected failure"),
-        }
+        prop_assume!(model.actions.iter().any(|a| a.rules.iter().any(|r| r.possible)), "no possible rule");
+        agrees_with_brute_force(&model)?;
     }
 
     /// With magnitudes and measures: the compiler's verdict is the best class (strong >

@@ -148,3 +148,118 @@ fn the_lift_learns_the_same_spec_on_any_thread_count() {
     let b = session::learn_spec(&model, SPEC, &LiftEpisodes(&model), &opts, &|_| {}).unwrap();
     assert_eq!(a.text, b.text);
 }
+
+const TRACK: &str = "spec track
+sensor pos: 0..3
+goal pos = 3
+action step
+action back
+action jump
+";
+
+/// A cart on a track of four positions. `step` and `back` move it one position. `jump` does
+/// nothing, except from position 0 with the spring loaded: then it lands at 3. Only a drawn
+/// exploration start loads the spring (an unusual start that no mission produces), and any action
+/// unloads it.
+struct Track {
+    pos: u32,
+    spring: bool,
+    actions: Vec<String>,
+}
+
+impl Plant for Track {
+    fn observe(&mut self) -> Vec<u32> {
+        vec![self.pos]
+    }
+
+    fn apply(&mut self, action: ActionId) {
+        match self.actions[action.idx()].as_str() {
+            "step" => self.pos = (self.pos + 1).min(3),
+            "back" => self.pos = self.pos.saturating_sub(1),
+            _ if self.spring && self.pos == 0 => self.pos = 3,
+            _ => {}
+        }
+        self.spring = false;
+    }
+
+    fn is_instant(&self, action: ActionId) -> bool {
+        self.actions[action.idx()] == "jump"
+    }
+}
+
+struct TrackEpisodes<'m>(&'m Model);
+
+impl TrackEpisodes<'_> {
+    fn track(&self, pos: u32, spring: bool) -> Track {
+        Track {
+            pos,
+            spring,
+            actions: self.0.actions.iter().map(|a| a.name.clone()).collect(),
+        }
+    }
+}
+
+impl Explorable for TrackEpisodes<'_> {
+    fn episode(&self, _seed: u64, rng: &mut Rng, explore: &mut dyn FnMut(&mut dyn Plant, &mut Rng)) {
+        let pos = rng.below(3) as u32;
+        let mut t = self.track(pos, rng.chance(1, 2));
+        explore(&mut t, rng);
+    }
+
+    fn mission(&self, _seed: u64, rng: &mut Rng, run: &mut dyn FnMut(&mut dyn Plant, &mut Rng)) {
+        let mut t = self.track(0, false);
+        run(&mut t, rng);
+    }
+}
+
+/// The outcome "jump lands at 3" occurs only from drawn starts. The learner writes its rule as
+/// `possible`, and the compiled network does not rely on it: it steps from 0, and reaches the goal
+/// in every held-out mission. Relying on the outcome (the same rules, all firm) would jump at 0, and
+/// that network never reaches the goal from a mission's start.
+#[test]
+fn an_outcome_seen_only_from_drawn_starts_is_not_relied_on() {
+    let model = check_text("track.bnet", TRACK, &CheckOptions::default()).model.unwrap();
+    let opts = LearnOptions {
+        samples: 4000,
+        seed: 5,
+        ..Default::default()
+    };
+    let s = session::learn_spec(&model, TRACK, &TrackEpisodes(&model), &opts, &|_| {}).unwrap();
+    let jump = s.model.action_by_name("jump").unwrap();
+    let landing = s.model.action(jump).rules.iter().find(|r| {
+        r.cond.eval(&[0]) && {
+            let space = s.model.space_set();
+            let mut out = Vec::new();
+            s.model.rule_successors(r, 0, |t| space.get(t), &mut out);
+            out.contains(&3)
+        }
+    });
+    let landing = landing.expect("the landing was seen and learned");
+    assert!(landing.possible, "{}", s.text);
+    assert!(s.text.contains("possible when pos = 0 then pos = 3"), "{}", s.text);
+    assert!(s.text.contains("seen only from drawn starts"), "{}", s.text);
+    let gate = s.gate().expect("a gate ran");
+    assert_eq!((gate.missions, gate.successes), (200, 200), "{}", gate.line());
+
+    let action_at_0 = |m: &Model| {
+        let ran = ranc::compile::compile(m, &Default::default()).expect("compiles").ran;
+        let b = ran.firing(&[0]).expect("a behaviour fires at 0");
+        (m.action(ran.behaviours[b].action).name.clone(), ran)
+    };
+    let (name, ran) = action_at_0(&s.model);
+    assert_eq!(name, "step");
+    let mut t = TrackEpisodes(&s.model).track(0, false);
+    assert_eq!(exec::run(&s.model, &ran, &mut t, 100, false).outcome, Outcome::Success);
+
+    // The same rules, every one firm: the compiler takes the jump, which a mission never lands.
+    let mut trusting = s.model.clone();
+    for a in &mut trusting.actions {
+        for r in &mut a.rules {
+            r.possible = false;
+        }
+    }
+    let (name, ran) = action_at_0(&trusting);
+    assert_eq!(name, "jump");
+    let mut t = TrackEpisodes(&trusting).track(0, false);
+    assert_ne!(exec::run(&trusting, &ran, &mut t, 100, false).outcome, Outcome::Success);
+}

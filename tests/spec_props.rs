@@ -37,7 +37,7 @@ proptest! {
 
     #[test]
     fn formatting_keeps_the_model_and_is_idempotent(seed in any::<u64>()) {
-        let text = random_spec(seed, RandomSize { max_sensors: 5, max_actions: 4, max_rules: 4, magnitudes: seed % 2 == 0 });
+        let text = random_spec(seed, RandomSize { max_sensors: 5, max_actions: 4, max_rules: 4, magnitudes: seed % 2 == 0, possible: seed % 3 == 0 });
         let formatted = format_text(&text).expect("generated specs parse");
         prop_assert_eq!(format_text(&formatted).unwrap(), formatted.clone());
         match (model_of(&text), model_of(&formatted)) {
@@ -54,7 +54,7 @@ proptest! {
         seed in any::<u64>(),
         comments in proptest::collection::vec((any::<u16>(), proptest::collection::vec(any::<char>(), 0..12)), 1..6),
     ) {
-        let text = random_spec(seed, RandomSize { max_sensors: 4, max_actions: 3, max_rules: 3, magnitudes: seed % 2 == 0 });
+        let text = random_spec(seed, RandomSize { max_sensors: 4, max_actions: 3, max_rules: 3, magnitudes: seed % 2 == 0, possible: seed % 3 == 0 });
         let mut lines: Vec<String> = text.lines().map(String::from).collect();
         for (at, chars) in &comments {
             let body: String = chars.iter().filter(|c| **c != '\n' && **c != '\r').collect();

@@ -20,8 +20,14 @@ fn model_and_ran(seed: u64, ran_seed: u64) -> Option<(Model, Ran)> {
 
 /// A random spec, with measures and magnitude effects when `magnitudes`, and a random network on it.
 fn model_and_ran_with(seed: u64, ran_seed: u64, magnitudes: bool) -> Option<(Model, Ran)> {
+    model_and_ran_of(seed, ran_seed, magnitudes, false)
+}
+
+/// As [`model_and_ran_with`], with `possible` rules when `possible`.
+fn model_and_ran_of(seed: u64, ran_seed: u64, magnitudes: bool, possible: bool) -> Option<(Model, Ran)> {
     let size = RandomSize {
         magnitudes,
+        possible,
         ..RandomSize::default()
     };
     let text = random_spec(seed, size);
@@ -63,6 +69,20 @@ proptest! {
         let (model, ran) = pair.unwrap();
         let report = verify(&model, &ran, &VerifyOptions::default()).unwrap();
         prop_assert_eq!(report.verdict, reference(&model, &ran));
+    }
+
+    /// With `possible` rules (and magnitudes): the verdicts agree, and a passing verdict's
+    /// certificate is accepted with that verdict.
+    #[test]
+    fn verifier_agrees_with_the_reference_on_possible_rules(seed in any::<u64>(), ran_seed in any::<u64>()) {
+        let pair = model_and_ran_of(seed, ran_seed, true, true);
+        prop_assume!(pair.is_some(), "the generator gave no spec");
+        let (model, ran) = pair.unwrap();
+        let report = verify(&model, &ran, &VerifyOptions::default()).unwrap();
+        prop_assert_eq!(report.verdict, reference(&model, &ran));
+        if let Some(c) = cert::Certificate::from_report(&model, &ran, &report) {
+            prop_assert_eq!(cert::check(&model, &ran, &c), Ok(report.verdict));
+        }
     }
 
     #[test]

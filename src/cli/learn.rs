@@ -76,6 +76,11 @@ pub struct LearnArgs {
     /// they apply (outcomes that rare depend on what the abstract state does not show). 0 to 1.
     #[arg(long, default_value_t = 0.0)]
     min_rate: f64,
+    /// A learned rule is firm (a network may rely on its outcomes) only when the lower 95% bound of
+    /// its rate, over distinct (episode, state) pairs from states reached by acting, is at least
+    /// this; else it is written `possible` (docs/learning.md). 0 to 1.
+    #[arg(long, default_value_t = ranc::learn::DEFAULT_MIN_FIRM_RATE)]
+    min_firm_rate: f64,
     /// A rule states a magnitude effect (`dec obj_dist`) only when at least this many of its
     /// samples showed it and none showed otherwise. 1 up.
     #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u64).range(1..))]
@@ -86,6 +91,12 @@ pub struct LearnArgs {
 }
 
 pub fn run(args: &LearnArgs) -> u8 {
+    for (flag, v) in [("--min-rate", args.min_rate), ("--min-firm-rate", args.min_firm_rate)] {
+        if !(0.0..=1.0).contains(&v) {
+            eprintln!("error: {flag} must be between 0 and 1, not {v}");
+            return EXIT_INPUT;
+        }
+    }
     let model = match load_model(&args.spec, spec::DEFAULT_MAX_STATES) {
         Ok(m) => m,
         Err(c) => return c,
@@ -176,6 +187,7 @@ pub fn run(args: &LearnArgs) -> u8 {
         tuning: ranc::learn::Tuning {
             evidence_per_value: !args.lenient,
             min_rate: args.min_rate,
+            min_firm_rate: args.min_firm_rate,
             min_magnitude_support: args.min_claim_support,
             ..Default::default()
         },

@@ -142,7 +142,7 @@ fn relaxed(graph: &ActionGraph, opt: &Optimum, slack: Option<u32>) -> Optimum {
             if opt.safe[s] >> a & 1 == 0 || !qa[a][s].is_finite() {
                 continue;
             }
-            let closer = graph.succ(s, a).iter().any(|&t| opt.value[t as usize] < opt.value[s]);
+            let closer = graph.firm(s, a).iter().any(|&t| opt.value[t as usize] < opt.value[s]);
             let near = slack.is_none_or(|k| qa[a][s] <= v[s] + f64::from(k));
             if closer && near {
                 r.best[s] |= 1 << a;

@@ -10,12 +10,16 @@ use crate::model::{Model, RuleKernel};
 pub const INF: u32 = u32::MAX;
 
 /// Every state's successors under every action, in compressed rows indexed
-/// by `state * n_actions + action`.
+/// by `state * n_actions + action`. Where the spec has `possible` rules, an action whose outcomes
+/// in a state are all `possible` has no row there (nothing need happen, so no policy may take
+/// it), and `firm` holds the other rules' successors: the outcomes progress may rely on.
 pub struct ActionGraph {
     pub n_states: usize,
     pub n_actions: usize,
     pub off: Vec<u32>,
     pub dst: Vec<u32>,
+    /// The firm successors in the same layout, when some rule is `possible` (else they are all).
+    firm: Option<(Vec<u32>, Vec<u32>)>,
 }
 
 impl ActionGraph {
@@ -26,20 +30,27 @@ impl ActionGraph {
         let n_actions = model.actions.len();
         // The offsets alone: refuse before allocating them.
         budget.check(Self::bytes_of(n * n_actions + 1, 0))?;
-        let rules: Vec<Vec<(Bitset, RuleKernel)>> = model
+        let any_possible = model.actions.iter().any(|a| a.rules.iter().any(|r| r.possible));
+        let rules: Vec<Vec<(Bitset, RuleKernel, bool)>> = model
             .actions
             .iter()
             .map(|a| {
                 a.rules
                     .iter()
-                    .map(|r| (model.eval_set(&r.cond), RuleKernel::new(model, r)))
+                    .map(|r| (model.eval_set(&r.cond), RuleKernel::new(model, r), r.possible))
                     .collect()
             })
             .collect();
         let mut off = Vec::with_capacity(n * n_actions + 1);
         let mut dst: Vec<u32> = Vec::new();
         off.push(0u32);
+        let mut firm_off: Vec<u32> = Vec::new();
+        let mut firm_dst: Vec<u32> = Vec::new();
+        if any_possible {
+            firm_off.push(0);
+        }
         let mut buf: Vec<u32> = Vec::new();
+        let mut firm: Vec<u32> = Vec::new();
         let mut scratch = Vec::new();
         for s in 0..n {
             if s % 4096 == 0 {
@@ -48,14 +59,29 @@ impl ActionGraph {
             let live = space.get(s as u64) && !goal.get(s as u64);
             for rs in &rules {
                 buf.clear();
+                firm.clear();
                 if live {
-                    for (cond, k) in rs {
+                    for (cond, k, possible) in rs {
                         if cond.get(s as u64) {
-                            k.successors(s as u64, |t| space.get(t), &mut scratch, &mut |t| buf.push(t as u32));
+                            k.successors(s as u64, |t| space.get(t), &mut scratch, &mut |t| {
+                                buf.push(t as u32);
+                                if !possible {
+                                    firm.push(t as u32);
+                                }
+                            });
                         }
                     }
                     buf.sort_unstable();
                     buf.dedup();
+                    firm.sort_unstable();
+                    firm.dedup();
+                }
+                if any_possible {
+                    if firm.is_empty() {
+                        buf.clear();
+                    }
+                    firm_dst.extend_from_slice(&firm);
+                    firm_off.push(firm_dst.len() as u32);
                 }
                 dst.extend_from_slice(&buf);
                 // Offsets are 32-bit; a graph with more edges is refused as too large.
@@ -70,6 +96,7 @@ impl ActionGraph {
             n_actions,
             off,
             dst,
+            firm: any_possible.then_some((firm_off, firm_dst)),
         })
     }
 
@@ -91,24 +118,55 @@ impl ActionGraph {
         &self.dst[self.off[i] as usize..self.off[i + 1] as usize]
     }
 
+    /// The successors progress may rely on (all but the `possible` rules'); empty where
+    /// [`ActionGraph::succ`] is.
+    #[inline]
+    pub fn firm(&self, s: usize, a: usize) -> &[u32] {
+        match &self.firm {
+            None => self.succ(s, a),
+            Some((off, dst)) => {
+                if self.off[s * self.n_actions + a] == self.off[s * self.n_actions + a + 1] {
+                    return &[];
+                }
+                let i = s * self.n_actions + a;
+                &dst[off[i] as usize..off[i + 1] as usize]
+            }
+        }
+    }
+
     /// For every state, the (predecessor, action) pairs that can lead to it, in compressed rows
     /// (one counting pass, one fill: no allocation per state).
     fn reverse(&self) -> Reverse {
+        self.reverse_of(|s, a| self.succ(s, a))
+    }
+
+    /// [`ActionGraph::reverse`] of the firm successors.
+    fn reverse_firm(&self) -> Reverse {
+        self.reverse_of(|s, a| self.firm(s, a))
+    }
+
+    fn reverse_of<'a>(&'a self, succ: impl Fn(usize, usize) -> &'a [u32]) -> Reverse {
         // From the state count, not the rows: a spec without actions has
         // states but no rows.
         let n = self.n_states;
         let mut off = vec![0u32; n + 1];
-        for &t in &self.dst {
-            off[t as usize + 1] += 1;
+        let mut n_edges = 0;
+        for s in 0..n {
+            for a in 0..self.n_actions {
+                for &t in succ(s, a) {
+                    off[t as usize + 1] += 1;
+                    n_edges += 1;
+                }
+            }
         }
         for i in 0..n {
             off[i + 1] += off[i];
         }
         let mut fill = off.clone();
-        let mut src = vec![(0u32, 0u16); self.dst.len()];
+        let mut src = vec![(0u32, 0u16); n_edges];
         for s in 0..n {
             for a in 0..self.n_actions {
-                for &t in self.succ(s, a) {
+                for &t in succ(s, a) {
                     let slot = &mut fill[t as usize];
                     src[*slot as usize] = (s as u32, a as u16);
                     *slot += 1;
@@ -247,7 +305,8 @@ pub fn fair_region(model: &Model, g: &ActionGraph, space: &Bitset, goal: &Bitset
             }
         }
     }
-    let rev = g.reverse();
+    // Progress goes through firm outcomes only; safety (below) through every outcome.
+    let rev = g.reverse_firm();
     let mut dist;
     loop {
         // Backward reachability of the goal through safe actions.
@@ -344,8 +403,10 @@ pub fn fair_expected(g: &ActionGraph, opt: Optimum, goal: &Bitset) -> Optimum {
     }
 }
 
+/// One more than the mean over the firm outcomes: a `possible` outcome is taken to have no
+/// probability worth counting.
 fn q_expected(g: &ActionGraph, v: &[f64], s: usize, a: usize) -> f64 {
-    let succ = g.succ(s, a);
+    let succ = g.firm(s, a);
     let sum: f64 = succ.iter().map(|&t| v[t as usize]).sum();
     1.0 + sum / succ.len() as f64
 }
@@ -392,7 +453,7 @@ fn expected_steps(
     let mut policy = vec![0u16; n];
     for &s in &states {
         let closer = (0..g.n_actions)
-            .find(|&a| safe[s] >> a & 1 == 1 && g.succ(s, a).iter().any(|&t| dist[t as usize] < dist[s]));
+            .find(|&a| safe[s] >> a & 1 == 1 && g.firm(s, a).iter().any(|&t| dist[t as usize] < dist[s]));
         policy[s] = closer.unwrap_or(0) as u16;
     }
     let mut v = vec![f64::INFINITY; n];
@@ -406,7 +467,7 @@ fn expected_steps(
         for s in region.ones() {
             v[s as usize] = 0.0;
         }
-        report.solve = expected::solve(&states, |s| g.succ(s, policy[s] as usize), &mut v);
+        report.solve = expected::solve(&states, |s| g.firm(s, policy[s] as usize), &mut v);
         let mut changed = false;
         for &s in &states {
             let current = q_expected(g, &v, s, policy[s] as usize);
@@ -568,10 +629,18 @@ pub fn evaluate(g: &ActionGraph, class: Class, action: &[u16], live: &Bitset, go
             Some(sum)
         }
         Class::Fair => {
+            // Progress through firm outcomes only.
+            let firm = |s: usize| g.firm(s, action[s] as usize);
+            let mut firm_rev: Vec<Vec<u32>> = vec![Vec::new(); n];
+            for s in live.ones() {
+                for &t in firm(s as usize) {
+                    firm_rev[t as usize].push(s as u32);
+                }
+            }
             let mut reach = goal.clone();
             let mut frontier: Vec<u32> = goal.ones().map(|s| s as u32).collect();
             while let Some(t) = frontier.pop() {
-                for &p in &rev[t as usize] {
+                for &p in &firm_rev[t as usize] {
                     if !reach.get(u64::from(p)) {
                         reach.set(u64::from(p));
                         frontier.push(p);
@@ -583,7 +652,7 @@ pub fn evaluate(g: &ActionGraph, class: Class, action: &[u16], live: &Bitset, go
             }
             let states: Vec<usize> = live.ones().map(|s| s as usize).collect();
             let mut e = vec![0.0f64; n];
-            expected::solve(&states, succ, &mut e);
+            expected::solve(&states, firm, &mut e);
             Some(states.iter().map(|&s| e[s]).sum())
         }
     }

@@ -227,19 +227,11 @@ fn write_rule_choices(
     if choices > MAX_CHOICES_PER_RULE {
         return Err(TooLarge {
             action: action.to_string(),
-            rule: format!(
-                "when {} then {}",
-                model.formula_text(&rule.cond),
-                model.rule_effects_text(rule)
-            ),
+            rule: model.rule_text(rule),
             choices,
         });
     }
-    out.push_str(&format!(
-        "      /* when {} then {} */\n",
-        model.formula_text(&rule.cond).replace("*/", "* /"),
-        model.rule_effects_text(rule).replace("*/", "* /")
-    ));
+    out.push_str(&format!("      /* {} */\n", model.rule_text(rule).replace("*/", "* /")));
     if changed.iter().any(|(_, vs)| vs.is_empty()) {
         return Ok(());
     }

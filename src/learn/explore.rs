@@ -75,6 +75,8 @@ pub fn sample_once(model: &Model, plant: &mut dyn Plant, action: ActionId, hold:
         to,
         ticks,
         progress,
+        episode: super::NO_EPISODE,
+        drawn: false,
     };
     (sample, ticks)
 }
@@ -109,14 +111,18 @@ pub fn explore(
             let mut rng = Rng::new(mix.rotate_left(17) ^ 0x1ea7);
             let mut out = Vec::with_capacity(len as usize);
             plant.episode(mix, &mut rng, &mut |p: &mut dyn Plant, rng: &mut Rng| {
-                for _ in 0..len {
+                for i in 0..len {
                     let a = actions[rng.below(actions.len() as u64) as usize];
                     let hold = if p.is_instant(a) {
                         opts.hold_ticks_instant
                     } else {
                         opts.hold_ticks
                     };
-                    out.push(sample_once(model, p, a, hold).0);
+                    out.push(Sample {
+                        episode: ep,
+                        drawn: i == 0,
+                        ..sample_once(model, p, a, hold).0
+                    });
                 }
             });
             let k = done.fetch_add(out.len() as u64, Ordering::Relaxed) + out.len() as u64;
@@ -203,7 +209,11 @@ pub fn explore_on_policy(
                     } else {
                         opts.hold_ticks
                     };
-                    out.push(sample_once(model, p, a, hold).0);
+                    // A mission starts where a user's would: no start here is a drawn one.
+                    out.push(Sample {
+                        episode: mission,
+                        ..sample_once(model, p, a, hold).0
+                    });
                 }
             });
             progress(done.fetch_add(1, Ordering::Relaxed) + 1);

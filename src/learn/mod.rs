@@ -64,7 +64,16 @@ pub struct Sample {
     pub ticks: u32,
     /// What the transition did to each quantity, as the plant's readings tell.
     pub progress: Progress,
+    /// The episode or mission the sample was recorded in ([`NO_EPISODE`] where unknown: each such
+    /// sample counts as its own world in the evidence for relying on a rule).
+    pub episode: u64,
+    /// The action started in the state the plant drew for the episode, before any action: a start
+    /// no mission need ever produce, so its outcome is no evidence that a network can rely on it.
+    pub drawn: bool,
 }
+
+/// [`Sample::episode`] when the episode is unknown.
+pub const NO_EPISODE: u64 = u64::MAX;
 
 impl Sample {
     /// A transition without progress information (a plant without readings, or a test).
@@ -75,6 +84,8 @@ impl Sample {
             to,
             ticks: 0,
             progress: Progress::default(),
+            episode: NO_EPISODE,
+            drawn: false,
         }
     }
 }
@@ -193,6 +204,11 @@ pub struct Tuning {
     /// Default 0 (off: on the rover, distance-closing rules have rates of
     /// a few percent and are the ones that matter); range 0 to 1.
     pub min_rate: f64,
+    /// A rule is firm (a network may rely on its outcomes) only when the lower 95% confidence
+    /// bound (Wilson) of its rate, counted over distinct (episode, state) pairs from states reached
+    /// by acting (not drawn starts), is at least this; otherwise it is written `possible`.
+    /// Default 0.05; range 0 (every rule with evidence from a reached state is firm) to 1.
+    pub min_firm_rate: f64,
 }
 
 impl Default for Tuning {
@@ -207,7 +223,83 @@ impl Default for Tuning {
             claims_in_generalisation: false,
             claim_refutation: 1.0,
             min_rate: 0.0,
+            min_firm_rate: DEFAULT_MIN_FIRM_RATE,
         }
+    }
+}
+
+/// The default of [`Tuning::min_firm_rate`].
+pub const DEFAULT_MIN_FIRM_RATE: f64 = 0.05;
+
+/// The lower bound of the Wilson score interval at 95% for `hits` successes in `n` trials (0 when
+/// `n` is 0): the rate the data makes likely at the least.
+pub fn wilson_lower(hits: u64, n: u64) -> f64 {
+    if n == 0 {
+        return 0.0;
+    }
+    let z = 1.96f64;
+    let n = n as f64;
+    let p = hits as f64 / n;
+    let centre = p + z * z / (2.0 * n);
+    let spread = z * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt();
+    ((centre - spread) / (1.0 + z * z / n)).max(0.0)
+}
+
+/// What the data says about relying on one rule: over distinct (episode, state) pairs from states
+/// reached by acting, the pairs where the rule predicts something and those where one of its
+/// outcomes was seen.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Evidence {
+    pub pairs: u64,
+    pub hits: u64,
+    /// Samples from drawn starts where the rule's outcome was seen (not counted above).
+    pub drawn_hits: u64,
+}
+
+impl Evidence {
+    /// The lower confidence bound of the rate (see [`wilson_lower`]).
+    pub fn lower_rate(&self) -> f64 {
+        wilson_lower(self.hits, self.pairs)
+    }
+}
+
+/// The evidence for rule `h` in the samples of one action.
+fn evidence(model: &Model, space: &Bitset, h: &Hypothesis, samples: &[&Sample]) -> Evidence {
+    let rule = h.to_rule(Origin::Action);
+    let kernel = RuleKernel::new(model, &rule);
+    let mut scratch = Vec::new();
+    let mut digits = Vec::new();
+    let mut to_digits = Vec::new();
+    // Per (episode, state): whether an outcome was seen there. An unknown episode is its own.
+    let mut pairs: BTreeMap<(u64, u64, usize), bool> = BTreeMap::new();
+    let mut drawn_hits = 0;
+    let mut predicts_any: BTreeMap<u64, bool> = BTreeMap::new();
+    for (k, smp) in samples.iter().enumerate() {
+        model.decode(smp.from, &mut digits);
+        if !h.covers(&digits) {
+            continue;
+        }
+        let any = *predicts_any.entry(smp.from).or_insert_with(|| {
+            let mut n = 0;
+            kernel.successors(smp.from, |t| space.get(t), &mut scratch, &mut |_| n += 1);
+            n > 0
+        });
+        if !any {
+            continue;
+        }
+        model.decode(smp.to, &mut to_digits);
+        let hit = h.predicts(&digits, &to_digits) && h.fits(&smp.progress);
+        if smp.drawn {
+            drawn_hits += u64::from(hit);
+            continue;
+        }
+        let unit = if smp.episode == NO_EPISODE { k } else { 0 };
+        *pairs.entry((smp.episode, smp.from, unit)).or_insert(false) |= hit;
+    }
+    Evidence {
+        pairs: pairs.len() as u64,
+        hits: pairs.values().filter(|&&h| h).count() as u64,
+        drawn_hits,
     }
 }
 
@@ -286,6 +378,7 @@ impl Hypothesis {
             .map(|(i, c)| Formula::In(SensorId(i as u32), c.clone()))
             .collect();
         Rule {
+            possible: false,
             cond: Formula::and(atoms),
             effects: self
                 .effect
@@ -338,6 +431,10 @@ pub struct LearnedRule {
     /// The magnitude effects every one of those samples showed, each with the number of samples
     /// that showed it (see [`claims`]).
     pub magnitudes: Vec<(Magnitude, u64)>,
+    /// The evidence for relying on the rule.
+    pub evidence: Evidence,
+    /// Whether a network may rely on it ([`Tuning::min_firm_rate`]); else it is `possible`.
+    pub firm: bool,
 }
 
 impl LearnedRule {
@@ -346,6 +443,7 @@ impl LearnedRule {
     /// obj_dist`): the samples showed the magnitude change inside its class, never a reach of 0.
     pub fn to_rule(&self, model: &Model, origin: Origin) -> Rule {
         let mut rule = self.hyp.to_rule(origin);
+        rule.possible = !self.firm;
         for (m, _) in &self.magnitudes {
             if let (Quantity::Sensor(s), Direction::Dec | Direction::Inc) = (m.quantity, m.dir) {
                 if self.hyp.effect[s.idx()].is_none() {
@@ -705,7 +803,8 @@ pub fn learn_action(
 ) -> LearnedAction {
     let space = model.space_set();
     let mut counts: Counts = BTreeMap::new();
-    for s in samples.iter().filter(|s| s.action == action) {
+    let own: Vec<&Sample> = samples.iter().filter(|s| s.action == action).collect();
+    for s in &own {
         *counts.entry((s.from, s.to, s.progress)).or_insert(0) += 1;
     }
     let data = Data::new(model, &counts);
@@ -766,11 +865,14 @@ pub fn learn_action(
             .as_ref()
             .map(|index| stated(model, index, &h, e.total_hits, t))
             .unwrap_or_default();
+        let evidence = evidence(model, &space, &h, &own);
         rules.push(LearnedRule {
+            firm: evidence.pairs > 0 && evidence.lower_rate() >= t.min_firm_rate,
             hyp: h,
             support: e.total_hits,
             relevant: e.relevant,
             magnitudes,
+            evidence,
         });
     }
     // Drop rules another rule subsumes, then the ones with too little support.

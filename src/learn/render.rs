@@ -10,10 +10,26 @@ pub fn rules_text(model: &Model, la: &LearnedAction, indent: &str) -> String {
     let mut out = String::new();
     for r in &la.rules {
         let rule = r.to_rule(model, Origin::Action);
+        let e = &r.evidence;
+        let why = if r.firm {
+            String::new()
+        } else if e.hits == 0 && e.drawn_hits > 0 {
+            format!(
+                "; possible: seen only from drawn starts ({}), never in the {} reached by acting",
+                crate::text::count(e.drawn_hits, "sample", "samples"),
+                crate::text::count(e.pairs, "(episode, state) pair", "(episode, state) pairs")
+            )
+        } else {
+            format!(
+                "; possible: seen in {} of {} (episode, state) pairs, rate at least {:.3} at 95%",
+                e.hits,
+                e.pairs,
+                e.lower_rate()
+            )
+        };
         out.push_str(&format!(
-            "{indent}when {} then {}  // support: {} of {} samples\n",
-            model.formula_text(&rule.cond),
-            model.rule_effects_text(&rule),
+            "{indent}{}  // support: {} of {} samples{why}\n",
+            model.rule_text(&rule),
             r.support,
             r.relevant
         ));

@@ -72,6 +72,8 @@ pub struct EventDecl {
 
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Rule {
+    /// `possible when ...`: the outcome may happen, but no network may rely on it for progress.
+    pub possible: bool,
     pub cond: Expr,
     pub effects: Vec<Effect>,
     pub span: Span,

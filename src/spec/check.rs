@@ -651,6 +651,7 @@ impl<'a> Lowerer<'a> {
             return None;
         }
         Some(Rule {
+            possible: r.possible,
             cond: cond?,
             effects,
             magnitudes: magnitudes.into_iter().map(|(m, _)| m).collect(),

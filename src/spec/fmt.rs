@@ -245,7 +245,12 @@ impl Formatter<'_> {
             let effects: Vec<String> = r.effects.iter().map(effect_text).collect();
             self.line(
                 "  ",
-                &format!("when {} then {}", expr_text(&r.cond), effects.join(", ")),
+                &format!(
+                    "{}when {} then {}",
+                    if r.possible { "possible " } else { "" },
+                    expr_text(&r.cond),
+                    effects.join(", ")
+                ),
             );
             self.trailing(r.span.end);
         }

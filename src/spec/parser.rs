@@ -310,6 +310,18 @@ impl<'a> Parser<'a> {
                     Ok(r) => rules.push(r),
                     Err(_) => self.recover_rule(),
                 },
+                // `possible`: a contextual word, a rule's marker only where `when` follows.
+                Tok::Ident(w) if w == "possible" && self.next_is(&Tok::When) => {
+                    let start = self.bump().span;
+                    match self.rule() {
+                        Ok(mut r) => {
+                            r.possible = true;
+                            r.span = start.to(r.span);
+                            rules.push(r);
+                        }
+                        Err(_) => self.recover_rule(),
+                    }
+                }
                 Tok::Eof => {
                     self.diags.push(
                         Diagnostic::error(Code::Syntax, "unclosed `{`")
@@ -327,7 +339,7 @@ impl<'a> Parser<'a> {
                     return rules;
                 }
                 _ => {
-                    self.expected("`when` or `}`");
+                    self.expected("`when`, `possible when` or `}`");
                     self.bump();
                     self.recover_rule();
                 }
@@ -335,8 +347,15 @@ impl<'a> Parser<'a> {
         }
     }
 
+    fn next_is(&self, tok: &Tok) -> bool {
+        self.toks.get(self.pos + 1).map(|t| &t.tok) == Some(tok)
+    }
+
     fn recover_rule(&mut self) {
         while !matches!(self.peek(), Tok::When | Tok::RBrace | Tok::Eof) && !self.peek().starts_item() {
+            if matches!(self.peek(), Tok::Ident(w) if w == "possible") && self.next_is(&Tok::When) {
+                break;
+            }
             self.bump();
         }
     }
@@ -358,6 +377,7 @@ impl<'a> Parser<'a> {
             return Err(Reported);
         }
         Ok(Rule {
+            possible: false,
             cond,
             effects,
             span: start.to(self.prev_span()),

@@ -192,10 +192,18 @@ pub fn check_within(
         if let Some(k) = ranks.iter().position(|r| r.is_none()) {
             return fail(format!("successor {} has no rank", succ[k]));
         }
+        // Progress only through outcomes the network may rely on: not `possible` ones.
+        let firm = model.action_firm_successors(ran.behaviours[b].action, s, in_space);
+        if firm.is_empty() {
+            return fail(format!(
+                "behaviour `{}` fires but its action has only `possible` successors",
+                ran.behaviours[b].name
+            ));
+        }
         let ok = if strong {
             ranks.iter().all(|r| r.is_some_and(|r| r < rank))
         } else {
-            ranks.iter().any(|r| r.is_some_and(|r| r < rank))
+            firm.iter().any(|&t| cert.ranks[t as usize].is_some_and(|r| r < rank))
         };
         if ok {
             None

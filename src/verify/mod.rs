@@ -290,7 +290,9 @@ pub fn verify(model: &Model, ran: &Ran, opts: &VerifyOptions) -> Result<Report, 
     clock.lap("formulas")?;
 
     // Phase 2: the closed loop's transitions, in parallel.
-    let graph = build_graph(model, ran, &space, &firing, &clock)?;
+    let (graph, firm_graph) = build_graph(model, ran, &space, &firing, &clock)?;
+    // The transitions a network may rely on: all of them unless some rules are `possible`.
+    let firm = firm_graph.as_ref().unwrap_or(&graph);
     clock.lap("transitions")?;
 
     // The states the verdict is about: all of them, or, for a partial
@@ -308,16 +310,20 @@ pub fn verify(model: &Model, ran: &Ran, opts: &VerifyOptions) -> Result<Report, 
     let n_states = scope.count();
     let n_goal = count(&|s| goal.get(s as u64));
     let n_uncovered = count(&|s| firing[s] == UNCOVERED);
-    let n_stuck = count(&|s| firing[s] < UNCOVERED && graph.off[s] == graph.off[s + 1]);
+    // Stuck: the firing action has no successor, or only `possible` ones (nothing it can be relied
+    // on to do).
+    let n_stuck = count(&|s| firing[s] < UNCOVERED && firm.succ(s).is_empty());
 
     // Phase 3: reverse edges, for the backward fixpoints.
     let rev = reverse(&graph, n);
+    let firm_rev = firm_graph.as_ref().map(|f| reverse(f, n));
     clock.lap("reverse")?;
 
     // Phase 4: the strong attractor (Kahn's algorithm on the reverse
     // graph). A state is solved when all its successors are; its rank is
-    // one more than the largest successor rank: the worst-case steps.
-    let strong_rank = strong_ranks(&graph, &rev, &goal, &clock)?;
+    // one more than the largest successor rank: the worst-case steps. A state
+    // with only `possible` successors is never solved: nothing need happen there.
+    let strong_rank = strong_ranks(&graph, firm, &rev, &goal, &clock)?;
     let n_strong = scope.ones().filter(|&s| strong_rank[s as usize] != NO_RANK).count() as u64;
     clock.lap("strong fixpoint")?;
 
@@ -346,7 +352,7 @@ pub fn verify(model: &Model, ran: &Ran, opts: &VerifyOptions) -> Result<Report, 
     } else {
         // Phase 5: backward reachability of the goal; its distances are the
         // certificate of a fair network.
-        let dist = goal_distances(&rev, &goal, &clock)?;
+        let dist = goal_distances(firm_rev.as_ref().unwrap_or(&rev), &goal, &clock)?;
         let reached = scope.ones().filter(|&s| dist[s as usize] != NO_RANK).count() as u64;
         clock.lap("fair fixpoint")?;
         report.n_unreachable = n_states - reached;
@@ -393,7 +399,7 @@ pub fn verify(model: &Model, ran: &Ran, opts: &VerifyOptions) -> Result<Report, 
                 }
             }
             report.counterexamples =
-                failure_counterexamples(model, &graph, &bad, &space, &firing, opts.max_counterexamples, &clock)?;
+                failure_counterexamples(model, firm, &bad, &space, &firing, opts.max_counterexamples, &clock)?;
             clock.lap("counterexamples")?;
         }
     }
@@ -450,74 +456,107 @@ fn firing_table(
 
 const CHUNK: usize = 1 << 14;
 
-fn build_graph(model: &Model, ran: &Ran, space: &Bitset, firing: &[u16], clock: &Clock) -> Result<Graph, StopReason> {
+/// The closed loop's transitions, and, when the spec has `possible` rules, its firm transitions (those
+/// of the other rules: the outcomes a network may rely on).
+fn build_graph(
+    model: &Model,
+    ran: &Ran,
+    space: &Bitset,
+    firing: &[u16],
+    clock: &Clock,
+) -> Result<(Graph, Option<Graph>), StopReason> {
     let n = model.n_valuations as usize;
-    // Per action: each rule's condition set and kernel.
-    let rules: Vec<Vec<(Bitset, RuleKernel)>> = model
+    let any_possible = model.actions.iter().any(|a| a.rules.iter().any(|r| r.possible));
+    // Per action: each rule's condition set, kernel and whether it is `possible`.
+    let rules: Vec<Vec<(Bitset, RuleKernel, bool)>> = model
         .actions
         .iter()
         .map(|a| {
             a.rules
                 .iter()
-                .map(|r| (model.eval_set(&r.cond), RuleKernel::new(model, r)))
+                .map(|r| (model.eval_set(&r.cond), RuleKernel::new(model, r), r.possible))
                 .collect()
         })
         .collect();
     let actions: Vec<usize> = ran.behaviours.iter().map(|b| b.action.idx()).collect();
     let stop = AtomicBool::new(false);
-    let chunks: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(CHUNK))
+    type Chunk = (Vec<u32>, Vec<u32>, Vec<u32>, Vec<u32>);
+    let chunks: Vec<Chunk> = (0..n.div_ceil(CHUNK))
         .into_par_iter()
         .map(|c| {
             let (lo, hi) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
             let mut counts = Vec::with_capacity(hi - lo);
             let mut dst = Vec::new();
+            let mut firm_counts = Vec::new();
+            let mut firm_dst = Vec::new();
             if stop.load(Ordering::Relaxed) || clock.expired() {
                 stop.store(true, Ordering::Relaxed);
-                return (counts, dst);
+                return (counts, dst, firm_counts, firm_dst);
             }
             let mut buf: Vec<u32> = Vec::new();
+            let mut firm: Vec<u32> = Vec::new();
             let mut scratch = Vec::new();
             for (s, &f) in (lo..hi).zip(&firing[lo..hi]) {
                 if f >= UNCOVERED {
                     counts.push(0);
+                    if any_possible {
+                        firm_counts.push(0);
+                    }
                     continue;
                 }
                 buf.clear();
-                for (cond, kernel) in &rules[actions[f as usize]] {
+                firm.clear();
+                for (cond, kernel, possible) in &rules[actions[f as usize]] {
                     if cond.get(s as u64) {
-                        kernel.successors(s as u64, |t| space.get(t), &mut scratch, &mut |t| buf.push(t as u32));
+                        kernel.successors(s as u64, |t| space.get(t), &mut scratch, &mut |t| {
+                            buf.push(t as u32);
+                            if any_possible && !possible {
+                                firm.push(t as u32);
+                            }
+                        });
                     }
                 }
-                if buf.len() > 1 {
-                    buf.sort_unstable();
-                    buf.dedup();
+                for list in [&mut buf, &mut firm] {
+                    if list.len() > 1 {
+                        list.sort_unstable();
+                        list.dedup();
+                    }
                 }
                 counts.push(buf.len() as u32);
                 dst.extend_from_slice(&buf);
+                if any_possible {
+                    firm_counts.push(firm.len() as u32);
+                    firm_dst.extend_from_slice(&firm);
+                }
             }
-            (counts, dst)
+            (counts, dst, firm_counts, firm_dst)
         })
         .collect();
     if stop.load(Ordering::Relaxed) {
         clock.check("transitions")?;
     }
-    let total: u64 = chunks.iter().map(|(_, d)| d.len() as u64).sum();
+    let total: u64 = chunks.iter().map(|(_, d, _, _)| d.len() as u64).sum();
     if total >= u64::from(u32::MAX) {
         return Err(StopReason::TransitionLimit {
             limit: u64::from(u32::MAX),
         });
     }
-    let mut off = Vec::with_capacity(n + 1);
-    let mut dst = Vec::with_capacity(total as usize);
-    off.push(0u32);
-    for (counts, d) in chunks {
-        for c in counts {
-            let last = *off.last().unwrap_or(&0);
-            off.push(last + c);
+    let join = |parts: Vec<(&Vec<u32>, &Vec<u32>)>| {
+        let mut off = Vec::with_capacity(n + 1);
+        let mut dst = Vec::new();
+        off.push(0u32);
+        for (counts, d) in parts {
+            for &c in counts {
+                let last = *off.last().unwrap_or(&0);
+                off.push(last + c);
+            }
+            dst.extend_from_slice(d);
         }
-        dst.extend_from_slice(&d);
-    }
-    Ok(Graph { off, dst })
+        Graph { off, dst }
+    };
+    let all = join(chunks.iter().map(|(c, d, _, _)| (c, d)).collect());
+    let firm = any_possible.then(|| join(chunks.iter().map(|(_, _, c, d)| (c, d)).collect()));
+    Ok((all, firm))
 }
 
 /// The states reachable from `start` in the closed loop (start included).
@@ -598,10 +637,15 @@ fn backward_rounds(
 /// The strong attractor: a state is reached in round k when its last
 /// unsolved successor was reached in round k-1, so its rank (the round) is
 /// one more than its largest successor rank: the worst-case number of steps.
-fn strong_ranks(g: &Graph, rev: &Graph, goal: &Bitset, clock: &Clock) -> Result<Vec<u32>, StopReason> {
+fn strong_ranks(g: &Graph, firm: &Graph, rev: &Graph, goal: &Bitset, clock: &Clock) -> Result<Vec<u32>, StopReason> {
     use std::sync::atomic::AtomicU32;
     let n = g.off.len() - 1;
-    let pending: Vec<AtomicU32> = (0..n).map(|s| AtomicU32::new(g.off[s + 1] - g.off[s])).collect();
+    let pending: Vec<AtomicU32> = (0..n)
+        .map(|s| {
+            let never = firm.succ(s).is_empty() && !g.succ(s).is_empty();
+            AtomicU32::new(if never { u32::MAX } else { g.off[s + 1] - g.off[s] })
+        })
+        .collect();
     let rank: Vec<AtomicU32> = (0..n).map(|_| AtomicU32::new(NO_RANK)).collect();
     for s in goal.ones() {
         rank[s as usize].store(0, Ordering::Relaxed);

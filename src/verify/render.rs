@@ -58,12 +58,17 @@ fn kind_text(k: CexKind) -> &'static str {
     }
 }
 
+fn has_possible(model: &Model) -> bool {
+    model.actions.iter().any(|a| a.rules.iter().any(|r| r.possible))
+}
+
 /// A counterexample as a table: one row per step, one column per sensor;
 /// a value that changed from the row above is marked with `*`.
 pub fn counterexample(model: &Model, ran: &Ran, number: usize, c: &Counterexample) -> String {
     let mut out = String::new();
     let what = match c.kind {
         CexKind::Uncovered => "a non-goal state where no behaviour is active".to_string(),
+        CexKind::Stuck if has_possible(model) => "the firing action has no successor it can rely on".to_string(),
         CexKind::Stuck => "the firing action has no successor".to_string(),
         CexKind::Trap => "a loop the network cannot leave, with no goal state in reach".to_string(),
         CexKind::Cycle => {
@@ -134,6 +139,9 @@ pub fn counterexample(model: &Model, ran: &Ran, number: usize, c: &Counterexampl
     out.push_str(&crate::text::table(&rows));
     let end = match c.kind {
         CexKind::Uncovered => "no behaviour is active in the last state, and it is not a goal".to_string(),
+        CexKind::Stuck if has_possible(model) => {
+            "the last state's action has no successor, or only `possible` ones: nothing need happen any more".to_string()
+        }
         CexKind::Stuck => "the last state's action has no successor: nothing can happen any more".to_string(),
         CexKind::Trap | CexKind::Cycle => match c.loop_start {
             Some(ls) if labelled && c.labels.iter().all(|l| l.dec.is_empty()) => format!(

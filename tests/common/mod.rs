@@ -58,6 +58,8 @@ pub struct Loop {
     pub goal: Vec<bool>,
     pub decided: Vec<Option<usize>>,
     pub succ: Vec<BTreeSet<usize>>,
+    /// The successors of the rules that are not `possible`: the ones progress may rely on.
+    pub firm: Vec<BTreeSet<usize>>,
     /// Each transition with the names of the quantities it decreases and of those it may increase.
     pub labelled: Vec<(usize, usize, BTreeSet<String>, BTreeSet<String>)>,
 }
@@ -126,6 +128,7 @@ pub fn closed_loop(m: &Model, ran: &Ran) -> Loop {
     let index = |v: &Vec<u32>| states.iter().position(|w| w == v);
     let goal: Vec<bool> = states.iter().map(|v| eval(&m.goal, v)).collect();
     let mut succ: Vec<BTreeSet<usize>> = vec![BTreeSet::new(); states.len()];
+    let mut firm: Vec<BTreeSet<usize>> = vec![BTreeSet::new(); states.len()];
     let mut labelled = BTreeSet::new();
     let mut decided = vec![None; states.len()];
     for (i, v) in states.iter().enumerate() {
@@ -183,6 +186,9 @@ pub fn closed_loop(m: &Model, ran: &Ran) -> Loop {
                 if o != *v {
                     if let Some(j) = index(&o) {
                         succ[i].insert(j);
+                        if !r.possible {
+                            firm[i].insert(j);
+                        }
                         let (dec, inc) = label(m, r, v, &o);
                         labelled.insert((i, j, dec, inc));
                     }
@@ -195,6 +201,7 @@ pub fn closed_loop(m: &Model, ran: &Ran) -> Loop {
         goal,
         decided,
         succ,
+        firm,
         labelled: labelled.into_iter().collect(),
     }
 }
@@ -205,14 +212,16 @@ pub fn reference(m: &Model, ran: &Ran) -> Verdict {
     verdict(&closed_loop(m, ran))
 }
 
+/// A `possible` outcome may happen but need not: the goal must be reachable through firm outcomes,
+/// and a state whose outcomes are all `possible` is stuck.
 fn verdict(l: &Loop) -> Verdict {
-    let (goal, succ) = (&l.goal, &l.succ);
+    let (goal, succ, firm) = (&l.goal, &l.succ, &l.firm);
     let n = l.states.len();
     let mut can_reach = goal.clone();
     let mut queue: VecDeque<usize> = (0..n).filter(|&i| goal[i]).collect();
     while let Some(t) = queue.pop_front() {
         for p in 0..n {
-            if !can_reach[p] && succ[p].contains(&t) {
+            if !can_reach[p] && firm[p].contains(&t) {
                 can_reach[p] = true;
                 queue.push_back(p);
             }
@@ -244,7 +253,7 @@ fn verdict(l: &Loop) -> Verdict {
     }
     if (0..n).any(|i| !goal[i] && l.decided[i].is_none()) {
         Verdict::Uncovered
-    } else if (0..n).any(|i| !goal[i] && l.decided[i].is_some() && succ[i].is_empty()) {
+    } else if (0..n).any(|i| !goal[i] && l.decided[i].is_some() && firm[i].is_empty()) {
         Verdict::Stuck
     } else {
         Verdict::Trap
@@ -353,7 +362,7 @@ pub fn evaluate(m: &Model, ran: &Ran) -> Evaluation {
                     if goal[i] {
                         continue;
                     }
-                    let v = 1.0 + succ[i].iter().map(|&j| e[j]).sum::<f64>() / succ[i].len() as f64;
+                    let v = 1.0 + l.firm[i].iter().map(|&j| e[j]).sum::<f64>() / l.firm[i].len() as f64;
                     delta = delta.max((v - e[i]).abs());
                     e[i] = v;
                 }
