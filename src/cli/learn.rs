@@ -255,16 +255,22 @@ pub fn run(args: &LearnArgs) -> u8 {
     let mut actions_json = Vec::new();
     for la in &s.learned {
         let name = &model.action(la.action).name;
+        let n_possible = la.rules.iter().filter(|r| !r.firm).count() as u64;
         lines.push(format!(
-            "{name}: {} from {} samples ({} without change, {} by the designer's events, {} unexplained)",
+            "{name}: {}{} from {} samples ({} without change, {} by the designer's events, {} unexplained)",
             ranc::text::count(la.rules.len() as u64, "rule", "rules"),
+            if n_possible > 0 {
+                format!(" ({n_possible} possible: too little evidence to rely on)")
+            } else {
+                String::new()
+            },
             la.samples,
             la.no_change,
             la.by_designer,
             la.unexplained
         ));
         actions_json.push(serde_json::json!({
-            "action": name, "rules": la.rules.len(), "samples": la.samples, "no_change": la.no_change,
+            "action": name, "rules": la.rules.len(), "possible": n_possible, "samples": la.samples, "no_change": la.no_change,
             "by_designer": la.by_designer, "unexplained": la.unexplained,
         }));
     }

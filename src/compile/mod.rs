@@ -195,8 +195,16 @@ pub struct Stats {
 pub enum Failure {
     /// From these states no policy over the spec's actions keeps the goal
     /// reachable: no network of any shape can work there.
-    #[error("no network exists: from {n_states} states no policy over these actions keeps the goal reachable")]
-    NoPolicy { n_states: u64, region: Vec<String> },
+    #[error(
+        "no network exists: from {} no policy over these actions keeps the goal reachable",
+        crate::text::count(*n_states, "state", "states")
+    )]
+    NoPolicy {
+        n_states: u64,
+        region: Vec<String>,
+        /// The spec has `possible` rules, whose outcomes no policy may rely on.
+        possible: bool,
+    },
     /// A policy exists, but no network of the search space realises an
     /// optimal one; `uncovered` lists states no candidate handles.
     #[error("no network found in the search space: {detail}")]
@@ -230,9 +238,13 @@ impl Failure {
     /// The evidence and the hint, as indented lines.
     pub fn details(&self) -> Vec<String> {
         match self {
-            Failure::NoPolicy { region, .. } => region
+            Failure::NoPolicy { region, possible, .. } => region
                 .iter()
                 .map(|r| format!("  from: {r}"))
+                .chain(possible.then(|| {
+                    "  note: `possible` outcomes are never relied on; only the other rules' outcomes can make progress"
+                        .to_string()
+                }))
                 .chain(std::iter::once(
                     "  help: --partial compiles a network for the other states".to_string(),
                 ))
@@ -707,6 +719,7 @@ fn solvable_region(
         return Err(Failure::NoPolicy {
             n_states: hopeless.count(),
             region: verify::describe(model, &hopeless, space, 6),
+            possible: model.actions.iter().any(|a| a.rules.iter().any(|r| r.possible)),
         });
     }
     solvable.and_not_with(&hopeless);
