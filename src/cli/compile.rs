@@ -260,6 +260,10 @@ fn print_network(model: &Model, c: &Compiled, stats: bool) {
             if *changes == 1 { "decision" } else { "decisions" },
             c.steps
         ),
+        Optimality::Layered { searched, fair_steps } => println!(
+            "the fair class's best network ({fair_steps:.3} expected steps summed over all states) relies on fairness, and {searched}; this network realises a policy built layer by layer so that every cycle is broken by a decreasing quantity: terminating, {:.3} expected steps (NOT PROVEN the best terminating network)",
+            c.steps
+        ),
         Optimality::FoundByFairSearch { strong_search } => println!(
             "NOT PROVEN OPTIMAL: a strong network ({:.3} worst-case steps summed over all states; the least any policy takes is {:.3}), found by the fair class's search after the strong class's search ended without one ({strong_search})",
             c.steps, c.optimal_steps

@@ -111,6 +111,16 @@ pub enum Optimality {
         /// The expected steps of the fair network it replaces.
         fair_steps: f64,
     },
+    /// The fair class's best network relies on fairness and the search found no terminating
+    /// network near the fair optimum (`searched` says why): this network realises a terminating
+    /// policy built bottom up, layer by layer as SIEVE takes a loop apart (`compile::repair::
+    /// layered`), each state's action the best by expected steps among those that fit. Terminating,
+    /// and not claimed to be the best terminating network.
+    Layered {
+        searched: String,
+        /// The expected steps of the fair network it replaces.
+        fair_steps: f64,
+    },
 }
 
 /// The slacks tried, in order, when no network realises an optimal policy.
@@ -467,6 +477,7 @@ pub fn compile(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failure
                                     searched,
                                     fair_steps,
                                 },
+                                TerminatingFound::Layered { searched } => Optimality::Layered { searched, fair_steps },
                             };
                         } else {
                             termination_note = Some(format!(
@@ -630,57 +641,150 @@ fn terminating_search(
             gstats.second_phase_nodes
         ),
     };
+    let nodes = labels.nodes();
+    let allowed: Vec<u64> = nodes.iter().map(|&s| opt.safe[s as usize]).collect();
+    // A network that realises a policy exactly, else one whose decisions each keep it terminating
+    // (checked again, since such changes need not combine).
+    // `choices`: the sets of actions per node to try in turn, each any combination of which the
+    // policy allows.
+    let realise =
+        |stats: &mut Stats, lap: &mut dyn FnMut(&mut Stats, &str), choices: &[u64]| -> Result<Vec<usize>, String> {
+            let mut target = opt.clone();
+            for (i, &s) in nodes.iter().enumerate() {
+                target.best[s as usize] = choices[i];
+            }
+            let corr = correct_sets(&p.cands, &target);
+            let (found, _, _) = search::search(&p.cands, &corr, &p.live, &p.search_options());
+            lap(stats, "search (terminating policy)");
+            match found {
+                Found::Optimal(list) | Found::Stopped { best: Some(list), .. } if terminates(&list) => Ok(list),
+                Found::Optimal(_) | Found::Stopped { best: Some(_), .. } => {
+                    Err("the network found for it does not terminate".to_string())
+                }
+                Found::Stopped { best: None, reason, .. } => Err(format!(
+                    "the search for a network that realises it stopped by the {reason}"
+                )),
+                Found::None => Err("no network of the search space realises it".to_string()),
+            }
+        };
+    // No terminating network near the fair optimum: build a terminating policy bottom up, layer by
+    // layer, each state's action the best by the fair lookahead among those that fit.
+    let (qa, _) = policy::lookahead(&p.graph, opt);
+    let preference: Vec<Vec<usize>> = nodes
+        .iter()
+        .map(|&s| {
+            let mut acts: Vec<usize> = (0..p.graph.n_actions).collect();
+            acts.sort_by(|&x, &y| qa[x][s as usize].total_cmp(&qa[y][s as usize]).then(x.cmp(&y)));
+            acts
+        })
+        .collect();
+    // Only actions some candidate can take there (active, and able to make progress to its
+    // `until`): a policy using another could not be realised by any network of the space.
+    let mut takeable = vec![0u64; p.model.n_valuations as usize];
+    for (c, set) in p.cands.iter().zip(progress_sets(p)) {
+        for st in set.ones() {
+            takeable[st as usize] |= 1 << c.variant.action.idx();
+        }
+    }
+    let firm_rows: Vec<Vec<u32>> = nodes
+        .iter()
+        .flat_map(|&st| {
+            (0..p.graph.n_actions).map(move |a| {
+                p.graph
+                    .firm(st as usize, a)
+                    .iter()
+                    .map(|&t| nodes.binary_search(&u64::from(t)).map_or(repair::GOAL, |j| j as u32))
+                    .collect()
+            })
+        })
+        .collect();
+    let base_allowed: Vec<u64> = nodes
+        .iter()
+        .zip(&allowed)
+        .map(|(&st, &a)| a & takeable[st as usize])
+        .collect();
+    // Each state's actions within `slack` expected steps of its best one: with a small slack the
+    // layers cannot settle a state early on a poor action (turning in place where a plan is
+    // needed) that later leaves it without a firm way to the goal; wider slacks come after.
+    let mut layered_note = String::new();
+    for slack in repair::LAYER_SLACKS {
+        let mut layer_allowed: Vec<u64> = nodes
+            .iter()
+            .zip(&base_allowed)
+            .map(|(&st, &m)| {
+                let q = |a: usize| qa[a][st as usize];
+                let best = (0..p.graph.n_actions)
+                    .filter(|&a| m >> a & 1 == 1)
+                    .map(q)
+                    .fold(f64::INFINITY, f64::min);
+                (0..p.graph.n_actions)
+                    .filter(|&a| m >> a & 1 == 1 && q(a) <= best + slack)
+                    .fold(0u64, |acc, a| acc | 1 << a)
+            })
+            .collect();
+        let mut layered = Vec::new();
+        for _ in 0..repair::MAX_LAYER_ROUNDS {
+            let (fitting, stranded) =
+                repair::layered(&labels, &layer_allowed, &preference, &firm_rows, qi.quantities.len());
+            layered = fitting;
+            if stranded.is_empty() {
+                break;
+            }
+            for i in stranded {
+                let m = layer_allowed[i];
+                let first = preference[i].iter().copied().find(|&a| m >> a & 1 == 1);
+                layer_allowed[i] = match first {
+                    Some(a) if m != 1 << a => 1 << a,
+                    Some(a) => m & !(1u64 << a),
+                    None => 0,
+                };
+            }
+        }
+        lap(stats, "layers (terminating)");
+        let undecided = layered.iter().filter(|&&m| m == 0).count();
+        if undecided == 0 {
+            match realise(stats, lap, &layered) {
+                Ok(list) => return Ok((list, TerminatingFound::Layered { searched })),
+                Err(why) => layered_note = format!("a terminating policy built layer by layer exists, but {why}"),
+            }
+        } else if layered_note.is_empty() || slack.is_infinite() {
+            layered_note = format!(
+                "building a terminating policy layer by layer left {} undecided",
+                crate::text::count(undecided as u64, "state", "states")
+            );
+        }
+    }
+    let searched = format!("{searched}; {layered_note}");
     if !p.opts.repair_terminating {
         return Err(searched);
     }
-    // No terminating network near the fair optimum: repair the fair network's policy until SIEVE
-    // accepts it, then look for a network that realises the repaired policy.
+    // Repair the fair network's policy until SIEVE accepts it, then look for a network that
+    // realises the repaired policy.
     let fair_actions = actions_of(&p.cands, fair_list, &p.live);
-    let nodes = labels.nodes();
     let start: Vec<usize> = nodes.iter().map(|&s| usize::from(fair_actions[s as usize])).collect();
-    let allowed: Vec<u64> = nodes.iter().map(|&s| opt.safe[s as usize]).collect();
     let repaired = repair::repair(&labels, &start, &allowed, repair::MAX_REPAIR_CHANGES, p.deadline);
     lap(stats, "repair (terminating)");
     let repaired = repaired.map_err(|e| format!("{searched}; {e}"))?;
-    // A network that realises the repaired policy exactly, else one whose decisions each keep it
-    // terminating (checked again, since such changes need not combine).
-    let wide = repair::alternatives(&labels, &repaired.actions, &allowed);
+    // The repaired policy exactly, else with each decision widened to the changes that alone keep
+    // it terminating.
     let exact: Vec<u64> = repaired.actions.iter().map(|&a| 1u64 << a).collect();
-    let mut last = None;
-    for sets in [&exact, &wide] {
-        let mut target = opt.clone();
-        for (i, &s) in nodes.iter().enumerate() {
-            target.best[s as usize] = sets[i];
-        }
-        let corr = correct_sets(&p.cands, &target);
-        let (found, _, _) = search::search(&p.cands, &corr, &p.live, &p.search_options());
-        lap(stats, "search (repaired policy)");
-        match found {
-            Found::Optimal(list) | Found::Stopped { best: Some(list), .. } => {
-                if terminates(&list) {
-                    return Ok((
-                        list,
-                        TerminatingFound::Repaired {
-                            changes: repaired.changes,
-                            searched,
-                        },
-                    ));
-                }
-                last = Some("the network found for it does not terminate".to_string());
-            }
-            Found::Stopped { best: None, reason, .. } => {
-                last = Some(format!(
-                    "the search for a network that realises it stopped by the {reason}"
-                ))
-            }
-            Found::None => last = Some("no network of the search space realises it".to_string()),
-        }
+    let found = realise(stats, lap, &exact).or_else(|_| {
+        let wide = repair::alternatives(&labels, &repaired.actions, &allowed);
+        realise(stats, lap, &wide)
+    });
+    match found {
+        Ok(list) => Ok((
+            list,
+            TerminatingFound::Repaired {
+                changes: repaired.changes,
+                searched,
+            },
+        )),
+        Err(why) => Err(format!(
+            "{searched}; the repaired policy ({} decisions changed) terminates, but {why}",
+            repaired.changes
+        )),
     }
-    Err(format!(
-        "{searched}; the repaired policy ({} decisions changed) terminates, but {}",
-        repaired.changes,
-        last.unwrap_or_default()
-    ))
 }
 
 /// How the terminating network was found.
@@ -694,6 +798,9 @@ enum TerminatingFound {
     /// That search found none (`searched` says why); the fair policy was repaired (`changes`
     /// decisions) and this network realises the repaired policy.
     Repaired { changes: usize, searched: String },
+    /// That search found none (`searched` says why); this network realises a policy built layer by
+    /// layer ([`repair::layered`]).
+    Layered { searched: String },
 }
 
 /// The states some policy keeps the goal reachable from, and the domain of

@@ -190,6 +190,236 @@ pub fn alternatives(labels: &ActionLabels, repaired: &[usize], allowed: &[u64]) 
     out
 }
 
+/// Layers of a terminating policy built bottom up ([`layered`]) go at most this deep: a layer held
+/// up by one quantity, inside it a layer held up by another, and so on.
+pub const MAX_LAYER_DEPTH: usize = 3;
+
+/// The slacks (expected steps over a state's best action) within which [`layered`] may choose, tried
+/// in turn by the compiler.
+pub const LAYER_SLACKS: [f64; 4] = [0.5, 2.0, 8.0, f64::INFINITY];
+
+/// Rounds of [`layered`] per slack: after each, a stranded node may take only its preferred action
+/// (then, if stranded again, loses it), so that it waits for the action that leads somewhere.
+pub const MAX_LAYER_ROUNDS: usize = 6;
+
+/// Edge checks a layered synthesis makes at most; past them it returns what it decided.
+pub const MAX_LAYER_CHECKS: u64 = 50_000_000;
+
+/// A terminating policy built bottom up, in the order SIEVE takes a loop apart. A state is decided
+/// when one of its allowed actions (tried in `preference` order) has every outcome already decided
+/// (a goal counts as decided) or leaving a layer the way SIEVE removes it. A *layer* is a set of
+/// states held up by one quantity q: no transition inside it may increase q, and a transition
+/// inside it that decreases q counts as leaving; what is left must again be decided bottom up,
+/// possibly with layers of its own (at most [`MAX_LAYER_DEPTH`] deep). A layer is the greatest set
+/// for which that works, found by shrinking. Every cycle of the result then contains a transition
+/// that decreases a quantity no transition of the cycle's layer increases, so SIEVE accepts it (and
+/// the caller checks that, as the verifier will). Returns per node the actions that fit when it was
+/// decided (0 for nodes it could not decide): since whether an action fits depends only on the
+/// order of decision and the layers, never on the other nodes' choices, any choice among them
+/// terminates, which leaves a network more room to realise the policy.
+///
+/// `firm[i * n_actions + a]` lists the firm outcomes of node `i` under action `a` (local nodes,
+/// [`GOAL`] for a goal state). At the end each node keeps only the actions with a firm outcome
+/// nearer the goal (by firm outcomes through kept actions), so that the goal is reachable through
+/// firm outcomes from every node, as the verifier requires; a node with none is undecided, and
+/// returned as *stranded* when the layers had decided it (on actions that fit early but lead
+/// nowhere firm: turning in place where a plan is needed).
+pub fn layered(
+    labels: &ActionLabels,
+    allowed: &[u64],
+    preference: &[Vec<usize>],
+    firm: &[Vec<u32>],
+    n_quantities: usize,
+) -> (Vec<u64>, Vec<usize>) {
+    let n = labels.nodes().len();
+    let mut st = Layering {
+        labels,
+        allowed,
+        preference,
+        n_quantities,
+        decided: vec![false; n],
+        fitting: vec![0; n],
+        checks: 0,
+    };
+    let region = vec![true; n];
+    st.attract(&region, &mut Vec::new());
+    // Firm distances to the goal through fitting actions, by rounds.
+    let n_actions = preference.first().map_or(0, Vec::len);
+    let mut round = vec![u32::MAX; n];
+    let mut k = 0;
+    loop {
+        k += 1;
+        let mut next = Vec::new();
+        for i in (0..n).filter(|&i| round[i] == u32::MAX && st.fitting[i] != 0) {
+            let near = (0..n_actions).any(|a| {
+                st.fitting[i] >> a & 1 == 1
+                    && firm[i * n_actions + a]
+                        .iter()
+                        .any(|&j| j == GOAL || round[j as usize] < k)
+            });
+            if near {
+                next.push(i);
+            }
+        }
+        if next.is_empty() {
+            break;
+        }
+        for i in next {
+            round[i] = k;
+        }
+    }
+    let mut stranded = Vec::new();
+    for i in 0..n {
+        if round[i] == u32::MAX {
+            if st.fitting[i] != 0 {
+                stranded.push(i);
+            }
+            st.fitting[i] = 0;
+            continue;
+        }
+        for a in 0..n_actions {
+            let near = firm[i * n_actions + a]
+                .iter()
+                .any(|&j| j == GOAL || round[j as usize] < round[i]);
+            if !near {
+                st.fitting[i] &= !(1u64 << a);
+            }
+        }
+    }
+    (st.fitting, stranded)
+}
+
+/// In [`layered`]'s firm outcomes: a goal state.
+pub const GOAL: u32 = u32::MAX;
+
+struct Layering<'a> {
+    labels: &'a ActionLabels,
+    allowed: &'a [u64],
+    preference: &'a [Vec<usize>],
+    n_quantities: usize,
+    decided: Vec<bool>,
+    /// Per node, the actions that fit when it was decided.
+    fitting: Vec<u64>,
+    checks: u64,
+}
+
+/// One layer: its quantity's bit and its states.
+type Level = (u64, Vec<bool>);
+
+impl Layering<'_> {
+    /// Whether node `i` may take action `a` now: every outcome is decided or leaves a layer by a
+    /// decrease, and none inside a layer increases that layer's quantity.
+    fn fits(&mut self, i: usize, a: usize, levels: &[Level]) -> bool {
+        for (j, l) in self.labels.row(i, a) {
+            self.checks += 1;
+            let j = j as usize;
+            let mut leaves = false;
+            for (q, region) in levels {
+                if region[j] {
+                    if l.inc & q != 0 {
+                        return false;
+                    }
+                    leaves |= l.dec & q != 0;
+                }
+            }
+            if !self.decided[j] && !leaves {
+                return false;
+            }
+        }
+        true
+    }
+
+    /// Decides what it can of `region`, bottom up, with layers inside; returns the nodes decided.
+    fn attract(&mut self, region: &[bool], levels: &mut Vec<Level>) -> Vec<usize> {
+        let mut added = Vec::new();
+        loop {
+            // Decide every state whose outcomes are decided or leave a layer, until none is left.
+            loop {
+                let mut changed = false;
+                for (i, &inside) in region.iter().enumerate() {
+                    if !inside || self.decided[i] || self.checks > MAX_LAYER_CHECKS {
+                        continue;
+                    }
+                    let mut mask = 0u64;
+                    for k in 0..self.preference[i].len() {
+                        let a = self.preference[i][k];
+                        if self.allowed[i] >> a & 1 == 1 && self.fits(i, a, levels) {
+                            mask |= 1 << a;
+                        }
+                    }
+                    if mask != 0 {
+                        self.decided[i] = true;
+                        self.fitting[i] = mask;
+                        added.push(i);
+                        changed = true;
+                    }
+                }
+                if !changed {
+                    break;
+                }
+            }
+            let rest: Vec<bool> = (0..region.len()).map(|i| region[i] && !self.decided[i]).collect();
+            if !rest.iter().any(|&r| r) || levels.len() >= MAX_LAYER_DEPTH || self.checks > MAX_LAYER_CHECKS {
+                return added;
+            }
+            // A layer over what is left: the quantity giving the largest one (the first of equals).
+            let used: u64 = levels.iter().map(|(q, _)| q).fold(0, |a, b| a | b);
+            let mut best: Option<(usize, Vec<bool>, u64)> = None;
+            for k in 0..self.n_quantities {
+                let q = 1u64 << k;
+                if used & q != 0 {
+                    continue;
+                }
+                let layer = self.layer(q, rest.clone(), levels);
+                let size = layer.iter().filter(|&&x| x).count();
+                if size > 0 && best.as_ref().is_none_or(|(b, _, _)| size > *b) {
+                    best = Some((size, layer, q));
+                    // Inside a layer the first quantity that holds one up will do: trying every
+                    // one at every depth multiplies the work.
+                    if !levels.is_empty() {
+                        break;
+                    }
+                }
+            }
+            let Some((_, layer, q)) = best else { return added };
+            // Decide it for real (the search above undid its decisions).
+            levels.push((q, layer.clone()));
+            let inner = self.attract(&layer, levels);
+            levels.pop();
+            if inner.is_empty() {
+                return added;
+            }
+            added.extend(inner);
+        }
+    }
+
+    /// The greatest layer held up by `q` within `candidates`: decide bottom up inside it; while
+    /// some candidate stays undecided, drop those and try again. Undoes its decisions.
+    fn layer(&mut self, q: u64, mut candidates: Vec<bool>, levels: &mut Vec<Level>) -> Vec<bool> {
+        loop {
+            levels.push((q, candidates.clone()));
+            let got = self.attract(&candidates, levels);
+            levels.pop();
+            for &i in &got {
+                self.decided[i] = false;
+                self.fitting[i] = 0;
+            }
+            let mut inside = vec![false; candidates.len()];
+            for &i in &got {
+                inside[i] = true;
+            }
+            if inside == candidates || got.is_empty() || self.checks > MAX_LAYER_CHECKS {
+                return if got.is_empty() {
+                    vec![false; candidates.len()]
+                } else {
+                    inside
+                };
+            }
+            candidates = inside;
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

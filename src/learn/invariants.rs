@@ -6,7 +6,8 @@
 //! and a fraction `p` of all recorded states has `B = b`. Had `B = b` been possible with `A = a`
 //! at its usual rate, the chance of never meeting it in `n` states is `(1 - p)^n`; the value is
 //! left out only when that is below [`InvariantTuning::max_chance`]. An implication the spec's
-//! own invariants already imply (no state of its space has `A = a` and `B = b`) is not written.
+//! own invariants already imply (no state of its space has `A = a` and `B = b`) is not written, and
+//! neither is one that would remove a goal state.
 
 use super::Sample;
 use crate::model::{Model, SensorId, ValueSet};
@@ -43,6 +44,9 @@ impl Default for InvariantTuning {
 pub struct LearnedInvariant {
     pub if_sensor: SensorId,
     pub if_value: u32,
+    /// A second test of the condition (`A = a & C = c => B in V`), for what no single value says
+    /// (the object is never within reach at the lander unless carried).
+    pub if_also: Option<(SensorId, u32)>,
     pub then_sensor: SensorId,
     pub values: ValueSet,
     pub support: u64,
@@ -51,10 +55,13 @@ pub struct LearnedInvariant {
 impl LearnedInvariant {
     /// The spec line, with its support as a comment.
     pub fn text(&self, model: &Model) -> String {
-        let size = model.sensor(self.if_sensor).domain.size();
+        let atom = |s: SensorId, v: u32| model.atom_text(s, &ValueSet::single(model.sensor(s).domain.size(), v));
+        let cond = match self.if_also {
+            None => atom(self.if_sensor, self.if_value),
+            Some((k, c)) => format!("{} & {}", atom(self.if_sensor, self.if_value), atom(k, c)),
+        };
         format!(
-            "invariant {} => {}  // learned: holds in all {} recorded states with its condition",
-            model.atom_text(self.if_sensor, &ValueSet::single(size, self.if_value)),
+            "invariant {cond} => {}  // learned: holds in all {} recorded states with its condition",
             model.atom_text(self.then_sensor, &self.values),
             self.support
         )
@@ -99,8 +106,10 @@ pub fn learn_invariants(model: &Model, samples: &[Sample], t: &InvariantTuning) 
     if total == 0 {
         return Vec::new();
     }
-    // Every implication the data supports, with the values it leaves out.
-    let mut found: Vec<(usize, usize, usize, Vec<usize>, u64)> = Vec::new();
+    // Every implication the data supports, with the values it leaves out: (if sensor, value, the
+    // second test if any, then sensor, values left out, support).
+    type Found = (usize, usize, Option<(usize, usize)>, usize, Vec<usize>, u64);
+    let mut found: Vec<Found> = Vec::new();
     for (&(i, j), c) in &counts {
         let (si, sj) = (size(i), size(j));
         for a in 0..si {
@@ -115,33 +124,80 @@ pub fn learn_invariants(model: &Model, samples: &[Sample], t: &InvariantTuning) 
                 })
                 .collect();
             if !left_out.is_empty() {
-                found.push((i, a, j, left_out, n_a));
+                found.push((i, a, None, j, left_out, n_a));
+            }
+        }
+    }
+    // Two tests in the condition: only with two-valued second sensors and few-valued others, so
+    // that the counts stay small.
+    let pair_ok = |i: usize| size(i) <= 3;
+    let mut pairs: BTreeMap<(usize, usize, usize), Vec<u64>> = BTreeMap::new();
+    for &i in &small {
+        for &k in small.iter().filter(|&&k| k > i && size(k) == 2 && pair_ok(i)) {
+            for &j in small.iter().filter(|&&j| j != i && j != k) {
+                pairs.insert((i, k, j), vec![0; size(i) * size(k) * size(j)]);
+            }
+        }
+    }
+    for (&state, &k) in &seen {
+        model.decode(state, &mut digits);
+        for (&(i, kk, j), c) in pairs.iter_mut() {
+            c[(digits[i] as usize * size(kk) + digits[kk] as usize) * size(j) + digits[j] as usize] += k;
+        }
+    }
+    for (&(i, kk, j), c) in &pairs {
+        let sj = size(j);
+        for a in 0..size(i) {
+            for cv in 0..size(kk) {
+                let base = (a * size(kk) + cv) * sj;
+                let n_ac: u64 = c[base..base + sj].iter().sum();
+                if n_ac < t.min_support {
+                    continue;
+                }
+                let left_out: Vec<usize> = (0..sj)
+                    .filter(|&b| {
+                        let p = of_value[j][b] as f64 / total as f64;
+                        c[base + b] == 0 && (1.0 - p).powf(n_ac as f64) < t.max_chance
+                    })
+                    .collect();
+                if !left_out.is_empty() {
+                    found.push((i, a, Some((kk, cv)), j, left_out, n_ac));
+                }
             }
         }
     }
     // The widest first (the most values left out, then the best supported), each written only if
     // it removes a state the spec and the invariants written before it still allow: so
     // `goal_dist = 0 => touch = 0` is written and its eight contrapositives are not.
+    // Single tests before pairs; within each, the widest first.
     found.sort_by(|x, y| {
-        y.3.len()
-            .cmp(&x.3.len())
-            .then(y.4.cmp(&x.4))
-            .then((x.0, x.1, x.2).cmp(&(y.0, y.1, y.2)))
+        x.2.is_some()
+            .cmp(&y.2.is_some())
+            .then(y.4.len().cmp(&x.4.len()))
+            .then(y.5.cmp(&x.5))
+            .then((x.0, x.1, x.2, x.3).cmp(&(y.0, y.1, y.2, y.3)))
     });
     let mut space = model.space_set();
+    let mut goal = model.eval_set(&model.goal);
+    goal.and_with(&space);
     let mut out = Vec::new();
-    for (i, a, j, left_out, support) in found {
+    for (i, a, also, j, left_out, support) in found {
         if out.len() >= t.max_invariants {
             break;
         }
         let (si, sj) = (SensorId(i as u32), SensorId(j as u32));
-        let if_set = model.atom_set(si, &ValueSet::single(size(i) as u64, a as u32));
+        let mut if_set = model.atom_set(si, &ValueSet::single(size(i) as u64, a as u32));
+        if let Some((k, c)) = also {
+            if_set.and_with(&model.atom_set(SensorId(k as u32), &ValueSet::single(size(k) as u64, c as u32)));
+        }
         let removes: Vec<usize> = left_out
             .into_iter()
             .filter(|&b| {
                 let mut x = if_set.clone();
                 x.and_with(&model.atom_set(sj, &ValueSet::single(size(j) as u64, b as u32)));
-                x.intersects(&space)
+                // Never a goal state: the data's starts rarely show the goal, and an invariant
+                // that removed one would make the compiler miss a way to reach it.
+                x.intersects(&space) && !x.intersects(&goal)
             })
             .collect();
         if removes.is_empty() {
@@ -159,6 +215,7 @@ pub fn learn_invariants(model: &Model, samples: &[Sample], t: &InvariantTuning) 
         out.push(LearnedInvariant {
             if_sensor: si,
             if_value: a as u32,
+            if_also: also.map(|(k, c)| (SensorId(k as u32), c as u32)),
             then_sensor: sj,
             values,
             support,

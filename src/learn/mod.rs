@@ -209,6 +209,16 @@ pub struct Tuning {
     /// by acting (not drawn starts), is at least this; otherwise it is written `possible`.
     /// Default 0.05; range 0 (every rule with evidence from a reached state is firm) to 1.
     pub min_firm_rate: f64,
+    /// A magnitude effect is stated when the lower 95% confidence bound (Wilson) of the share of the
+    /// rule's samples that showed it is at least this (and `min_magnitude_support` showed it); the
+    /// samples that showed otherwise are written in the rule's comment, and the monitor reports
+    /// them when they happen. Default 0.9; range 0 to 1 (1: every sample must show it, as before).
+    pub claim_confidence: f64,
+    /// A finished rule is split, by the values of one sensor in its condition or its effect, where
+    /// the parts state magnitude effects the whole cannot (backing off a contact shrinks the
+    /// overlap, backing off in free space does not): at most this many splits deep. Default 2;
+    /// range 0 (off) to 4.
+    pub claim_split_depth: u32,
 }
 
 impl Default for Tuning {
@@ -224,6 +234,8 @@ impl Default for Tuning {
             claim_refutation: 1.0,
             min_rate: 0.0,
             min_firm_rate: DEFAULT_MIN_FIRM_RATE,
+            claim_confidence: 0.9,
+            claim_split_depth: 2,
         }
     }
 }
@@ -428,9 +440,9 @@ pub struct LearnedRule {
     pub support: u64,
     /// Training samples from states where the rule predicts something.
     pub relevant: u64,
-    /// The magnitude effects every one of those samples showed, each with the number of samples
-    /// that showed it (see [`claims`]).
-    pub magnitudes: Vec<(Magnitude, u64)>,
+    /// The magnitude effects the rule states, each with the samples that showed it and the rule's
+    /// samples (see [`Tuning::claim_confidence`]).
+    pub magnitudes: Vec<(Magnitude, u64, u64)>,
     /// The evidence for relying on the rule.
     pub evidence: Evidence,
     /// Whether a network may rely on it ([`Tuning::min_firm_rate`]); else it is `possible`.
@@ -444,7 +456,7 @@ impl LearnedRule {
     pub fn to_rule(&self, model: &Model, origin: Origin) -> Rule {
         let mut rule = self.hyp.to_rule(origin);
         rule.possible = !self.firm;
-        for (m, _) in &self.magnitudes {
+        for (m, _, _) in &self.magnitudes {
             if let (Quantity::Sensor(s), Direction::Dec | Direction::Inc) = (m.quantity, m.dir) {
                 if self.hyp.effect[s.idx()].is_none() {
                     let domain = &model.sensors[s.idx()].domain;
@@ -760,36 +772,201 @@ fn shared_directions(data: &Data, h: &Hypothesis, n_quantities: usize) -> Vec<Op
     shared
 }
 
-/// The magnitude effects a rule states in the spec: its claims (every sample it predicts showed
-/// them; a claim a sample contradicts is dropped in generalisation, and a rule with fewer than
-/// `t.min_magnitude_support` samples states none), where they say what the value effects do not:
-/// on a sensor, only where the rule keeps a real sensor's class, and for `dec`/`inc` only where its
-/// condition excludes the zero class too (a reach of 0 is a decrease by itself, a change from 0 may
-/// be an increase, and an integer is compared exactly); on a measure, `dec` and `inc` (a measure no
-/// rule names is kept).
-fn stated(model: &Model, index: &QuantityIndex, h: &Hypothesis, support: u64, t: &Tuning) -> Vec<(Magnitude, u64)> {
+/// Per quantity, the direction a rule's samples show, with tolerance: `(direction, samples that
+/// showed it, samples)` where at least `t.min_magnitude_support` samples showed it, and either all
+/// did or the lower confidence bound of their share reaches `t.claim_confidence` (an unknown
+/// direction counts against).
+type Claims = Vec<Option<(Direction, u64, u64)>>;
+
+fn tolerant_directions(data: &Data, h: &Hypothesis, n_quantities: usize, t: &Tuning) -> Claims {
+    let mut counts = vec![[0u64; 3]; n_quantities];
+    let mut n = 0;
+    for s in data.states.iter().filter(|s| h.covers(&s.digits)) {
+        for (_, to, progress, c) in &s.outcomes {
+            if !h.predicts(&s.digits, to) || !h.fits(progress) {
+                continue;
+            }
+            n += c;
+            for (p, slot) in counts.iter_mut().enumerate() {
+                match progress.dir(p) {
+                    Some(Direction::Dec) => slot[0] += c,
+                    Some(Direction::Keep) => slot[1] += c,
+                    Some(Direction::Inc) => slot[2] += c,
+                    None => {}
+                }
+            }
+        }
+    }
+    counts
+        .iter()
+        .map(|c| {
+            let (k, &agree) = c.iter().enumerate().max_by_key(|&(k, v)| (*v, std::cmp::Reverse(k)))?;
+            let dir = [Direction::Dec, Direction::Keep, Direction::Inc][k];
+            // Every sample, or a share the data makes certain enough.
+            let certain = agree == n || wilson_lower(agree, n) >= t.claim_confidence;
+            (agree >= t.min_magnitude_support && certain).then_some((dir, agree, n))
+        })
+        .collect()
+}
+
+/// Whether a claim says what the value effects do not: on a sensor, only where the rule keeps a
+/// real sensor's class, and for `dec`/`inc` only where its condition excludes the zero class too (a
+/// reach of 0 is a decrease by itself, a change from 0 may be an increase, and an integer is
+/// compared exactly); on a measure, `dec` and `inc` (a measure no rule names is kept).
+fn says_more(model: &Model, h: &Hypothesis, quantity: Quantity, dir: Direction) -> bool {
+    match quantity {
+        Quantity::Sensor(s) => {
+            let domain = &model.sensors[s.idx()].domain;
+            let real = matches!(domain, crate::model::Domain::Real | crate::model::Domain::RealNonNeg);
+            // `keep` holds from 0 as well; `dec`/`inc` inside a class need it nonzero.
+            let nonzero = dir == Direction::Keep || h.cond[s.idx()].iter().all(|v| !domain.is_zero(v));
+            real && nonzero && h.effect[s.idx()].is_none()
+        }
+        Quantity::Measure(_) => dir != Direction::Keep,
+    }
+}
+
+/// The magnitude effects a rule states in the spec, from its claims, where they say more than its
+/// value effects ([`says_more`]); none for a rule with fewer than `t.min_magnitude_support`
+/// samples. Each comes with the samples that showed it and the rule's samples.
+fn stated(
+    model: &Model,
+    index: &QuantityIndex,
+    h: &Hypothesis,
+    claims: &Claims,
+    support: u64,
+    t: &Tuning,
+) -> Vec<StatedClaim> {
     if support < t.min_magnitude_support {
         return Vec::new();
     }
     let mut out = Vec::new();
-    for (pos, m) in h.mags.iter().enumerate() {
-        let Some(Some(dir)) = *m else { continue };
+    for (pos, c) in claims.iter().enumerate() {
+        let Some((dir, agree, n)) = *c else { continue };
         let quantity = index.quantities[pos];
-        let says_more = match quantity {
-            Quantity::Sensor(s) => {
-                let domain = &model.sensors[s.idx()].domain;
-                let real = matches!(domain, crate::model::Domain::Real | crate::model::Domain::RealNonNeg);
-                // `keep` holds from 0 as well; `dec`/`inc` inside a class need it nonzero.
-                let nonzero = dir == Direction::Keep || h.cond[s.idx()].iter().all(|v| !domain.is_zero(v));
-                real && nonzero && h.effect[s.idx()].is_none()
-            }
-            Quantity::Measure(_) => dir != Direction::Keep,
-        };
-        if says_more {
-            out.push((Magnitude { quantity, dir }, support));
+        if says_more(model, h, quantity, dir) {
+            out.push((Magnitude { quantity, dir }, agree, n));
         }
     }
     out
+}
+
+/// A stated magnitude effect: the samples that showed it, of the rule's samples.
+type StatedClaim = (Magnitude, u64, u64);
+
+/// How much a rule's claims say: for every stated claim, the samples it covers.
+fn claim_score(model: &Model, index: &QuantityIndex, h: &Hypothesis, claims: &Claims) -> u64 {
+    claims
+        .iter()
+        .enumerate()
+        .filter_map(|(p, c)| c.map(|(d, _, n)| (p, d, n)))
+        .filter(|&(p, d, _)| says_more(model, h, index.quantities[p], d))
+        .map(|(_, _, n)| n)
+        .sum()
+}
+
+/// Splits a finished rule by the values of one sensor, in its condition or its effect, where the
+/// parts together state more magnitude claims (by the samples they cover) than the whole: values
+/// whose samples show the same stated claims form one part, and values with fewer than
+/// `t.min_magnitude_support` samples one more. Recursive, `depth` deep; the parts cover exactly
+/// the states and outcomes of `h`.
+fn split_for_claims(
+    model: &Model,
+    index: &QuantityIndex,
+    data: &Data,
+    h: Hypothesis,
+    t: &Tuning,
+    depth: u32,
+) -> Vec<Hypothesis> {
+    let n_q = index.quantities.len();
+    if depth == 0 {
+        return vec![h];
+    }
+    let base = claim_score(model, index, &h, &tolerant_directions(data, &h, n_q, t));
+    let mut best: Option<(u64, Vec<Hypothesis>)> = None;
+    for (i, in_effect) in (0..h.cond.len()).flat_map(|i| [(i, false), (i, true)]) {
+        let values: Vec<u32> = if in_effect {
+            match &h.effect[i] {
+                Some(vs) if vs.len() > 1 => vs.iter().collect(),
+                _ => continue,
+            }
+        } else if h.cond[i].len() > 1 {
+            h.cond[i].iter().collect()
+        } else {
+            continue;
+        };
+        let narrowed = |vs: &[u32]| {
+            let mut part = h.clone();
+            let set = ValueSet::from_fn(data.sizes[i], |v| vs.contains(&v));
+            if in_effect {
+                part.effect[i] = Some(set);
+            } else {
+                part.cond[i] = set;
+            }
+            part
+        };
+        // Values grouped by the claims their samples state; thin values join the largest group, so
+        // that the parts still cover every state the rule covers (a combination of values with
+        // no sample of its own included).
+        let mut groups: Vec<(Vec<StatedClaim>, Vec<u32>, u64)> = Vec::new();
+        let mut thin: Vec<u32> = Vec::new();
+        for &v in &values {
+            let part = narrowed(&[v]);
+            let claims = tolerant_directions(data, &part, n_q, t);
+            let samples = samples_of(data, &part);
+            if samples < t.min_magnitude_support {
+                thin.push(v);
+                continue;
+            }
+            let sig: Vec<StatedClaim> = stated(model, index, &part, &claims, samples, t)
+                .into_iter()
+                .map(|(m, _, _)| (m, 0, 0))
+                .collect();
+            match groups.iter_mut().find(|(g, _, _)| *g == sig) {
+                Some((_, vs, n)) => {
+                    vs.push(v);
+                    *n += samples;
+                }
+                None => groups.push((sig, vec![v], samples)),
+            }
+        }
+        if groups.len() < 2 {
+            continue;
+        }
+        if let Some(largest) = groups
+            .iter_mut()
+            .max_by_key(|(_, vs, n)| (*n, std::cmp::Reverse(vs[0])))
+        {
+            largest.1.extend(thin);
+            largest.1.sort_unstable();
+        }
+        let parts: Vec<Hypothesis> = groups.iter().map(|(_, vs, _)| narrowed(vs)).collect();
+        let score: u64 = parts
+            .iter()
+            .map(|p| claim_score(model, index, p, &tolerant_directions(data, p, n_q, t)))
+            .sum();
+        if score > base && best.as_ref().is_none_or(|(b, _)| score > *b) {
+            best = Some((score, parts));
+        }
+    }
+    match best {
+        None => vec![h],
+        Some((_, parts)) => parts
+            .into_iter()
+            .flat_map(|p| split_for_claims(model, index, data, p, t, depth - 1))
+            .collect(),
+    }
+}
+
+/// The samples whose outcome `h` predicts.
+fn samples_of(data: &Data, h: &Hypothesis) -> u64 {
+    data.states
+        .iter()
+        .filter(|s| h.covers(&s.digits))
+        .flat_map(|s| s.outcomes.iter().map(move |o| (s, o)))
+        .filter(|(s, (_, to, progress, _))| h.predicts(&s.digits, to) && h.fits(progress))
+        .map(|(_, (_, _, _, c))| c)
+        .sum()
 }
 
 /// Learns the rules of one action from its samples. `designer` are the
@@ -860,20 +1037,38 @@ pub fn learn_action(
         if !t.claims_in_generalisation {
             h.mags = shared_directions(&data, &h, n_quantities);
         }
-        let e = evaluate(model, &space, &data, &h);
-        let magnitudes = index
-            .as_ref()
-            .map(|index| stated(model, index, &h, e.total_hits, t))
-            .unwrap_or_default();
-        let evidence = evidence(model, &space, &h, &own);
-        rules.push(LearnedRule {
-            firm: evidence.pairs > 0 && evidence.lower_rate() >= t.min_firm_rate,
-            hyp: h,
-            support: e.total_hits,
-            relevant: e.relevant,
-            magnitudes,
-            evidence,
-        });
+        let parts = match &index {
+            Some(index) if !t.claims_in_generalisation => {
+                split_for_claims(model, index, &data, h, t, t.claim_split_depth)
+            }
+            _ => vec![h],
+        };
+        for h in parts {
+            let e = evaluate(model, &space, &data, &h);
+            let magnitudes = index
+                .as_ref()
+                .map(|index| {
+                    let claims: Claims = if t.claims_in_generalisation {
+                        h.mags
+                            .iter()
+                            .map(|m| m.flatten().map(|d| (d, e.total_hits, e.total_hits)))
+                            .collect()
+                    } else {
+                        tolerant_directions(&data, &h, n_quantities, t)
+                    };
+                    stated(model, index, &h, &claims, e.total_hits, t)
+                })
+                .unwrap_or_default();
+            let evidence = evidence(model, &space, &h, &own);
+            rules.push(LearnedRule {
+                firm: evidence.pairs > 0 && evidence.lower_rate() >= t.min_firm_rate,
+                hyp: h,
+                support: e.total_hits,
+                relevant: e.relevant,
+                magnitudes,
+                evidence,
+            });
+        }
     }
     // Drop rules another rule subsumes, then the ones with too little support.
     let mut kept: Vec<LearnedRule> = Vec::new();

@@ -27,8 +27,21 @@ pub fn rules_text(model: &Model, la: &LearnedAction, indent: &str) -> String {
                 e.lower_rate()
             )
         };
+        // Claims some samples contradicted (within `Tuning::claim_confidence`).
+        let exceptions: String = r
+            .magnitudes
+            .iter()
+            .filter(|(_, agree, n)| agree < n)
+            .map(|(m, agree, n)| {
+                format!(
+                    "; {} {} held in {agree} of {n}",
+                    m.dir.word(),
+                    model.quantity_name(m.quantity)
+                )
+            })
+            .collect();
         out.push_str(&format!(
-            "{indent}{}  // support: {} of {} samples{why}\n",
+            "{indent}{}  // support: {} of {} samples{exceptions}{why}\n",
             model.rule_text(&rule),
             r.support,
             r.relevant

@@ -476,10 +476,10 @@ fn progress_is_recorded_and_consistent_directions_become_magnitude_effects() {
         !texts[1].contains("dec d") && !texts[1].contains("inc d") && !texts[1].contains("keep d"),
         "{texts:?}"
     );
-    assert!(las[0]
-        .rules
+    assert!(las[0].rules.iter().all(|r| r
+        .magnitudes
         .iter()
-        .all(|r| r.magnitudes.iter().all(|(_, n)| *n == r.support)));
+        .all(|(_, agree, n)| *agree == r.support && *n == r.support)));
     // With too little support no claim is stated.
     let few = Tuning {
         min_magnitude_support: 10_000,

@@ -252,6 +252,13 @@ impl ActionLabels {
         &self.nodes
     }
 
+    /// The labelled successors of node `i` under `action`, as (local node, label) pairs: successors
+    /// without a local node (goal states) are left out.
+    pub fn row(&self, i: usize, action: usize) -> impl Iterator<Item = (u32, EdgeLabel)> + '_ {
+        let r = i * self.n_actions + action;
+        (self.off[r]..self.off[r + 1]).map(move |k| (self.dst[k], self.labels[self.label[k] as usize]))
+    }
+
     /// The labelled loop when state `nodes[i]` runs action `action_of(state)` (none: no edges).
     pub fn graph(&self, action_of: impl Fn(u64) -> Option<usize>) -> LabelledGraph {
         let (mut off, mut dst, mut label) = (vec![0], Vec::new(), Vec::new());
