@@ -797,6 +797,11 @@ fn tolerant_directions(data: &Data, h: &Hypothesis, n_quantities: usize, t: &Tun
             }
         }
     }
+    claims_of_counts(&counts, n, t)
+}
+
+/// The claims of per-quantity direction counts (dec, keep, inc) over `n` samples.
+fn claims_of_counts(counts: &[[u64; 3]], n: u64, t: &Tuning) -> Claims {
     counts
         .iter()
         .map(|c| {
@@ -958,6 +963,141 @@ fn split_for_claims(
     }
 }
 
+/// What an action does to each quantity wherever one sensor has one value, whatever else changes:
+/// per sensor and value, the claims of all the action's changing samples from such states (with
+/// the tolerance of [`tolerant_directions`]). Backing off a front contact shrinks the overlap
+/// whether the contact clears or moves to another sensor, and a rule of one rare outcome, with
+/// too few samples of its own, can take the claim from here.
+fn action_claims(data: &Data, n_quantities: usize, t: &Tuning) -> Vec<Vec<Claims>> {
+    let n_sensors = data.sizes.len();
+    (0..n_sensors)
+        .map(|i| {
+            (0..data.sizes[i] as u32)
+                .map(|v| {
+                    let mut counts = vec![[0u64; 3]; n_quantities];
+                    let mut n = 0;
+                    for s in data.states.iter().filter(|s| s.digits[i] == v) {
+                        for (to, _, progress, c) in &s.outcomes {
+                            if *to == s.state {
+                                continue;
+                            }
+                            n += c;
+                            for (p, slot) in counts.iter_mut().enumerate() {
+                                match progress.dir(p) {
+                                    Some(Direction::Dec) => slot[0] += c,
+                                    Some(Direction::Keep) => slot[1] += c,
+                                    Some(Direction::Inc) => slot[2] += c,
+                                    None => {}
+                                }
+                            }
+                        }
+                    }
+                    claims_of_counts(&counts, n, t)
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// Splits `h` by the values of one sensor where the action's claims there ([`action_claims`])
+/// state more than `h`'s own samples do, and gives each part those claims its own samples do not
+/// contradict (at least `claim_confidence` of them, as a share, show the claimed direction where
+/// they show one). Returns the parts with the claims each takes from the action.
+fn split_by_action_claims(
+    model: &Model,
+    index: &QuantityIndex,
+    data: &Data,
+    h: Hypothesis,
+    by_value: &[Vec<Claims>],
+    t: &Tuning,
+) -> Vec<(Hypothesis, Vec<StatedClaim>)> {
+    let n_q = index.quantities.len();
+    // What the action's claims add to `part` where every value of sensor `i` in it agrees.
+    let extra = |part: &Hypothesis, i: usize| -> Vec<StatedClaim> {
+        let own = tolerant_directions(data, part, n_q, t);
+        let shares = direction_shares(data, part, n_q);
+        (0..n_q)
+            .filter(|&p| own[p].is_none())
+            .filter_map(|p| {
+                let mut agreed: Option<(Direction, u64, u64)> = None;
+                for v in part.cond[i].iter() {
+                    let c = by_value[i][v as usize][p]?;
+                    match agreed {
+                        None => agreed = Some(c),
+                        Some((d, a, n)) if d == c.0 => agreed = Some((d, a + c.1, n + c.2)),
+                        Some(_) => return None,
+                    }
+                }
+                let (d, a, n) = agreed?;
+                let quantity = index.quantities[p];
+                let shown: u64 = shares[p].values().sum();
+                let with_d = shares[p].get(&d).copied().unwrap_or(0);
+                let consistent = shown == 0 || with_d as f64 >= t.claim_confidence * shown as f64;
+                (consistent && says_more(model, part, quantity, d)).then_some((Magnitude { quantity, dir: d }, a, n))
+            })
+            .collect()
+    };
+    let mut best: (usize, Vec<(Hypothesis, Vec<StatedClaim>)>) = (0, vec![(h.clone(), Vec::new())]);
+    // Unsplit: the claims every value agrees on, over each sensor.
+    for i in 0..h.cond.len() {
+        let e = extra(&h, i);
+        if e.len() > best.0 {
+            best = (e.len(), vec![(h.clone(), e)]);
+        }
+    }
+    for (i, values) in by_value.iter().enumerate() {
+        if h.cond[i].len() < 2 {
+            continue;
+        }
+        // Values grouped by the action's claims there.
+        let mut groups: Vec<(Vec<Option<Direction>>, Vec<u32>)> = Vec::new();
+        for v in h.cond[i].iter() {
+            let sig: Vec<Option<Direction>> = values[v as usize].iter().map(|c| c.map(|c| c.0)).collect();
+            match groups.iter_mut().find(|(g, _)| *g == sig) {
+                Some((_, vs)) => vs.push(v),
+                None => groups.push((sig, vec![v])),
+            }
+        }
+        if groups.len() < 2 {
+            continue;
+        }
+        let parts: Vec<(Hypothesis, Vec<StatedClaim>)> = groups
+            .iter()
+            .map(|(_, vs)| {
+                let mut part = h.clone();
+                part.cond[i] = ValueSet::from_fn(data.sizes[i], |v| vs.contains(&v));
+                let e = extra(&part, i);
+                (part, e)
+            })
+            .collect();
+        // The claims the parts gain (a part with no sample of its own takes the action's: the rule
+        // covers it by generalisation, and what the action does there is known).
+        let gained = parts.iter().map(|(_, e)| e.len()).sum::<usize>();
+        if gained > best.0 {
+            best = (gained, parts);
+        }
+    }
+    best.1
+}
+
+/// Per quantity, how many of `h`'s samples showed each direction.
+fn direction_shares(data: &Data, h: &Hypothesis, n_quantities: usize) -> Vec<BTreeMap<Direction, u64>> {
+    let mut out = vec![BTreeMap::new(); n_quantities];
+    for s in data.states.iter().filter(|s| h.covers(&s.digits)) {
+        for (_, to, progress, c) in &s.outcomes {
+            if !h.predicts(&s.digits, to) || !h.fits(progress) {
+                continue;
+            }
+            for (p, m) in out.iter_mut().enumerate() {
+                if let Some(d) = progress.dir(p) {
+                    *m.entry(d).or_insert(0) += c;
+                }
+            }
+        }
+    }
+    out
+}
+
 /// The samples whose outcome `h` predicts.
 fn samples_of(data: &Data, h: &Hypothesis) -> u64 {
     data.states
@@ -1022,6 +1162,7 @@ pub fn learn_action(
             .any(|r| r.hyp.covers(&s.digits) && r.hyp.predicts(&s.digits, to) && r.hyp.fits(progress))
     };
     let n_quantities = index.as_ref().map_or(0, |i| i.quantities.len());
+    let by_value = (t.claim_split_depth > 0 && index.is_some()).then(|| action_claims(&data, n_quantities, t));
     for &(_, k, j) in &seeds {
         let s = &data.states[k];
         if explained(&rules, s, j) {
@@ -1037,13 +1178,19 @@ pub fn learn_action(
         if !t.claims_in_generalisation {
             h.mags = shared_directions(&data, &h, n_quantities);
         }
-        let parts = match &index {
+        let parts: Vec<(Hypothesis, Vec<StatedClaim>)> = match &index {
             Some(index) if !t.claims_in_generalisation => {
                 split_for_claims(model, index, &data, h, t, t.claim_split_depth)
+                    .into_iter()
+                    .flat_map(|h| match &by_value {
+                        Some(bv) => split_by_action_claims(model, index, &data, h, bv, t),
+                        None => vec![(h, Vec::new())],
+                    })
+                    .collect()
             }
-            _ => vec![h],
+            _ => vec![(h, Vec::new())],
         };
-        for h in parts {
+        for (h, from_action) in parts {
             let e = evaluate(model, &space, &data, &h);
             let magnitudes = index
                 .as_ref()
@@ -1056,7 +1203,10 @@ pub fn learn_action(
                     } else {
                         tolerant_directions(&data, &h, n_quantities, t)
                     };
-                    stated(model, index, &h, &claims, e.total_hits, t)
+                    let mut out = stated(model, index, &h, &claims, e.total_hits, t);
+                    out.extend(from_action.iter().copied());
+                    out.sort_by_key(|(m, _, _)| index.pos(m.quantity));
+                    out
                 })
                 .unwrap_or_default();
             let evidence = evidence(model, &space, &h, &own);
