@@ -475,4 +475,54 @@ action step {
             }
         );
     }
+
+    /// The layers decide both states with `step` (a layer held up by `d`, the lamp's blinking
+    /// leaving it by a decrease), whatever the preference; `wait` never fits, since its blinking
+    /// may lengthen `d` (a real no magnitude effect names may grow). Any choice among what fits terminates, by SIEVE. Without `step` nothing is
+    /// decided, and a node with no firm way to the goal is left undecided.
+    #[test]
+    fn layers_decide_a_terminating_policy_bottom_up() {
+        let c = check_text("blink.bnet", BLINK, &CheckOptions::default());
+        let m = c.model.expect("checks");
+        let space = m.space_set();
+        let mut live = space.clone();
+        live.and_not_with(&m.eval_set(&m.goal));
+        let qi = QuantityIndex::new(&m).unwrap();
+        let labels = ActionLabels::build(&m, &qi, &live, |t| space.get(t));
+        let wait = m.action_by_name("wait").unwrap().idx();
+        let step = m.action_by_name("step").unwrap().idx();
+        let both = vec![(1u64 << wait) | (1 << step); 2];
+        let prefer_wait = vec![vec![wait, step]; 2];
+        // Firm outcomes as local nodes (0: lamp off, 1: lamp on) or GOAL.
+        let firm_of = |node: usize, a: usize| -> Vec<u32> {
+            let st = labels.nodes()[node];
+            m.action_firm_successors(crate::model::ActionId(a as u32), st, |t| space.get(t))
+                .iter()
+                .map(|t| labels.nodes().binary_search(t).map_or(GOAL, |j| j as u32))
+                .collect()
+        };
+        let firm: Vec<Vec<u32>> = (0..2)
+            .flat_map(|i| (0..2).map(move |a| (i, a)))
+            .map(|(i, a)| firm_of(i, a))
+            .collect();
+        let (fitting, stranded) = layered(&labels, &both, &prefer_wait, &firm, qi.quantities.len());
+        assert!(stranded.is_empty());
+        assert_eq!(fitting, vec![1u64 << step; 2]);
+        let g = labels.graph(|s| labels.nodes().binary_search(&s).ok().map(|_| step));
+        assert!(sieve::residual(&g).is_empty());
+        let only_wait = vec![1u64 << wait; 2];
+        assert_eq!(
+            layered(&labels, &only_wait, &prefer_wait, &firm, qi.quantities.len()).0,
+            vec![0; 2]
+        );
+        // With the arrival gone from the firm outcomes, `step` leads nowhere firm.
+        let nowhere: Vec<Vec<u32>> = firm
+            .iter()
+            .map(|f| f.iter().copied().filter(|&j| j != GOAL).collect())
+            .collect();
+        assert_eq!(
+            layered(&labels, &both, &prefer_wait, &nowhere, qi.quantities.len()).0,
+            vec![0; 2]
+        );
+    }
 }
