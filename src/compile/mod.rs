@@ -722,6 +722,10 @@ fn terminating_search(
                     .fold(0u64, |acc, a| acc | 1 << a)
             })
             .collect();
+        if p.deadline.is_some_and(|d| std::time::Instant::now() >= d) {
+            layered_note = "building a terminating policy layer by layer stopped by the time limit".to_string();
+            break;
+        }
         let mut layered = Vec::new();
         for _ in 0..repair::MAX_LAYER_ROUNDS {
             let (fitting, stranded) =

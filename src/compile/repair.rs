@@ -446,15 +446,22 @@ action step {
 }
 ";
 
-    #[test]
-    fn two_decisions_that_must_change_together_are_repaired() {
-        let c = check_text("blink.bnet", BLINK, &CheckOptions::default());
-        let m = c.model.expect("checks");
+    /// The blinking lamp's model, space, quantities and labelled rows over its two non-goal states.
+    fn blink() -> (crate::model::Model, crate::bitset::Bitset, QuantityIndex, ActionLabels) {
+        let m = check_text("blink.bnet", BLINK, &CheckOptions::default())
+            .model
+            .expect("checks");
         let space = m.space_set();
         let mut live = space.clone();
         live.and_not_with(&m.eval_set(&m.goal));
         let qi = QuantityIndex::new(&m).unwrap();
         let labels = ActionLabels::build(&m, &qi, &live, |t| space.get(t));
+        (m, space, qi, labels)
+    }
+
+    #[test]
+    fn two_decisions_that_must_change_together_are_repaired() {
+        let (m, _, _, labels) = blink();
         assert_eq!(labels.nodes().len(), 2);
         let wait = m.action_by_name("wait").unwrap().idx();
         let step = m.action_by_name("step").unwrap().idx();
@@ -478,17 +485,12 @@ action step {
 
     /// The layers decide both states with `step` (a layer held up by `d`, the lamp's blinking
     /// leaving it by a decrease), whatever the preference; `wait` never fits, since its blinking
-    /// may lengthen `d` (a real no magnitude effect names may grow). Any choice among what fits terminates, by SIEVE. Without `step` nothing is
-    /// decided, and a node with no firm way to the goal is left undecided.
+    /// may lengthen `d` (a real no magnitude effect names may grow). Any choice among what fits
+    /// terminates, by SIEVE. Without `step` nothing is decided, and a node with no firm way to the
+    /// goal is left undecided.
     #[test]
     fn layers_decide_a_terminating_policy_bottom_up() {
-        let c = check_text("blink.bnet", BLINK, &CheckOptions::default());
-        let m = c.model.expect("checks");
-        let space = m.space_set();
-        let mut live = space.clone();
-        live.and_not_with(&m.eval_set(&m.goal));
-        let qi = QuantityIndex::new(&m).unwrap();
-        let labels = ActionLabels::build(&m, &qi, &live, |t| space.get(t));
+        let (m, space, qi, labels) = blink();
         let wait = m.action_by_name("wait").unwrap().idx();
         let step = m.action_by_name("step").unwrap().idx();
         let both = vec![(1u64 << wait) | (1 << step); 2];

@@ -787,17 +787,22 @@ fn tolerant_directions(data: &Data, h: &Hypothesis, n_quantities: usize, t: &Tun
                 continue;
             }
             n += c;
-            for (p, slot) in counts.iter_mut().enumerate() {
-                match progress.dir(p) {
-                    Some(Direction::Dec) => slot[0] += c,
-                    Some(Direction::Keep) => slot[1] += c,
-                    Some(Direction::Inc) => slot[2] += c,
-                    None => {}
-                }
-            }
+            add_directions(&mut counts, progress, *c);
         }
     }
     claims_of_counts(&counts, n, t)
+}
+
+/// Adds `c` samples with `progress` to per-quantity direction counts (dec, keep, inc).
+fn add_directions(counts: &mut [[u64; 3]], progress: &Progress, c: u64) {
+    for (p, slot) in counts.iter_mut().enumerate() {
+        match progress.dir(p) {
+            Some(Direction::Dec) => slot[0] += c,
+            Some(Direction::Keep) => slot[1] += c,
+            Some(Direction::Inc) => slot[2] += c,
+            None => {}
+        }
+    }
 }
 
 /// The claims of per-quantity direction counts (dec, keep, inc) over `n` samples.
@@ -982,14 +987,7 @@ fn action_claims(data: &Data, n_quantities: usize, t: &Tuning) -> Vec<Vec<Claims
                                 continue;
                             }
                             n += c;
-                            for (p, slot) in counts.iter_mut().enumerate() {
-                                match progress.dir(p) {
-                                    Some(Direction::Dec) => slot[0] += c,
-                                    Some(Direction::Keep) => slot[1] += c,
-                                    Some(Direction::Inc) => slot[2] += c,
-                                    None => {}
-                                }
-                            }
+                            add_directions(&mut counts, progress, *c);
                         }
                     }
                     claims_of_counts(&counts, n, t)
