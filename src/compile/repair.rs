@@ -206,7 +206,7 @@ pub const MAX_LAYER_ROUNDS: usize = 6;
 pub const MAX_LAYER_CHECKS: u64 = 50_000_000;
 
 /// A terminating policy built bottom up, in the order SIEVE takes a loop apart. A state is decided
-/// when one of its allowed actions (tried in `preference` order) has every outcome already decided
+/// when one of its allowed actions has every outcome already decided
 /// (a goal counts as decided) or leaving a layer the way SIEVE removes it. A *layer* is a set of
 /// states held up by one quantity q: no transition inside it may increase q, and a transition
 /// inside it that decreases q counts as leaving; what is left must again be decided bottom up,
