@@ -739,6 +739,8 @@ impl Adapter {
                 .collect();
             let rule = Rule {
                 possible: false,
+                rate: None,
+                ticks: None,
                 cond,
                 effects,
                 magnitudes: Vec::new(),

@@ -76,6 +76,8 @@ pub enum Code {
     MagnitudeImpossible,
     /// E0026: a network made for another version of the spec (its `spec_hash` differs).
     StaleNetwork,
+    /// E0027: a rule's `rate K of N` that no counts can give (K is 0, or more than N), or `ticks 0`.
+    BadRate,
     /// W0101: a rule whose condition no state satisfies.
     DeadRule,
     /// W0102: a rule that can never change the state.
@@ -118,6 +120,7 @@ impl Code {
             Code::MagnitudeConflict => "E0024",
             Code::MagnitudeImpossible => "E0025",
             Code::StaleNetwork => "E0026",
+            Code::BadRate => "E0027",
             Code::DeadRule => "W0101",
             Code::NoChange => "W0102",
             Code::NoRules => "W0103",

@@ -337,6 +337,14 @@ pub struct Rule {
     /// too rarely, or only from starts no mission produces (docs/semantics.md, "Possible outcomes").
     #[serde(default)]
     pub possible: bool,
+    /// `rate K of N`: the outcome was seen K times in N tries where the rule applies. It weights
+    /// the compiler's expected steps (docs/semantics.md, "Rates") and changes no verdict.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rate: Option<(u64, u64)>,
+    /// `ticks T`: the outcome takes T ticks on average. Where rules have ticks, the compiler's
+    /// expected objective counts ticks instead of steps (docs/semantics.md, "Rates and ticks").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ticks: Option<u64>,
     pub cond: Formula,
     pub effects: Vec<Effect>,
     /// The rule's magnitude effects, in the order written.
@@ -795,20 +803,27 @@ impl Model {
         for a in &self.actions {
             text.push_str(&format!("action {}\n", a.name));
             for r in &a.rules {
-                text.push_str(&self.rule_text(r));
+                // Rates only weigh the compiler's choice: a network stays valid when they change.
+                text.push_str(&self.rule_text(&Rule {
+                    rate: None,
+                    ticks: None,
+                    ..r.clone()
+                }));
                 text.push('\n');
             }
         }
         format!("fnv1a64:{:016x}", fnv1a(text.as_bytes()))
     }
 
-    /// A rule in spec-language syntax: `[possible ]when COND then EFFECTS`.
+    /// A rule in spec-language syntax: `[possible ]when COND then EFFECTS[ rate K of N][ ticks T]`.
     pub fn rule_text(&self, r: &Rule) -> String {
         format!(
-            "{}when {} then {}",
+            "{}when {} then {}{}{}",
             if r.possible { "possible " } else { "" },
             self.formula_text(&r.cond),
-            self.rule_effects_text(r)
+            self.rule_effects_text(r),
+            r.rate.map(|(k, n)| format!(" rate {k} of {n}")).unwrap_or_default(),
+            r.ticks.map(|t| format!(" ticks {t}")).unwrap_or_default()
         )
     }
 

@@ -205,6 +205,14 @@ pub fn run(args: &CompileArgs) -> u8 {
     }
 }
 
+/// Some rule has a `rate` or `ticks`, so the expected objective is weighed (docs/semantics.md).
+fn weighed(model: &Model) -> bool {
+    model
+        .actions
+        .iter()
+        .any(|a| a.rules.iter().any(|r| r.rate.is_some() || r.ticks.is_some()))
+}
+
 /// The network table, what is proven of it, the verifier's summary and the
 /// statistics.
 fn print_network(model: &Model, c: &Compiled, stats: bool) {
@@ -235,7 +243,13 @@ fn print_network(model: &Model, c: &Compiled, stats: bool) {
         Optimality::Proven => println!(
             "optimal: {} network; {} steps to the goal summed over all states = {:.3} (the least any policy achieves); no network of the search space has fewer behaviours, or as many with fewer literals",
             compile::class_name(c.class),
-            if c.class == compile::policy::Class::Strong { "worst-case" } else { "expected (outcomes equally likely)" },
+            if c.class == compile::policy::Class::Strong {
+                "worst-case"
+            } else if weighed(model) {
+                "expected (outcomes weighed by the rules' rates)"
+            } else {
+                "expected (outcomes equally likely)"
+            },
             c.optimal_steps
         ),
         Optimality::Relaxed { slack, proven } => println!(
@@ -279,6 +293,16 @@ fn print_network(model: &Model, c: &Compiled, stats: bool) {
     }
     if let Some(n) = &c.termination_note {
         println!("no terminating network: {n}");
+    }
+    if c.class != compile::policy::Class::Strong && weighed(model) {
+        println!(
+            "note: the expected steps weigh each outcome by its rule's `rate` where rules have one{}",
+            if model.actions.iter().any(|a| a.rules.iter().any(|r| r.ticks.is_some())) {
+                ", and count ticks (`ticks`) instead of steps: the figures are expected ticks"
+            } else {
+                ""
+            }
+        );
     }
     if let Some(pi) = c.stats.expected_steps.filter(|pi| !pi.converged()) {
         if !pi.stable {

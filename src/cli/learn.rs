@@ -85,6 +85,10 @@ pub struct LearnArgs {
     /// samples showed it and none showed otherwise. 1 up.
     #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u64).range(1..))]
     min_claim_support: u64,
+    /// Write each learned rule's `rate K of N` and mean `ticks T`: the compiler then weighs outcomes
+    /// by their rates and counts ticks in its expected objective (docs/learning.md).
+    #[arg(long)]
+    rates: bool,
     /// No validation gate and no rounds: explore, learn, write (as before the gate existed).
     #[arg(long, conflicts_with_all = ["rounds", "gate_missions"])]
     no_gate: bool,
@@ -188,6 +192,7 @@ pub fn run(args: &LearnArgs) -> u8 {
             evidence_per_value: !args.lenient,
             min_rate: args.min_rate,
             min_firm_rate: args.min_firm_rate,
+            write_rates: args.rates,
             min_magnitude_support: args.min_claim_support,
             ..Default::default()
         },

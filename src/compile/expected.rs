@@ -1,5 +1,6 @@
-//! Expected steps to the goal under a fixed policy, every outcome of an action equally likely: the
-//! linear system `v(s) = 1 + mean of v over the successors of s`, solved component by component.
+//! Expected steps to the goal under a fixed policy: the linear system `v(s) = 1 + mean of v over
+//! the successors of s`, the mean weighted by the outcomes' probabilities where the rules have
+//! rates (else every outcome of an action equally likely), solved component by component.
 //!
 //! The policy's transition graph splits into strongly connected components; solved in reverse
 //! topological order (Tarjan's order: a component comes after every component it can reach), each
@@ -17,6 +18,35 @@ pub const MAX_SWEEPS: u32 = 100_000;
 /// A swept component has converged when no value changed by more than this in a sweep. Default
 /// 1e-12.
 pub const TOLERANCE: f64 = 1e-12;
+
+/// The outcomes of one (state, action): the successors and their probabilities (`None`: equally
+/// likely).
+#[derive(Clone, Copy, Debug)]
+pub struct Outcomes<'a> {
+    pub to: &'a [u32],
+    pub p: Option<&'a [f64]>,
+    /// What taking the action costs: 1 step, or its expected ticks where the rules have `ticks`.
+    pub cost: f64,
+}
+
+impl<'a> Outcomes<'a> {
+    /// Each successor with its probability.
+    pub fn iter(self) -> impl Iterator<Item = (u32, f64)> + 'a {
+        let uniform = 1.0 / self.to.len() as f64;
+        self.to
+            .iter()
+            .enumerate()
+            .map(move |(i, &t)| (t, self.p.map_or(uniform, |p| p[i])))
+    }
+
+    /// The mean of `v` over the successors.
+    pub fn mean(self, v: &[f64]) -> f64 {
+        match self.p {
+            None => self.to.iter().map(|&t| v[t as usize]).sum::<f64>() / self.to.len() as f64,
+            Some(p) => self.to.iter().zip(p).map(|(&t, &p)| p * v[t as usize]).sum(),
+        }
+    }
+}
 
 /// How a solve went: exact (every component by LU), or with the components it swept and how their
 /// sweeps ended (the stop reason when [`MAX_SWEEPS`] cut them short).
@@ -54,7 +84,7 @@ impl Solve {
 /// Solves for `v` on `states` (the non-goal states the policy acts in, each with its successors
 /// `succ(s)`, none empty); every other state's value is read from `v` (0 at goals). A component
 /// the policy cannot leave and that holds no goal gets infinity.
-pub fn solve<'a>(states: &[usize], succ: impl Fn(usize) -> &'a [u32], v: &mut [f64]) -> Solve {
+pub fn solve<'a>(states: &[usize], succ: impl Fn(usize) -> Outcomes<'a>, v: &mut [f64]) -> Solve {
     let n = v.len();
     // Local numbering of the states to solve.
     const NONE: u32 = u32::MAX;
@@ -71,7 +101,7 @@ pub fn solve<'a>(states: &[usize], succ: impl Fn(usize) -> &'a [u32], v: &mut [f
 
 /// Tarjan's strongly connected components of the policy's graph on `states`, iteratively, in
 /// reverse topological order (every component after the components it reaches).
-fn components<'a>(states: &[usize], local: &[u32], succ: &impl Fn(usize) -> &'a [u32]) -> Vec<Vec<usize>> {
+fn components<'a>(states: &[usize], local: &[u32], succ: &impl Fn(usize) -> Outcomes<'a>) -> Vec<Vec<usize>> {
     const UNSEEN: u32 = u32::MAX;
     let m = states.len();
     let mut index = vec![UNSEEN; m];
@@ -93,7 +123,7 @@ fn components<'a>(states: &[usize], local: &[u32], succ: &impl Fn(usize) -> &'a 
         stack.push(root);
         on_stack[root as usize] = true;
         while let Some(&mut (x, ref mut pos)) = calls.last_mut() {
-            let ss = succ(states[x as usize]);
+            let ss = succ(states[x as usize]).to;
             if *pos < ss.len() {
                 let t = local[ss[*pos] as usize];
                 *pos += 1;
@@ -133,7 +163,7 @@ fn components<'a>(states: &[usize], local: &[u32], succ: &impl Fn(usize) -> &'a 
     out
 }
 
-fn solve_component<'a>(comp: &[usize], succ: &impl Fn(usize) -> &'a [u32], v: &mut [f64]) -> Solve {
+fn solve_component<'a>(comp: &[usize], succ: &impl Fn(usize) -> Outcomes<'a>, v: &mut [f64]) -> Solve {
     let k = comp.len();
     let mut report = Solve {
         largest_component: k,
@@ -142,14 +172,34 @@ fn solve_component<'a>(comp: &[usize], succ: &impl Fn(usize) -> &'a [u32], v: &m
     if k == 1 {
         // One state: its self-loops and its known successors.
         let s = comp[0];
-        let ss = succ(s);
-        let selfs = ss.iter().filter(|&&t| t as usize == s).count() as f64;
-        let rest: f64 = ss.iter().filter(|&&t| t as usize != s).map(|&t| v[t as usize]).sum();
-        let n = ss.len() as f64;
-        v[s] = if selfs == n {
+        let out = succ(s);
+        if out.p.is_none() && out.cost == 1.0 {
+            // Equally likely outcomes, in the arithmetic used before rates (the same rounding).
+            let ss = out.to;
+            let selfs = ss.iter().filter(|&&t| t as usize == s).count() as f64;
+            let rest: f64 = ss.iter().filter(|&&t| t as usize != s).map(|&t| v[t as usize]).sum();
+            let n = ss.len() as f64;
+            v[s] = if selfs == n {
+                f64::INFINITY
+            } else {
+                (1.0 + rest / n) / (1.0 - selfs / n)
+            };
+            return report;
+        }
+        let (mut selfs, mut rest) = (0.0, 0.0);
+        let mut leaves = false;
+        for (t, p) in out.iter() {
+            if t as usize == s {
+                selfs += p;
+            } else {
+                rest += p * v[t as usize];
+                leaves = true;
+            }
+        }
+        v[s] = if !leaves {
             f64::INFINITY
         } else {
-            (1.0 + rest / n) / (1.0 - selfs / n)
+            (out.cost + rest) / (1.0 - selfs)
         };
         return report;
     }
@@ -159,9 +209,9 @@ fn solve_component<'a>(comp: &[usize], succ: &impl Fn(usize) -> &'a [u32], v: &m
         let mut a = DMatrix::<f64>::identity(k, k);
         let mut b = DVector::<f64>::from_element(k, 1.0);
         for (i, &s) in comp.iter().enumerate() {
-            let ss = succ(s);
-            let p = 1.0 / ss.len() as f64;
-            for &t in ss {
+            let out = succ(s);
+            b[i] = out.cost;
+            for (t, p) in out.iter() {
                 match pos(t as usize) {
                     Some(j) => a[(i, j)] -= p,
                     None => b[i] += p * v[t as usize],
@@ -188,8 +238,8 @@ fn solve_component<'a>(comp: &[usize], succ: &impl Fn(usize) -> &'a [u32], v: &m
     for sweep in 1..=MAX_SWEEPS {
         let mut residual: f64 = 0.0;
         for &s in comp {
-            let ss = succ(s);
-            let new = 1.0 + ss.iter().map(|&t| v[t as usize]).sum::<f64>() / ss.len() as f64;
+            let out = succ(s);
+            let new = out.cost + out.mean(v);
             residual = residual.max((new - v[s]).abs());
             v[s] = new;
         }
@@ -224,7 +274,15 @@ mod tests {
             .collect();
         let states: Vec<usize> = (1..=n).collect();
         let mut v = vec![0.0; n + 1];
-        let r = solve(&states, |s| &succs[s], &mut v);
+        let r = solve(
+            &states,
+            |s| Outcomes {
+                to: &succs[s],
+                p: None,
+                cost: 1.0,
+            },
+            &mut v,
+        );
         assert!(r.exact());
         assert_eq!(r.largest_component, n);
         for (i, &x) in v.iter().enumerate() {
@@ -238,7 +296,15 @@ mod tests {
     fn self_loops_and_chains_of_components() {
         let succs: Vec<Vec<u32>> = vec![vec![], vec![0, 1], vec![1, 2], vec![2, 3]];
         let mut v = vec![0.0; 4];
-        let r = solve(&[1, 2, 3], |s| &succs[s], &mut v);
+        let r = solve(
+            &[1, 2, 3],
+            |s| Outcomes {
+                to: &succs[s],
+                p: None,
+                cost: 1.0,
+            },
+            &mut v,
+        );
         assert_eq!(r.largest_component, 1);
         assert_eq!(v, vec![0.0, 2.0, 4.0, 6.0]);
     }
@@ -248,7 +314,44 @@ mod tests {
     fn a_closed_component_without_goal_is_infinite() {
         let succs: Vec<Vec<u32>> = vec![vec![], vec![2], vec![1], vec![3]];
         let mut v = vec![0.0; 4];
-        solve(&[1, 2, 3], |s| &succs[s], &mut v);
+        solve(
+            &[1, 2, 3],
+            |s| Outcomes {
+                to: &succs[s],
+                p: None,
+                cost: 1.0,
+            },
+            &mut v,
+        );
         assert!(v[1].is_infinite() && v[2].is_infinite() && v[3].is_infinite());
+    }
+
+    /// Weighted outcomes: a state that reaches the goal with probability 1/4 and stays otherwise
+    /// takes 4 steps; a pair that leaves with 1/10 (1 -> 0 or 2, 2 -> 1) takes 19 and 20.
+    #[test]
+    fn probabilities_weigh_the_outcomes() {
+        let succs: Vec<Vec<u32>> = vec![vec![], vec![0, 1], vec![0, 2], vec![1]];
+        let probs: Vec<Vec<f64>> = vec![vec![], vec![0.25, 0.75], vec![0.1, 0.9], vec![1.0]];
+        let at = |s: usize| Outcomes {
+            to: &succs[s],
+            p: Some(&probs[s]),
+            cost: 1.0,
+        };
+        let mut v = vec![0.0; 4];
+        solve(&[1], at, &mut v);
+        assert!((v[1] - 4.0).abs() < 1e-9, "{}", v[1]);
+        let pair: Vec<Vec<u32>> = vec![vec![], vec![0, 2], vec![1]];
+        let pair_p: Vec<Vec<f64>> = vec![vec![], vec![0.1, 0.9], vec![1.0]];
+        let mut v = vec![0.0; 3];
+        solve(
+            &[1, 2],
+            |s| Outcomes {
+                to: &pair[s],
+                p: Some(&pair_p[s]),
+                cost: 1.0,
+            },
+            &mut v,
+        );
+        assert!((v[1] - 19.0).abs() < 1e-9 && (v[2] - 20.0).abs() < 1e-9, "{v:?}");
     }
 }

@@ -3,7 +3,7 @@
 //! the steps objective and, per state, the set of actions that attain it.
 
 use super::budget::{Budget, SearchStop};
-use super::expected;
+use super::expected::{self, Outcomes};
 use crate::bitset::Bitset;
 use crate::model::{Model, RuleKernel};
 
@@ -20,6 +20,98 @@ pub struct ActionGraph {
     pub dst: Vec<u32>,
     /// The firm successors in the same layout, when some rule is `possible` (else they are all).
     firm: Option<(Vec<u32>, Vec<u32>)>,
+    /// The probability of each firm successor, in the firm rows' layout, when some rule has a
+    /// `rate` (else every firm outcome of an action is equally likely): see [`outcome_weights`].
+    weights: Option<Vec<f64>>,
+    /// The expected ticks of each (state, action), in [`ActionGraph::succ`]'s indexing, when some
+    /// rule has `ticks` (else every step costs 1): see [`outcome_cost`].
+    costs: Option<Vec<f64>>,
+}
+
+/// The expected cost of one (state, action) whose firm outcomes `to` have probabilities `p`
+/// (`None`: equally likely): each outcome costs the mean ticks of the rules that give it (`ticks`
+/// of each applying rule in `rules`, outcomes in `parts` as for [`outcome_weights`]), an outcome
+/// of rules without ticks the mean of the rules that have them, and 1 where no rule has.
+pub fn outcome_cost(to: &[u32], p: Option<&[f64]>, ticks: &[Option<f64>], parts: &[(u32, u32)]) -> f64 {
+    let m = to.len();
+    if m == 0 {
+        return 1.0;
+    }
+    let ticked: Vec<f64> = ticks.iter().flatten().copied().collect();
+    if ticked.is_empty() {
+        return 1.0;
+    }
+    let fallback = ticked.iter().sum::<f64>() / ticked.len() as f64;
+    let mut sum = vec![0.0; m];
+    let mut count = vec![0u32; m];
+    for &(t, r) in parts {
+        if let (Some(x), Ok(i)) = (ticks[r as usize], to.binary_search(&t)) {
+            sum[i] += x;
+            count[i] += 1;
+        }
+    }
+    (0..m)
+        .map(|i| {
+            let cost = if count[i] == 0 {
+                fallback
+            } else {
+                sum[i] / f64::from(count[i])
+            };
+            p.map_or(1.0 / m as f64, |p| p[i]) * cost
+        })
+        .sum()
+}
+
+/// One rule as [`ActionGraph::build`] applies it: where, how, and its weights.
+struct BuildRule {
+    cond: Bitset,
+    kernel: RuleKernel,
+    possible: bool,
+    rate: Option<f64>,
+    ticks: Option<f64>,
+}
+
+/// The least probability share a firm outcome keeps when rates weigh the outcomes: an outcome the
+/// rates leave nothing (a rule without a rate where the rated ones already sum to 1) is still
+/// possible, so the expected steps stay finite exactly where the policy is proper. Default 1e-3.
+pub const MIN_OUTCOME_SHARE: f64 = 1e-3;
+
+/// The probabilities of one (state, action)'s firm outcomes `to` (sorted, distinct), appended to
+/// `out`. `rules` holds each firm rule that applies, with its rate (`None` without one) and its
+/// number of outcomes; `parts` each (outcome, position in `rules`). Without any rated rule every
+/// outcome is equally likely (the semantics without rates). With some, a rated rule's rate is
+/// split evenly over its outcomes, each unrated rule gets an equal part of what the rates leave of
+/// 1, every outcome keeps at least [`MIN_OUTCOME_SHARE`] of the total, and the shares are
+/// normalised (rates of overlapping rules need not sum to 1).
+pub fn outcome_weights(to: &[u32], rules: &[(Option<f64>, u32)], parts: &[(u32, u32)], out: &mut Vec<f64>) {
+    let m = to.len();
+    if m == 0 {
+        return;
+    }
+    let rated: f64 = rules.iter().filter_map(|r| r.0).sum();
+    let start = out.len();
+    out.resize(start + m, 0.0);
+    let row = &mut out[start..];
+    if rated <= 0.0 {
+        row.fill(1.0 / m as f64);
+        return;
+    }
+    let n_unrated = rules.iter().filter(|r| r.0.is_none()).count();
+    let unrated_share = if n_unrated > 0 {
+        (1.0 - rated).max(0.0) / n_unrated as f64
+    } else {
+        0.0
+    };
+    for &(t, r) in parts {
+        let (rate, n) = rules[r as usize];
+        if let Ok(i) = to.binary_search(&t) {
+            row[i] += rate.unwrap_or(unrated_share) / f64::from(n.max(1));
+        }
+    }
+    let floor = MIN_OUTCOME_SHARE * row.iter().sum::<f64>();
+    row.iter_mut().for_each(|p| *p = p.max(floor));
+    let total: f64 = row.iter().sum();
+    row.iter_mut().for_each(|p| *p /= total);
 }
 
 impl ActionGraph {
@@ -31,13 +123,26 @@ impl ActionGraph {
         // The offsets alone: refuse before allocating them.
         budget.check(Self::bytes_of(n * n_actions + 1, 0))?;
         let any_possible = model.actions.iter().any(|a| a.rules.iter().any(|r| r.possible));
-        let rules: Vec<Vec<(Bitset, RuleKernel, bool)>> = model
+        let any_rated = model.actions.iter().any(|a| a.rules.iter().any(|r| r.rate.is_some()));
+        let any_ticked = model.actions.iter().any(|a| a.rules.iter().any(|r| r.ticks.is_some()));
+        let weighed = any_rated || any_ticked;
+        let rules: Vec<Vec<BuildRule>> = model
             .actions
             .iter()
             .map(|a| {
                 a.rules
                     .iter()
-                    .map(|r| (model.eval_set(&r.cond), RuleKernel::new(model, r), r.possible))
+                    .map(|r| {
+                        let rate = r.rate.map(|(k, n)| k as f64 / n as f64);
+                        let ticks = r.ticks.map(|t| t as f64);
+                        BuildRule {
+                            cond: model.eval_set(&r.cond),
+                            kernel: RuleKernel::new(model, r),
+                            possible: r.possible,
+                            rate,
+                            ticks,
+                        }
+                    })
                     .collect()
             })
             .collect();
@@ -52,6 +157,12 @@ impl ActionGraph {
         let mut buf: Vec<u32> = Vec::new();
         let mut firm: Vec<u32> = Vec::new();
         let mut scratch = Vec::new();
+        let mut weights: Vec<f64> = Vec::new();
+        // Per (state, action), for the weights: the firm rules that apply and their outcomes.
+        let mut applying: Vec<(Option<f64>, u32)> = Vec::new();
+        let mut applying_ticks: Vec<Option<f64>> = Vec::new();
+        let mut parts: Vec<(u32, u32)> = Vec::new();
+        let mut costs: Vec<f64> = Vec::new();
         for s in 0..n {
             if s % 4096 == 0 {
                 budget.check(Self::bytes_of(off.capacity(), dst.capacity()))?;
@@ -60,15 +171,35 @@ impl ActionGraph {
             for rs in &rules {
                 buf.clear();
                 firm.clear();
+                applying.clear();
+                applying_ticks.clear();
+                parts.clear();
                 if live {
-                    for (cond, k, possible) in rs {
+                    for BuildRule {
+                        cond,
+                        kernel: k,
+                        possible,
+                        rate,
+                        ticks,
+                    } in rs
+                    {
                         if cond.get(s as u64) {
+                            let rule_pos = applying.len() as u32;
+                            let mut n_outcomes = 0u32;
                             k.successors(s as u64, |t| space.get(t), &mut scratch, &mut |t| {
                                 buf.push(t as u32);
                                 if !possible {
                                     firm.push(t as u32);
+                                    if weighed {
+                                        parts.push((t as u32, rule_pos));
+                                        n_outcomes += 1;
+                                    }
                                 }
                             });
+                            if weighed && !possible && n_outcomes > 0 {
+                                applying.push((*rate, n_outcomes));
+                                applying_ticks.push(*ticks);
+                            }
                         }
                     }
                     buf.sort_unstable();
@@ -82,6 +213,13 @@ impl ActionGraph {
                     }
                     firm_dst.extend_from_slice(&firm);
                     firm_off.push(firm_dst.len() as u32);
+                }
+                if any_rated {
+                    outcome_weights(&firm, &applying, &parts, &mut weights);
+                }
+                if any_ticked {
+                    let p = any_rated.then(|| &weights[weights.len() - firm.len()..]);
+                    costs.push(outcome_cost(&firm, p, &applying_ticks, &parts));
                 }
                 dst.extend_from_slice(&buf);
                 // Offsets are 32-bit; a graph with more edges is refused as too large.
@@ -97,13 +235,17 @@ impl ActionGraph {
             off,
             dst,
             firm: any_possible.then_some((firm_off, firm_dst)),
+            weights: any_rated.then_some(weights),
+            costs: any_ticked.then_some(costs),
         })
     }
 
     /// The bytes the graph holds, with its reverse (built by the fair fixpoint: a `(u32, u16)` pair,
     /// 8 bytes, per edge).
     pub fn bytes(&self) -> u64 {
-        Self::bytes_of(self.off.len(), self.dst.len())
+        let weights = self.weights.as_ref().map_or(0, |w| w.len() as u64 * 8)
+            + self.costs.as_ref().map_or(0, |c| c.len() as u64 * 8);
+        Self::bytes_of(self.off.len(), self.dst.len()).saturating_add(weights)
     }
 
     fn bytes_of(n_offsets: usize, n_edges: usize) -> u64 {
@@ -132,6 +274,25 @@ impl ActionGraph {
                 &dst[off[i] as usize..off[i + 1] as usize]
             }
         }
+    }
+
+    /// The firm successors with their probabilities (`None`: equally likely).
+    #[inline]
+    pub fn outcomes(&self, s: usize, a: usize) -> Outcomes<'_> {
+        let to = self.firm(s, a);
+        let p = self.weights.as_ref().map(|w| {
+            if to.is_empty() {
+                return &w[0..0];
+            }
+            let i = s * self.n_actions + a;
+            let off = match &self.firm {
+                None => &self.off,
+                Some((off, _)) => off,
+            };
+            &w[off[i] as usize..off[i + 1] as usize]
+        });
+        let cost = self.costs.as_ref().map_or(1.0, |c| c[s * self.n_actions + a]);
+        Outcomes { to, p, cost }
     }
 
     /// For every state, the (predecessor, action) pairs that can lead to it, in compressed rows
@@ -406,9 +567,8 @@ pub fn fair_expected(g: &ActionGraph, opt: Optimum, goal: &Bitset) -> Optimum {
 /// One more than the mean over the firm outcomes: a `possible` outcome is taken to have no
 /// probability worth counting.
 fn q_expected(g: &ActionGraph, v: &[f64], s: usize, a: usize) -> f64 {
-    let succ = g.firm(s, a);
-    let sum: f64 = succ.iter().map(|&t| v[t as usize]).sum();
-    1.0 + sum / succ.len() as f64
+    let out = g.outcomes(s, a);
+    out.cost + out.mean(v)
 }
 
 /// Rounds of policy iteration at most. Default 1 000 (a round is one exact solve and one
@@ -467,7 +627,7 @@ fn expected_steps(
         for s in region.ones() {
             v[s as usize] = 0.0;
         }
-        report.solve = expected::solve(&states, |s| g.firm(s, policy[s] as usize), &mut v);
+        report.solve = expected::solve(&states, |s| g.outcomes(s, policy[s] as usize), &mut v);
         let mut changed = false;
         for &s in &states {
             let current = q_expected(g, &v, s, policy[s] as usize);
@@ -652,7 +812,7 @@ pub fn evaluate(g: &ActionGraph, class: Class, action: &[u16], live: &Bitset, go
             }
             let states: Vec<usize> = live.ones().map(|s| s as usize).collect();
             let mut e = vec![0.0f64; n];
-            expected::solve(&states, firm, &mut e);
+            expected::solve(&states, |s| g.outcomes(s, action[s] as usize), &mut e);
             Some(states.iter().map(|&s| e[s]).sum())
         }
     }
@@ -699,4 +859,50 @@ pub fn lookahead(g: &ActionGraph, opt: &Optimum) -> (Vec<Vec<f64>>, Vec<f64>) {
         })
         .collect();
     (qa, v)
+}
+
+#[cfg(test)]
+mod weight_tests {
+    use super::*;
+
+    /// Two rules in one state: a rated one (1 of 4, two outcomes) and an unrated one (one outcome,
+    /// shared with the first). The unrated rule gets what the rate leaves (3/4); the shared
+    /// outcome sums both parts.
+    #[test]
+    fn rates_split_over_outcomes_and_unrated_rules_share_the_rest() {
+        let to = [3, 7];
+        let rules = [(Some(0.25), 2), (None, 1)];
+        let parts = [(3, 0), (7, 0), (7, 1)];
+        let mut w = Vec::new();
+        outcome_weights(&to, &rules, &parts, &mut w);
+        assert!((w[0] - 0.125).abs() < 1e-12 && (w[1] - 0.875).abs() < 1e-12, "{w:?}");
+        // Without rates the outcomes are equally likely, as without the feature.
+        let mut u = Vec::new();
+        outcome_weights(&to, &[(None, 2)], &[(3, 0), (7, 0)], &mut u);
+        assert_eq!(u, vec![0.5, 0.5]);
+    }
+
+    /// Rated rules summing to 1 leave an unrated rule nothing: its outcome keeps the floor share,
+    /// so it stays possible (and the expected steps finite where the policy is proper).
+    #[test]
+    fn an_outcome_the_rates_leave_nothing_keeps_the_floor() {
+        let to = [1, 2];
+        let rules = [(Some(1.0), 1), (None, 1)];
+        let mut w = Vec::new();
+        outcome_weights(&to, &rules, &[(1, 0), (2, 1)], &mut w);
+        assert!(w[1] > 0.0 && w[1] < 2.0 * MIN_OUTCOME_SHARE, "{w:?}");
+        assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+    }
+
+    /// The cost is the probability-weighted mean of the outcomes' ticks; outcomes of rules without
+    /// ticks cost the mean of the rules with them; no ticks at all cost 1 step.
+    #[test]
+    fn ticks_give_the_expected_cost() {
+        let to = [1, 2];
+        let p = [0.25, 0.75];
+        let parts = [(1, 0), (2, 1)];
+        assert_eq!(outcome_cost(&to, Some(&p), &[Some(8.0), Some(4.0)], &parts), 5.0);
+        assert_eq!(outcome_cost(&to, None, &[Some(8.0), None], &parts), 8.0);
+        assert_eq!(outcome_cost(&to, Some(&p), &[None, None], &parts), 1.0);
+    }
 }

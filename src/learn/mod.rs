@@ -209,6 +209,11 @@ pub struct Tuning {
     /// by acting (not drawn starts), is at least this; otherwise it is written `possible`.
     /// Default 0.05; range 0 (every rule with evidence from a reached state is firm) to 1.
     pub min_firm_rate: f64,
+    /// Write each rule's `rate K of N` and mean `ticks T` into the spec, so that the compiler's
+    /// expected objective weighs outcomes by how often they were seen and counts ticks (docs/
+    /// learning.md, "Rates and ticks"). Default off: measured on the rover it changed no mission
+    /// and made the rounds' compiles slower.
+    pub write_rates: bool,
     /// A magnitude effect is stated when the lower 95% confidence bound (Wilson) of the share of the
     /// rule's samples that showed it is at least this (and `min_magnitude_support` showed it); the
     /// samples that showed otherwise are written in the rule's comment, and the monitor reports
@@ -234,6 +239,7 @@ impl Default for Tuning {
             claim_refutation: 1.0,
             min_rate: 0.0,
             min_firm_rate: DEFAULT_MIN_FIRM_RATE,
+            write_rates: false,
             claim_confidence: 0.9,
             claim_split_depth: 2,
         }
@@ -266,12 +272,21 @@ pub struct Evidence {
     pub hits: u64,
     /// Samples from drawn starts where the rule's outcome was seen (not counted above).
     pub drawn_hits: u64,
+    /// The ticks the samples that showed the outcome took, summed, and how many of them the plant
+    /// timed (every sample that showed it, drawn starts included: the time is the plant's physics).
+    pub hit_ticks: u64,
+    pub timed_hits: u64,
 }
 
 impl Evidence {
     /// The lower confidence bound of the rate (see [`wilson_lower`]).
     pub fn lower_rate(&self) -> f64 {
         wilson_lower(self.hits, self.pairs)
+    }
+
+    /// The mean ticks the outcome took, rounded (at least 1), where the plant timed it.
+    pub fn mean_ticks(&self) -> Option<u64> {
+        (self.timed_hits > 0).then(|| ((self.hit_ticks as f64 / self.timed_hits as f64).round() as u64).max(1))
     }
 }
 
@@ -285,6 +300,7 @@ fn evidence(model: &Model, space: &Bitset, h: &Hypothesis, samples: &[&Sample]) 
     // Per (episode, state): whether an outcome was seen there. An unknown episode is its own.
     let mut pairs: BTreeMap<(u64, u64, usize), bool> = BTreeMap::new();
     let mut drawn_hits = 0;
+    let (mut hit_ticks, mut timed_hits) = (0u64, 0u64);
     let mut predicts_any: BTreeMap<u64, bool> = BTreeMap::new();
     for (k, smp) in samples.iter().enumerate() {
         model.decode(smp.from, &mut digits);
@@ -301,6 +317,10 @@ fn evidence(model: &Model, space: &Bitset, h: &Hypothesis, samples: &[&Sample]) 
         }
         model.decode(smp.to, &mut to_digits);
         let hit = h.predicts(&digits, &to_digits) && h.fits(&smp.progress);
+        if hit && smp.ticks > 0 {
+            hit_ticks += u64::from(smp.ticks);
+            timed_hits += 1;
+        }
         if smp.drawn {
             drawn_hits += u64::from(hit);
             continue;
@@ -312,6 +332,8 @@ fn evidence(model: &Model, space: &Bitset, h: &Hypothesis, samples: &[&Sample]) 
         pairs: pairs.len() as u64,
         hits: pairs.values().filter(|&&h| h).count() as u64,
         drawn_hits,
+        hit_ticks,
+        timed_hits,
     }
 }
 
@@ -391,6 +413,8 @@ impl Hypothesis {
             .collect();
         Rule {
             possible: false,
+            rate: None,
+            ticks: None,
             cond: Formula::and(atoms),
             effects: self
                 .effect
@@ -447,6 +471,8 @@ pub struct LearnedRule {
     pub evidence: Evidence,
     /// Whether a network may rely on it ([`Tuning::min_firm_rate`]); else it is `possible`.
     pub firm: bool,
+    /// Written with its rate and ticks ([`Tuning::write_rates`]).
+    pub rated: bool,
 }
 
 impl LearnedRule {
@@ -456,6 +482,10 @@ impl LearnedRule {
     pub fn to_rule(&self, model: &Model, origin: Origin) -> Rule {
         let mut rule = self.hyp.to_rule(origin);
         rule.possible = !self.firm;
+        if self.rated {
+            rule.rate = (self.support > 0 && self.support <= self.relevant).then_some((self.support, self.relevant));
+            rule.ticks = self.evidence.mean_ticks();
+        }
         for (m, _, _) in &self.magnitudes {
             if let (Quantity::Sensor(s), Direction::Dec | Direction::Inc) = (m.quantity, m.dir) {
                 if self.hyp.effect[s.idx()].is_none() {
@@ -1209,6 +1239,7 @@ pub fn learn_action(
                 .unwrap_or_default();
             let evidence = evidence(model, &space, &h, &own);
             rules.push(LearnedRule {
+                rated: t.write_rates,
                 firm: evidence.pairs > 0 && evidence.lower_rate() >= t.min_firm_rate,
                 hyp: h,
                 support: e.total_hits,

@@ -40,12 +40,17 @@ pub fn rules_text(model: &Model, la: &LearnedAction, indent: &str) -> String {
                 )
             })
             .collect();
-        out.push_str(&format!(
-            "{indent}{}  // support: {} of {} samples{exceptions}{why}\n",
-            model.rule_text(&rule),
-            r.support,
-            r.relevant
-        ));
+        // With rates the counts are the rule's `rate K of N`; the comment says what qualifies them.
+        let notes = if rule.rate.is_some() {
+            format!("{exceptions}{why}")
+        } else {
+            format!("; support: {} of {} samples{exceptions}{why}", r.support, r.relevant)
+        };
+        let comment = match notes.strip_prefix("; ") {
+            Some(notes) => format!("  // {notes}"),
+            None => String::new(),
+        };
+        out.push_str(&format!("{indent}{}{comment}\n", model.rule_text(&rule)));
     }
     out
 }

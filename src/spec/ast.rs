@@ -76,6 +76,19 @@ pub struct Rule {
     pub possible: bool,
     pub cond: Expr,
     pub effects: Vec<Effect>,
+    /// `rate K of N`: the outcome was seen K times in N tries where the rule applies.
+    pub rate: Option<Rate>,
+    /// `ticks T`: the outcome takes T ticks on average.
+    pub ticks: Option<(i64, Span)>,
+    pub span: Span,
+}
+
+/// `rate K of N` after a rule's effects: how often its outcome happens where it applies (the
+/// learner writes its counts). It weights the compiler's expected steps and changes no verdict.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Rate {
+    pub seen: i64,
+    pub tries: i64,
     pub span: Span,
 }
 

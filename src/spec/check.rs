@@ -647,17 +647,56 @@ impl<'a> Lowerer<'a> {
         for (m, span) in &magnitudes {
             ok &= self.check_possible(m, span, &effects);
         }
+        let rate = r.rate.and_then(|rate| self.rate(&rate));
+        ok &= r.rate.is_none() || rate.is_some();
+        let ticks = r.ticks.and_then(|(t, span)| self.ticks(t, span));
+        ok &= r.ticks.is_none() || ticks.is_some();
         if !ok {
             return None;
         }
         Some(Rule {
             possible: r.possible,
+            rate,
+            ticks,
             cond: cond?,
             effects,
             magnitudes: magnitudes.into_iter().map(|(m, _)| m).collect(),
             origin,
             span: r.span,
         })
+    }
+
+    /// `ticks T` with T at least 1, or `None` (reported).
+    fn ticks(&mut self, t: i64, span: Span) -> Option<u64> {
+        if t >= 1 {
+            return Some(t as u64);
+        }
+        self.diags.push(
+            Diagnostic::error(Code::BadRate, format!("`ticks {t}`: an outcome takes at least 1 tick"))
+                .with_label(span, "expected `ticks T` with T >= 1")
+                .with_note("help: T is the mean number of ticks the outcome took (`ticks 12`)"),
+        );
+        None
+    }
+
+    /// `rate K of N` as counts, or `None` (reported) when no counts can give it.
+    fn rate(&mut self, rate: &ast::Rate) -> Option<(u64, u64)> {
+        if rate.seen >= 1 && rate.seen <= rate.tries {
+            return Some((rate.seen as u64, rate.tries as u64));
+        }
+        let what = if rate.seen < 1 {
+            "an outcome seen 0 times has no rate: the rule would never fire"
+        } else {
+            "an outcome cannot be seen more often than its rule applied"
+        };
+        self.diags.push(
+            Diagnostic::error(Code::BadRate, format!("`rate {} of {}`: {what}", rate.seen, rate.tries))
+                .with_label(rate.span, "expected `rate K of N` with 1 <= K <= N")
+                .with_note(
+                    "help: K counts the times the outcome was seen, N the times the rule applied (`rate 3 of 40`)",
+                ),
+        );
+        None
     }
 
     /// Lowers `dec x` / `inc x` into `out`; false (with the error reported) when it cannot be.

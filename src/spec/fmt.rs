@@ -246,10 +246,14 @@ impl Formatter<'_> {
             self.line(
                 "  ",
                 &format!(
-                    "{}when {} then {}",
+                    "{}when {} then {}{}{}",
                     if r.possible { "possible " } else { "" },
                     expr_text(&r.cond),
-                    effects.join(", ")
+                    effects.join(", "),
+                    r.rate
+                        .map(|r| format!(" rate {} of {}", r.seen, r.tries))
+                        .unwrap_or_default(),
+                    r.ticks.map(|(t, _)| format!(" ticks {t}")).unwrap_or_default()
                 ),
             );
             self.trailing(r.span.end);

@@ -376,12 +376,62 @@ impl<'a> Parser<'a> {
             );
             return Err(Reported);
         }
+        let rate = self.rate()?;
+        let ticks = self.ticks()?;
         Ok(Rule {
             possible: false,
             cond,
             effects,
+            rate,
+            ticks,
             span: start.to(self.prev_span()),
         })
+    }
+
+    /// `ticks T` after the effects (and the rate): a contextual word, as `rate` is.
+    fn ticks(&mut self) -> PResult<Option<(i64, Span)>> {
+        if !matches!(self.peek(), Tok::Ident(w) if w == "ticks") {
+            return Ok(None);
+        }
+        let start = self.bump().span;
+        match self.peek().clone() {
+            Tok::Int(t) => {
+                let end = self.bump().span;
+                Ok(Some((t, start.to(end))))
+            }
+            _ => Err(self.expected("the outcome's mean ticks, as in `ticks 12`")),
+        }
+    }
+
+    /// `rate K of N` after the effects (`rate`, and `of` after it, are contextual words: a sensor
+    /// may still be called `rate`, since an effect never follows another without a comma).
+    fn rate(&mut self) -> PResult<Option<Rate>> {
+        if !matches!(self.peek(), Tok::Ident(w) if w == "rate") {
+            return Ok(None);
+        }
+        let start = self.bump().span;
+        let seen = match self.peek().clone() {
+            Tok::Int(k) => {
+                self.bump();
+                k
+            }
+            _ => return Err(self.expected("the times the outcome was seen, as in `rate 3 of 40`")),
+        };
+        if !matches!(self.peek(), Tok::Ident(w) if w == "of") {
+            return Err(self.expected("`of` and the times the rule applied, as in `rate 3 of 40`"));
+        }
+        self.bump();
+        match self.peek().clone() {
+            Tok::Int(n) => {
+                let end = self.bump().span;
+                Ok(Some(Rate {
+                    seen,
+                    tries: n,
+                    span: start.to(end),
+                }))
+            }
+            _ => Err(self.expected("the times the rule applied, as in `rate 3 of 40`")),
+        }
     }
 
     fn effect(&mut self) -> PResult<Effect> {
