@@ -750,7 +750,9 @@ fn a_non_rover_spec_runs_through_every_command() {
     // Learning the motions from a plant that follows the full spec.
     let learned = tmp("warehouse.learned.bnet");
     let _ = std::fs::remove_file(&learned);
-    let (code, out, err) = ranc(&[
+    let rounds_dir = tmp("warehouse-rounds");
+    let _ = std::fs::remove_dir_all(&rounds_dir);
+    let learn = [
         "learn",
         "specs/learn/warehouse.bnet",
         "--plant",
@@ -761,13 +763,25 @@ fn a_non_rover_spec_runs_through_every_command() {
         "5000",
         "--rounds",
         "1",
+        "--round-specs",
+        rounds_dir.to_str().unwrap(),
         "-o",
         learned.to_str().unwrap(),
-    ]);
+    ];
+    let (code, out, err) = ranc(&learn);
     assert_eq!(code, 0, "{out}{err}");
     let text = std::fs::read_to_string(&learned).unwrap();
     assert!(text.contains("Validation gate passed: 200 of 200"), "{text}");
     assert!(text.contains("action drive {"), "{text}");
+    // Every round's spec is written beside, and checks; a second run does not overwrite them.
+    for k in 0..2 {
+        let round = rounds_dir.join(format!("round{k}.bnet"));
+        assert_eq!(ranc(&["check", round.to_str().unwrap()]).0, 0, "{}", round.display());
+    }
+    let _ = std::fs::remove_file(&learned);
+    let (code, _, err) = ranc(&learn);
+    assert_eq!(code, 2);
+    assert!(err.contains("round0.bnet") && err.contains("--force"), "{err}");
     // Without the truth to follow, learning says what is missing.
     let (code, _, err) = ranc(&["learn", "specs/learn/warehouse.bnet", "--plant", "spec"]);
     assert_eq!(code, 2);

@@ -89,6 +89,11 @@ pub struct LearnArgs {
     /// by their rates and counts ticks in its expected objective (docs/learning.md).
     #[arg(long)]
     rates: bool,
+    /// Write the spec every round learned (the exploration's as round0.bnet, then round1.bnet, ...)
+    /// into this directory, to see what each gate judged (created if missing; existing round files
+    /// are overwritten only with --force).
+    #[arg(long, value_name = "DIR")]
+    round_specs: Option<String>,
     /// No validation gate and no rounds: explore, learn, write (as before the gate existed).
     #[arg(long, conflicts_with_all = ["rounds", "gate_missions"])]
     no_gate: bool,
@@ -167,6 +172,19 @@ pub fn run(args: &LearnArgs) -> u8 {
             return EXIT_INPUT;
         }
     }
+    if let Some(dir) = &args.round_specs {
+        let taken: Vec<String> = (0..=args.rounds)
+            .map(|k| format!("{dir}/round{k}.bnet"))
+            .filter(|p| std::path::Path::new(p).exists())
+            .collect();
+        if !taken.is_empty() && !args.force {
+            eprintln!(
+                "error: `{}` exists\nhint: pass --force to overwrite the round specs, or choose another --round-specs directory",
+                taken[0]
+            );
+            return EXIT_INPUT;
+        }
+    }
     let search_progress = std::sync::Arc::new(ranc::compile::search::SearchProgress::default());
     let opts = LearnOptions {
         samples: args.samples,
@@ -234,6 +252,18 @@ pub fn run(args: &LearnArgs) -> u8 {
             return EXIT_INPUT;
         }
     };
+    if let Some(dir) = &args.round_specs {
+        let written = std::fs::create_dir_all(dir).and_then(|()| {
+            s.rounds
+                .iter()
+                .enumerate()
+                .try_for_each(|(k, r)| std::fs::write(format!("{dir}/round{k}.bnet"), &r.text))
+        });
+        if let Err(e) = written {
+            eprintln!("error: cannot write the round specs into `{dir}`: {e}");
+            return EXIT_INPUT;
+        }
+    }
     let gate_seconds: f64 = s
         .rounds
         .iter()

@@ -75,6 +75,9 @@ impl Default for LearnOptions {
 pub struct Round {
     pub samples: u64,
     pub gate: GateReport,
+    /// The spec this round learned, as it would be written (`ranc learn --round-specs`).
+    #[serde(skip)]
+    pub text: String,
 }
 
 /// A finished session.
@@ -176,6 +179,7 @@ pub fn learn_spec(
         rounds.push(Round {
             samples: samples.len() as u64,
             gate: report,
+            text: text.clone(),
         });
         last_ran = network;
         let round_model = this.model.clone();
