@@ -85,6 +85,10 @@ pub struct LearnArgs {
     /// samples showed it and none showed otherwise. 1 up.
     #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u64).range(1..))]
     min_claim_support: u64,
+    /// In the rounds, choose the random actions uniformly among all actions, rather than actively
+    /// (the learned action tried least often in the state so far).
+    #[arg(long)]
+    uniform_random_actions: bool,
     /// Write each learned rule's `rate K of N` and mean `ticks T`: the compiler then weighs outcomes
     /// by their rates and counts ticks in its expected objective (docs/learning.md).
     #[arg(long)]
@@ -216,6 +220,7 @@ pub fn run(args: &LearnArgs) -> u8 {
         },
         on_policy: ranc::learn::explore::OnPolicyOptions {
             missions: args.round_missions,
+            active: !args.uniform_random_actions,
             ..Default::default()
         },
         gate: (!args.no_gate).then(|| ranc::learn::gate::GateOptions {
@@ -310,6 +315,23 @@ pub fn run(args: &LearnArgs) -> u8 {
         }));
     }
     report["actions"] = serde_json::json!(actions_json);
+    // How widely the data covers the learned actions: the (state, action) pairs tried, of the
+    // states recorded times the learned actions (what the active choice in the rounds widens).
+    let states: std::collections::BTreeSet<u64> = s.samples.iter().flat_map(|x| [x.from, x.to]).collect();
+    let pairs: std::collections::BTreeSet<(u64, u32)> = s
+        .samples
+        .iter()
+        .filter(|x| s.targets.contains(&x.action))
+        .map(|x| (x.from, x.action.0))
+        .collect();
+    let n_pairs = states.len() as u64 * s.targets.len() as u64;
+    lines.push(format!(
+        "coverage: {} of {} (state, action) pairs of the learned actions tried ({} states recorded)",
+        pairs.len(),
+        n_pairs,
+        states.len()
+    ));
+    report["coverage"] = serde_json::json!({"pairs_tried": pairs.len(), "pairs": n_pairs, "states": states.len()});
     if !args.no_invariants {
         let invariant_lines: Vec<String> = s.invariants.iter().map(|i| i.text(&model)).collect();
         lines.push(format!(

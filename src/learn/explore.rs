@@ -152,6 +152,53 @@ pub struct OnPolicyOptions {
     /// As in [`ExploreOptions`].
     pub hold_ticks: u32,
     pub hold_ticks_instant: u32,
+    /// The random actions are chosen actively: in each state, one of the learned actions tried
+    /// least often there so far ([`Tried::least_tried`]), rather than any action uniformly.
+    /// Default on.
+    pub active: bool,
+}
+
+/// How often each (state, action) was sampled before a round: the active choice of what to try
+/// next is the learned action whose outcome in the current state rests on the fewest samples.
+/// Fixed for the round (missions running in parallel read it, none writes it), so the round's
+/// data does not depend on the thread count.
+#[derive(Clone, Debug, Default)]
+pub struct Tried {
+    counts: std::collections::BTreeMap<(u64, u32), u64>,
+    /// The actions to choose among: the learned ones.
+    actions: Vec<ActionId>,
+}
+
+impl Tried {
+    /// The counts of `samples`, for choosing among `actions`.
+    pub fn of(samples: &[Sample], actions: &[ActionId]) -> Tried {
+        let mut counts = std::collections::BTreeMap::new();
+        for s in samples {
+            *counts.entry((s.from, s.action.0)).or_insert(0) += 1;
+        }
+        Tried {
+            counts,
+            actions: actions.to_vec(),
+        }
+    }
+
+    /// How often `action` was tried in `state`.
+    pub fn count(&self, state: u64, action: ActionId) -> u64 {
+        self.counts.get(&(state, action.0)).copied().unwrap_or(0)
+    }
+
+    /// One of the actions tried least often in `state` (drawn among the ties), or `None` without
+    /// actions to choose among.
+    pub fn least_tried(&self, state: u64, rng: &mut Rng) -> Option<ActionId> {
+        let least = self.actions.iter().map(|&a| self.count(state, a)).min()?;
+        let ties: Vec<ActionId> = self
+            .actions
+            .iter()
+            .copied()
+            .filter(|&a| self.count(state, a) == least)
+            .collect();
+        Some(ties[rng.below(ties.len() as u64) as usize])
+    }
 }
 
 impl Default for OnPolicyOptions {
@@ -164,6 +211,7 @@ impl Default for OnPolicyOptions {
             max_actions: 200,
             hold_ticks: 300,
             hold_ticks_instant: 5,
+            active: true,
         }
     }
 }
@@ -172,13 +220,15 @@ impl Default for OnPolicyOptions {
 /// far), with a random action instead of the network's at the chance `epsilon` and wherever no
 /// behaviour fires, every action held until the state changes and recorded; a mission ends at the
 /// goal or after `max_actions`. The data then comes from the states missions produce, which random
-/// starts reach only by chance. Missions run in parallel and are joined in order, so the result
-/// does not depend on the thread count.
+/// starts reach only by chance. With `tried` (and [`OnPolicyOptions::active`]) the random action is
+/// the learned action tried least often in the state. Missions run in parallel and are joined in
+/// order, so the result does not depend on the thread count.
 pub fn explore_on_policy(
     model: &Model,
     ran: &crate::ran::Ran,
     plant: &dyn Explorable,
     opts: &OnPolicyOptions,
+    tried: Option<&Tried>,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Vec<Sample> {
     use rayon::prelude::*;
@@ -202,7 +252,10 @@ pub fn explore_on_policy(
                     let chosen = ran.firing(&digits).map(|b| ran.behaviours[b].action);
                     let a = match chosen {
                         Some(a) if rng.uniform(0.0, 1.0) >= opts.epsilon => a,
-                        _ => ActionId(rng.below(n_actions) as u32),
+                        _ => tried
+                            .filter(|_| opts.active)
+                            .and_then(|t| t.least_tried(model.encode(&digits), rng))
+                            .unwrap_or_else(|| ActionId(rng.below(n_actions) as u32)),
                     };
                     let hold = if p.is_instant(a) {
                         opts.hold_ticks_instant
@@ -221,4 +274,29 @@ pub fn explore_on_policy(
         })
         .collect();
     per_mission.into_iter().flatten().collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The active choice takes an action never tried in the state over ones tried there, and
+    /// draws among the ties.
+    #[test]
+    fn the_least_tried_action_is_chosen() {
+        let (a, b, c) = (ActionId(0), ActionId(1), ActionId(2));
+        let samples: Vec<Sample> = vec![Sample::new(a, 7, 8), Sample::new(a, 7, 9), Sample::new(b, 7, 8)];
+        let tried = Tried::of(&samples, &[a, b, c]);
+        let mut rng = Rng::new(3);
+        for _ in 0..20 {
+            assert_eq!(tried.least_tried(7, &mut rng), Some(c));
+        }
+        // In a state nothing was tried in, every action is a tie, and each gets drawn.
+        let drawn: std::collections::BTreeSet<u32> = (0..60)
+            .filter_map(|_| tried.least_tried(5, &mut rng))
+            .map(|x| x.0)
+            .collect();
+        assert_eq!(drawn.len(), 3);
+        assert_eq!(Tried::of(&samples, &[]).least_tried(7, &mut rng), None);
+    }
 }

@@ -200,7 +200,15 @@ pub fn learn_spec(
             seed: opts.seed,
             ..opts.on_policy.clone()
         };
-        samples.extend(explore::explore_on_policy(&round_model, net, plant, &on, &|_| {}));
+        let tried = explore::Tried::of(&samples, &targets);
+        samples.extend(explore::explore_on_policy(
+            &round_model,
+            net,
+            plant,
+            &on,
+            Some(&tried),
+            &|_| {},
+        ));
         explore_seconds += t1.elapsed().as_secs_f64();
         r += 1;
     }
