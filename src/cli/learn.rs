@@ -81,6 +81,11 @@ pub struct LearnArgs {
     /// this; else it is written `possible` (docs/learning.md). 0 to 1.
     #[arg(long, default_value_t = ranc::learn::DEFAULT_MIN_FIRM_RATE)]
     min_firm_rate: f64,
+    /// A learned rule is written `possible` when, in more than this share of the (episode, state)
+    /// pairs where it was tried so often that missing it by chance is unlikely (below 1 in 1000),
+    /// its outcome never came: fairness is refuted for it (docs/learning.md). 0 to 1 (1: off).
+    #[arg(long, default_value_t = ranc::learn::DEFAULT_MAX_UNFAIR_SHARE)]
+    max_unfair_share: f64,
     /// A rule states a magnitude effect (`dec obj_dist`) only when at least this many of its
     /// samples showed it and none showed otherwise. 1 up.
     #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u64).range(1..))]
@@ -104,7 +109,11 @@ pub struct LearnArgs {
 }
 
 pub fn run(args: &LearnArgs) -> u8 {
-    for (flag, v) in [("--min-rate", args.min_rate), ("--min-firm-rate", args.min_firm_rate)] {
+    for (flag, v) in [
+        ("--min-rate", args.min_rate),
+        ("--min-firm-rate", args.min_firm_rate),
+        ("--max-unfair-share", args.max_unfair_share),
+    ] {
         if !(0.0..=1.0).contains(&v) {
             eprintln!("error: {flag} must be between 0 and 1, not {v}");
             return EXIT_INPUT;
@@ -215,6 +224,7 @@ pub fn run(args: &LearnArgs) -> u8 {
             min_rate: args.min_rate,
             min_firm_rate: args.min_firm_rate,
             write_rates: args.rates,
+            max_unfair_share: args.max_unfair_share,
             min_magnitude_support: args.min_claim_support,
             ..Default::default()
         },

@@ -209,6 +209,10 @@ pub struct Tuning {
     /// by acting (not drawn starts), is at least this; otherwise it is written `possible`.
     /// Default 0.05; range 0 (every rule with evidence from a reached state is firm) to 1.
     pub min_firm_rate: f64,
+    /// A rule is `possible`, not firm, when in more than this share of the (episode, state) pairs
+    /// that could tell (and at least 3) it was tried again and again without its outcome
+    /// ([`Evidence::unfair`]): fairness is refuted for it. Default 0.25; range 0 to 1 (1: off).
+    pub max_unfair_share: f64,
     /// Write each rule's `rate K of N` and mean `ticks T` into the spec, so that the compiler's
     /// expected objective weighs outcomes by how often they were seen and counts ticks (docs/
     /// learning.md, "Rates and ticks"). Default off: measured on the rover it changed no mission
@@ -240,11 +244,15 @@ impl Default for Tuning {
             min_rate: 0.0,
             min_firm_rate: DEFAULT_MIN_FIRM_RATE,
             write_rates: false,
+            max_unfair_share: DEFAULT_MAX_UNFAIR_SHARE,
             claim_confidence: 0.9,
             claim_split_depth: 2,
         }
     }
 }
+
+/// The default of [`Tuning::max_unfair_share`].
+pub const DEFAULT_MAX_UNFAIR_SHARE: f64 = 0.25;
 
 /// The default of [`Tuning::min_firm_rate`].
 pub const DEFAULT_MIN_FIRM_RATE: f64 = 0.05;
@@ -276,9 +284,27 @@ pub struct Evidence {
     /// timed (every sample that showed it, drawn starts included: the time is the plant's physics).
     pub hit_ticks: u64,
     pub timed_hits: u64,
+    /// Pairs where the rule was tried so often that, were its outcome a matter of chance at the
+    /// rule's rate per try, missing it every time would have had a chance below
+    /// [`UNFAIR_MISS_CHANCE`]; and those of them where it was indeed never seen.
+    pub testable: u64,
+    pub refuted: u64,
 }
 
+/// A pair (episode, state) refutes that a rule's outcome is a matter of chance when the rule was
+/// tried there so often that missing it every time had a chance below this, and it was missed.
+/// Default 1e-3.
+pub const UNFAIR_MISS_CHANCE: f64 = 1e-3;
+
 impl Evidence {
+    /// The outcome is not a matter of chance: in at least 3 pairs, and in more than `share` of the
+    /// pairs that could tell, the rule was tried again and again and its outcome never came. Its
+    /// chance depends on something the abstract state does not show (where a rock or the object
+    /// is), so fairness, "tried often enough, it happens", does not hold for it.
+    pub fn unfair(&self, share: f64) -> bool {
+        self.refuted >= 3 && self.refuted as f64 > share * self.testable as f64
+    }
+
     /// The lower confidence bound of the rate (see [`wilson_lower`]).
     pub fn lower_rate(&self) -> f64 {
         wilson_lower(self.hits, self.pairs)
@@ -297,8 +323,8 @@ fn evidence(model: &Model, space: &Bitset, h: &Hypothesis, samples: &[&Sample]) 
     let mut scratch = Vec::new();
     let mut digits = Vec::new();
     let mut to_digits = Vec::new();
-    // Per (episode, state): whether an outcome was seen there. An unknown episode is its own.
-    let mut pairs: BTreeMap<(u64, u64, usize), bool> = BTreeMap::new();
+    // Per (episode, state): the tries and the hits. An unknown episode is its own.
+    let mut pairs: BTreeMap<(u64, u64, usize), (u64, u64)> = BTreeMap::new();
     let mut drawn_hits = 0;
     let (mut hit_ticks, mut timed_hits) = (0u64, 0u64);
     let mut predicts_any: BTreeMap<u64, bool> = BTreeMap::new();
@@ -326,14 +352,35 @@ fn evidence(model: &Model, space: &Bitset, h: &Hypothesis, samples: &[&Sample]) 
             continue;
         }
         let unit = if smp.episode == NO_EPISODE { k } else { 0 };
-        *pairs.entry((smp.episode, smp.from, unit)).or_insert(false) |= hit;
+        let pair = pairs.entry((smp.episode, smp.from, unit)).or_insert((0, 0));
+        pair.0 += 1;
+        pair.1 += u64::from(hit);
+    }
+    // The rule's chance per try, were its outcome a matter of chance, and the pairs that refute it.
+    let tries: u64 = pairs.values().map(|p| p.0).sum();
+    let hit_tries: u64 = pairs.values().map(|p| p.1).sum();
+    let per_try = if tries == 0 {
+        0.0
+    } else {
+        hit_tries as f64 / tries as f64
+    };
+    let (mut testable, mut refuted) = (0, 0);
+    if per_try > 0.0 {
+        for &(n, hits) in pairs.values() {
+            if (1.0 - per_try).powf(n as f64) < UNFAIR_MISS_CHANCE {
+                testable += 1;
+                refuted += u64::from(hits == 0);
+            }
+        }
     }
     Evidence {
         pairs: pairs.len() as u64,
-        hits: pairs.values().filter(|&&h| h).count() as u64,
+        hits: pairs.values().filter(|p| p.1 > 0).count() as u64,
         drawn_hits,
         hit_ticks,
         timed_hits,
+        testable,
+        refuted,
     }
 }
 
@@ -473,6 +520,8 @@ pub struct LearnedRule {
     pub firm: bool,
     /// Written with its rate and ticks ([`Tuning::write_rates`]).
     pub rated: bool,
+    /// Fairness refuted for it ([`Evidence::unfair`]): `possible` whatever its rate.
+    pub unfair: bool,
 }
 
 impl LearnedRule {
@@ -1240,7 +1289,10 @@ pub fn learn_action(
             let evidence = evidence(model, &space, &h, &own);
             rules.push(LearnedRule {
                 rated: t.write_rates,
-                firm: evidence.pairs > 0 && evidence.lower_rate() >= t.min_firm_rate,
+                firm: evidence.pairs > 0
+                    && evidence.lower_rate() >= t.min_firm_rate
+                    && !evidence.unfair(t.max_unfair_share),
+                unfair: evidence.unfair(t.max_unfair_share),
                 hyp: h,
                 support: e.total_hits,
                 relevant: e.relevant,
@@ -1260,6 +1312,7 @@ pub fn learn_action(
             kept.push(r.clone());
         }
     }
+    keep_needed_unfair_rules(model, &space, &data, designer, &mut kept, t);
     let mut unexplained = 0;
     for &(n, k, j) in &seeds {
         let s = &data.states[k];
@@ -1274,6 +1327,58 @@ pub fn learn_action(
         no_change,
         by_designer,
         unexplained,
+    }
+}
+
+/// A rule whose fairness the data refutes ([`Evidence::unfair`]) is `possible` only where that
+/// leaves the action another firm outcome: in every sampled state where it predicts something,
+/// another firm rule whose fairness is not refuted, or one of the designer's, predicts something
+/// too. Where every outcome is refuted (which of two bearings crosses 0 first is set by the pose,
+/// so each episode sees one of them only), they stay firm: the action does end in one of them,
+/// and a network that copes with each (strong, terminating) may rely on that.
+fn keep_needed_unfair_rules(
+    model: &Model,
+    space: &Bitset,
+    data: &Data,
+    designer: &[Rule],
+    kept: &mut [LearnedRule],
+    t: &Tuning,
+) {
+    let kernels: Vec<RuleKernel> = kept
+        .iter()
+        .map(|r| RuleKernel::new(model, &r.hyp.to_rule(Origin::Action)))
+        .collect();
+    let designer_kernels: Vec<RuleKernel> = designer.iter().map(|r| RuleKernel::new(model, r)).collect();
+    let mut scratch = Vec::new();
+    let mut predicts = |k: &RuleKernel, state: u64| {
+        let mut n = 0;
+        k.successors(state, |x| space.get(x), &mut scratch, &mut |_| n += 1);
+        n > 0
+    };
+    let mut needed = Vec::new();
+    for (i, r) in kept.iter().enumerate() {
+        let would_be_firm = r.evidence.pairs > 0 && r.evidence.lower_rate() >= t.min_firm_rate;
+        if !r.unfair || !would_be_firm {
+            continue;
+        }
+        let alone_somewhere = data.states.iter().any(|s| {
+            r.hyp.covers(&s.digits)
+                && predicts(&kernels[i], s.state)
+                && !kept.iter().enumerate().any(|(j, o)| {
+                    j != i && o.firm && !o.unfair && o.hyp.covers(&s.digits) && predicts(&kernels[j], s.state)
+                })
+                && !designer
+                    .iter()
+                    .zip(&designer_kernels)
+                    .any(|(d, k)| !d.possible && d.cond.eval(&s.digits) && predicts(k, s.state))
+        });
+        if alone_somewhere {
+            needed.push(i);
+        }
+    }
+    for i in needed {
+        kept[i].firm = true;
+        kept[i].unfair = false;
     }
 }
 

@@ -13,6 +13,11 @@ pub fn rules_text(model: &Model, la: &LearnedAction, indent: &str) -> String {
         let e = &r.evidence;
         let why = if r.firm {
             String::new()
+        } else if r.unfair {
+            format!(
+                "; possible: tried again and again without it in {} of the {} (episode, state) pairs that could tell, so its chance depends on what the state does not show",
+                e.refuted, e.testable
+            )
         } else if e.hits == 0 && e.drawn_hits > 0 {
             format!(
                 "; possible: seen only from drawn starts ({}), never in the {} reached by acting",

@@ -553,3 +553,62 @@ fn progress_records_only_directions_a_rule_could_state() {
     );
     assert_eq!((q.dir(0), q.dir(1), q.dir(2)), (None, None, None));
 }
+
+/// Fairness refuted by repetition: from one state, `a` comes in half the episodes and never in
+/// the others, however often the action is tried there (a hidden fact, fixed per episode, decides
+/// it), while `c` comes in every episode. The rule for `a` is written `possible`, with the reason;
+/// `c`'s stays firm. When every outcome is refuted so (`b` in the other half, and no `c`), they
+/// stay firm: the action does end in one of them.
+#[test]
+fn an_outcome_missed_again_and_again_in_some_episodes_is_not_relied_on() {
+    let m = model("spec t\nsensor a: bool\nsensor b: bool\nsensor c: bool\ngoal c\naction go\n");
+    let go = m.action_by_name("go").unwrap();
+    let from = st(&m, &[]);
+    let episodes = |with_c: bool| {
+        let mut samples = Vec::new();
+        for episode in 0..20u64 {
+            for k in 0..40 {
+                let hidden_a = episode < 10;
+                let to = if with_c && k % 2 == 0 {
+                    st(&m, &[("c", 1)])
+                } else if hidden_a {
+                    st(&m, &[("a", 1)])
+                } else {
+                    st(&m, &[("b", 1)])
+                };
+                samples.push(Sample {
+                    episode,
+                    ..Sample::new(go, from, to)
+                });
+            }
+        }
+        samples
+    };
+    let (_, las) = learn(&m, &episodes(true), None, &Tuning::default());
+    let rule = |las: &[LearnedAction], sensor: &str| {
+        las[0]
+            .rules
+            .iter()
+            .find(|r| r.hyp.effect[m.sensor_by_name(sensor).unwrap().idx()].is_some())
+            .cloned()
+            .unwrap_or_else(|| panic!("a rule giving {sensor}"))
+    };
+    let (a, c) = (rule(&las, "a"), rule(&las, "c"));
+    assert!(a.unfair && !a.firm, "{:?}", a.evidence);
+    assert_eq!((a.evidence.refuted, a.evidence.testable), (10, 20));
+    assert!(c.firm && !c.unfair, "{:?}", c.evidence);
+    let text = render::rules_text(&m, &las[0], "");
+    assert!(
+        text.contains("possible when") && text.contains("tried again and again"),
+        "{text}"
+    );
+    // Off: the same data, every rule firm.
+    let off = Tuning {
+        max_unfair_share: 1.0,
+        ..Tuning::default()
+    };
+    assert!(learn(&m, &episodes(true), None, &off).1[0].rules.iter().all(|r| r.firm));
+    // Every outcome refuted, none left to rely on instead: both stay firm.
+    let (_, las) = learn(&m, &episodes(false), None, &Tuning::default());
+    assert!(rule(&las, "a").firm && rule(&las, "b").firm);
+}
