@@ -92,6 +92,15 @@ fn bench(c: &mut Criterion) {
     g.bench_function("learned-rover", |b| {
         b.iter(|| compile(&learned, &CompileOptions::default()).expect("compiles"))
     });
+    // The same learner with `--rates` (2026-12-18): every rule with `rate K of N` and `ticks T`, so the
+    // expected objective is weighed.
+    let rated = model_of(
+        "rover.learned-rates-2026-12-18.bnet",
+        &std::fs::read_to_string("benches/rover.learned-rates-2026-12-18.bnet").expect("learned spec"),
+    );
+    g.bench_function("learned-rover-rates", |b| {
+        b.iter(|| compile(&rated, &CompileOptions::default()).expect("compiles"))
+    });
     let adapted = adapted_rover(&rover);
     g.bench_function("adaptation-recompile", |b| {
         b.iter(|| compile(&adapted, &adapt_compile_options()).expect("compiles"))

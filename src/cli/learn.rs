@@ -211,7 +211,7 @@ pub fn run(args: &LearnArgs) -> u8 {
                 "ranc learn {} --samples {} --seed {}",
                 args.spec, args.samples, args.seed
             ),
-        },
+        } + if args.rates { " --rates" } else { "" },
         file_name: args.output.clone().unwrap_or("learned.bnet".into()),
         plant_name: match &args.plant_spec {
             Some(p) if args.plant == super::simulate::PlantKind::Spec => format!("plant that follows {p}"),
