@@ -30,6 +30,11 @@ pub struct Outcomes<'a> {
 }
 
 impl<'a> Outcomes<'a> {
+    /// Successors equally likely, each step costing 1: the semantics without rates and ticks.
+    pub fn equally_likely(to: &'a [u32]) -> Outcomes<'a> {
+        Outcomes { to, p: None, cost: 1.0 }
+    }
+
     /// Each successor with its probability.
     pub fn iter(self) -> impl Iterator<Item = (u32, f64)> + 'a {
         let uniform = 1.0 / self.to.len() as f64;
@@ -274,15 +279,7 @@ mod tests {
             .collect();
         let states: Vec<usize> = (1..=n).collect();
         let mut v = vec![0.0; n + 1];
-        let r = solve(
-            &states,
-            |s| Outcomes {
-                to: &succs[s],
-                p: None,
-                cost: 1.0,
-            },
-            &mut v,
-        );
+        let r = solve(&states, |s| Outcomes::equally_likely(&succs[s]), &mut v);
         assert!(r.exact());
         assert_eq!(r.largest_component, n);
         for (i, &x) in v.iter().enumerate() {
@@ -296,15 +293,7 @@ mod tests {
     fn self_loops_and_chains_of_components() {
         let succs: Vec<Vec<u32>> = vec![vec![], vec![0, 1], vec![1, 2], vec![2, 3]];
         let mut v = vec![0.0; 4];
-        let r = solve(
-            &[1, 2, 3],
-            |s| Outcomes {
-                to: &succs[s],
-                p: None,
-                cost: 1.0,
-            },
-            &mut v,
-        );
+        let r = solve(&[1, 2, 3], |s| Outcomes::equally_likely(&succs[s]), &mut v);
         assert_eq!(r.largest_component, 1);
         assert_eq!(v, vec![0.0, 2.0, 4.0, 6.0]);
     }
@@ -314,15 +303,7 @@ mod tests {
     fn a_closed_component_without_goal_is_infinite() {
         let succs: Vec<Vec<u32>> = vec![vec![], vec![2], vec![1], vec![3]];
         let mut v = vec![0.0; 4];
-        solve(
-            &[1, 2, 3],
-            |s| Outcomes {
-                to: &succs[s],
-                p: None,
-                cost: 1.0,
-            },
-            &mut v,
-        );
+        solve(&[1, 2, 3], |s| Outcomes::equally_likely(&succs[s]), &mut v);
         assert!(v[1].is_infinite() && v[2].is_infinite() && v[3].is_infinite());
     }
 
