@@ -108,6 +108,11 @@ pub struct LearnArgs {
     no_gate: bool,
 }
 
+/// Where `--round-specs DIR` writes round `k`'s spec.
+fn round_spec_path(dir: &str, k: usize) -> String {
+    format!("{dir}/round{k}.bnet")
+}
+
 pub fn run(args: &LearnArgs) -> u8 {
     for (flag, v) in [
         ("--min-rate", args.min_rate),
@@ -187,7 +192,7 @@ pub fn run(args: &LearnArgs) -> u8 {
     }
     if let Some(dir) = &args.round_specs {
         let taken: Vec<String> = (0..=args.rounds)
-            .map(|k| format!("{dir}/round{k}.bnet"))
+            .map(|k| round_spec_path(dir, k as usize))
             .filter(|p| std::path::Path::new(p).exists())
             .collect();
         if !taken.is_empty() && !args.force {
@@ -272,7 +277,7 @@ pub fn run(args: &LearnArgs) -> u8 {
             s.rounds
                 .iter()
                 .enumerate()
-                .try_for_each(|(k, r)| std::fs::write(format!("{dir}/round{k}.bnet"), &r.text))
+                .try_for_each(|(k, r)| std::fs::write(round_spec_path(dir, k), &r.text))
         });
         if let Err(e) = written {
             eprintln!("error: cannot write the round specs into `{dir}`: {e}");

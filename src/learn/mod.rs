@@ -297,6 +297,12 @@ pub struct Evidence {
 pub const UNFAIR_MISS_CHANCE: f64 = 1e-3;
 
 impl Evidence {
+    /// Enough evidence to rely on the rule by its rate: a pair at least, and the lower bound of
+    /// the rate at least `min_firm_rate` ([`Tuning::min_firm_rate`]).
+    pub fn enough(&self, min_firm_rate: f64) -> bool {
+        self.pairs > 0 && self.lower_rate() >= min_firm_rate
+    }
+
     /// The outcome is not a matter of chance: in at least 3 pairs, and in more than `share` of the
     /// pairs that could tell, the rule was tried again and again and its outcome never came. Its
     /// chance depends on something the abstract state does not show (where a rock or the object
@@ -1287,12 +1293,11 @@ pub fn learn_action(
                 })
                 .unwrap_or_default();
             let evidence = evidence(model, &space, &h, &own);
+            let unfair = evidence.unfair(t.max_unfair_share);
             rules.push(LearnedRule {
                 rated: t.write_rates,
-                firm: evidence.pairs > 0
-                    && evidence.lower_rate() >= t.min_firm_rate
-                    && !evidence.unfair(t.max_unfair_share),
-                unfair: evidence.unfair(t.max_unfair_share),
+                firm: evidence.enough(t.min_firm_rate) && !unfair,
+                unfair,
                 hyp: h,
                 support: e.total_hits,
                 relevant: e.relevant,
@@ -1357,8 +1362,7 @@ fn keep_needed_unfair_rules(
     };
     let mut needed = Vec::new();
     for (i, r) in kept.iter().enumerate() {
-        let would_be_firm = r.evidence.pairs > 0 && r.evidence.lower_rate() >= t.min_firm_rate;
-        if !r.unfair || !would_be_firm {
+        if !r.unfair || !r.evidence.enough(t.min_firm_rate) {
             continue;
         }
         let alone_somewhere = data.states.iter().any(|s| {
