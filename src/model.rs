@@ -338,7 +338,7 @@ pub struct Rule {
     #[serde(default)]
     pub possible: bool,
     /// `rate K of N`: the outcome was seen K times in N tries where the rule applies. It weights
-    /// the compiler's expected steps (docs/semantics.md, "Rates") and changes no verdict.
+    /// the compiler's expected steps (docs/semantics.md, "Rates and ticks") and changes no verdict.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rate: Option<(u64, u64)>,
     /// `ticks T`: the outcome takes T ticks on average. Where rules have ticks, the compiler's
