@@ -86,6 +86,11 @@ pub struct LearnArgs {
     /// its outcome never came: fairness is refuted for it (docs/learning.md). 0 to 1 (1: off).
     #[arg(long, default_value_t = ranc::learn::DEFAULT_MAX_UNFAIR_SHARE)]
     max_unfair_share: f64,
+    /// Judge every rule by all its samples alike: without this, a rule the rounds' missions met in
+    /// at least 10 (mission, state) pairs is firm only when its outcome came often enough there
+    /// (docs/learning.md, "Evidence from missions").
+    #[arg(long)]
+    no_mission_evidence: bool,
     /// A rule states a magnitude effect (`dec obj_dist`) only when at least this many of its
     /// samples showed it and none showed otherwise. 1 up.
     #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u64).range(1..))]
@@ -216,7 +221,12 @@ pub fn run(args: &LearnArgs) -> u8 {
                 "ranc learn {} --samples {} --seed {}",
                 args.spec, args.samples, args.seed
             ),
-        } + if args.rates { " --rates" } else { "" },
+        } + if args.rates { " --rates" } else { "" }
+            + if args.no_mission_evidence {
+                " --no-mission-evidence"
+            } else {
+                ""
+            },
         file_name: args.output.clone().unwrap_or("learned.bnet".into()),
         plant_name: match &args.plant_spec {
             Some(p) if args.plant == super::simulate::PlantKind::Spec => format!("plant that follows {p}"),
@@ -230,6 +240,7 @@ pub fn run(args: &LearnArgs) -> u8 {
             min_firm_rate: args.min_firm_rate,
             write_rates: args.rates,
             max_unfair_share: args.max_unfair_share,
+            mission_evidence: !args.no_mission_evidence,
             min_magnitude_support: args.min_claim_support,
             ..Default::default()
         },

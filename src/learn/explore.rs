@@ -77,6 +77,7 @@ pub fn sample_once(model: &Model, plant: &mut dyn Plant, action: ActionId, hold:
         progress,
         episode: super::NO_EPISODE,
         drawn: false,
+        mission: false,
     };
     (sample, ticks)
 }
@@ -265,6 +266,7 @@ pub fn explore_on_policy(
                     // A mission starts where a user's would: no start here is a drawn one.
                     out.push(Sample {
                         episode: mission,
+                        mission: true,
                         ..sample_once(model, p, a, hold).0
                     });
                 }

@@ -70,6 +70,9 @@ pub struct Sample {
     /// The action started in the state the plant drew for the episode, before any action: a start
     /// no mission need ever produce, so its outcome is no evidence that a network can rely on it.
     pub drawn: bool,
+    /// Recorded on a mission of the rounds (a network running from a user's start), not in
+    /// random exploration: the evidence of what a network meets ([`Evidence::unmet_on_missions`]).
+    pub mission: bool,
 }
 
 /// [`Sample::episode`] when the episode is unknown.
@@ -86,6 +89,7 @@ impl Sample {
             progress: Progress::default(),
             episode: NO_EPISODE,
             drawn: false,
+            mission: false,
         }
     }
 }
@@ -213,6 +217,10 @@ pub struct Tuning {
     /// that could tell (and at least 3) it was tried again and again without its outcome
     /// ([`Evidence::unfair`]): fairness is refuted for it. Default 0.25; range 0 to 1 (1: off).
     pub max_unfair_share: f64,
+    /// Judge a rule by the missions of the rounds where they met it often enough
+    /// ([`Evidence::unmet_on_missions`], [`MIN_MISSION_PAIRS`]). Default on; off: every sample
+    /// counts alike, as before.
+    pub mission_evidence: bool,
     /// Write each rule's `rate K of N` and mean `ticks T` into the spec, so that the compiler's
     /// expected objective weighs outcomes by how often they were seen and counts ticks (docs/
     /// learning.md, "Rates and ticks"). Default off: measured on the rover it changed no mission
@@ -245,6 +253,7 @@ impl Default for Tuning {
             min_firm_rate: DEFAULT_MIN_FIRM_RATE,
             write_rates: false,
             max_unfair_share: DEFAULT_MAX_UNFAIR_SHARE,
+            mission_evidence: true,
             claim_confidence: 0.9,
             claim_split_depth: 2,
         }
@@ -289,7 +298,14 @@ pub struct Evidence {
     /// [`UNFAIR_MISS_CHANCE`]; and those of them where it was indeed never seen.
     pub testable: u64,
     pub refuted: u64,
+    /// Of `pairs` and `hits`, those from missions of the rounds ([`Sample::mission`]).
+    pub mission_pairs: u64,
+    pub mission_hits: u64,
 }
+
+/// Missions must have met a rule in at least this many (mission, state) pairs before their rate
+/// alone decides whether a network may rely on it ([`Evidence::unmet_on_missions`]). Default 10.
+pub const MIN_MISSION_PAIRS: u64 = 10;
 
 /// A pair (episode, state) refutes that a rule's outcome is a matter of chance when the rule was
 /// tried there so often that missing it every time had a chance below this, and it was missed.
@@ -311,6 +327,14 @@ impl Evidence {
         self.refuted >= 3 && self.refuted as f64 > share * self.testable as f64
     }
 
+    /// Missions met the rule in at least `MIN_MISSION_PAIRS` (mission, state) pairs, and the lower
+    /// bound of its rate there is below `min_firm_rate`: exploration may show the outcome often
+    /// (from a start near the lander, passing over it), but where a network meets the rule it does
+    /// not come often enough to rely on.
+    pub fn unmet_on_missions(&self, min_firm_rate: f64) -> bool {
+        self.mission_pairs >= MIN_MISSION_PAIRS && wilson_lower(self.mission_hits, self.mission_pairs) < min_firm_rate
+    }
+
     /// The lower confidence bound of the rate (see [`wilson_lower`]).
     pub fn lower_rate(&self) -> f64 {
         wilson_lower(self.hits, self.pairs)
@@ -330,7 +354,7 @@ fn evidence(model: &Model, space: &Bitset, h: &Hypothesis, samples: &[&Sample]) 
     let mut digits = Vec::new();
     let mut to_digits = Vec::new();
     // Per (episode, state): the tries and the hits. An unknown episode is its own.
-    let mut pairs: BTreeMap<(u64, u64, usize), (u64, u64)> = BTreeMap::new();
+    let mut pairs: BTreeMap<(u64, u64, usize), (u64, u64, bool)> = BTreeMap::new();
     let mut drawn_hits = 0;
     let (mut hit_ticks, mut timed_hits) = (0u64, 0u64);
     let mut predicts_any: BTreeMap<u64, bool> = BTreeMap::new();
@@ -358,7 +382,9 @@ fn evidence(model: &Model, space: &Bitset, h: &Hypothesis, samples: &[&Sample]) 
             continue;
         }
         let unit = if smp.episode == NO_EPISODE { k } else { 0 };
-        let pair = pairs.entry((smp.episode, smp.from, unit)).or_insert((0, 0));
+        let pair = pairs
+            .entry((smp.episode, smp.from, unit))
+            .or_insert((0, 0, smp.mission));
         pair.0 += 1;
         pair.1 += u64::from(hit);
     }
@@ -372,7 +398,7 @@ fn evidence(model: &Model, space: &Bitset, h: &Hypothesis, samples: &[&Sample]) 
     };
     let (mut testable, mut refuted) = (0, 0);
     if per_try > 0.0 {
-        for &(n, hits) in pairs.values() {
+        for &(n, hits, _) in pairs.values() {
             if (1.0 - per_try).powf(n as f64) < UNFAIR_MISS_CHANCE {
                 testable += 1;
                 refuted += u64::from(hits == 0);
@@ -387,6 +413,8 @@ fn evidence(model: &Model, space: &Bitset, h: &Hypothesis, samples: &[&Sample]) 
         timed_hits,
         testable,
         refuted,
+        mission_pairs: pairs.values().filter(|p| p.2).count() as u64,
+        mission_hits: pairs.values().filter(|p| p.2 && p.1 > 0).count() as u64,
     }
 }
 
@@ -528,6 +556,9 @@ pub struct LearnedRule {
     pub rated: bool,
     /// Fairness refuted for it ([`Evidence::unfair`]): `possible` whatever its rate.
     pub unfair: bool,
+    /// Missions met it often and seldom saw its outcome ([`Evidence::unmet_on_missions`]):
+    /// `possible` whatever its rate in exploration.
+    pub unmet: bool,
 }
 
 impl LearnedRule {
@@ -1294,10 +1325,12 @@ pub fn learn_action(
                 .unwrap_or_default();
             let evidence = evidence(model, &space, &h, &own);
             let unfair = evidence.unfair(t.max_unfair_share);
+            let unmet = t.mission_evidence && evidence.unmet_on_missions(t.min_firm_rate);
             rules.push(LearnedRule {
                 rated: t.write_rates,
-                firm: evidence.enough(t.min_firm_rate) && !unfair,
+                firm: evidence.enough(t.min_firm_rate) && !unfair && !unmet,
                 unfair,
+                unmet,
                 hyp: h,
                 support: e.total_hits,
                 relevant: e.relevant,
@@ -1362,15 +1395,16 @@ fn keep_needed_unfair_rules(
     };
     let mut needed = Vec::new();
     for (i, r) in kept.iter().enumerate() {
-        if !r.unfair || !r.evidence.enough(t.min_firm_rate) {
+        if !(r.unfair || r.unmet) || !r.evidence.enough(t.min_firm_rate) {
             continue;
         }
         let alone_somewhere = data.states.iter().any(|s| {
             r.hyp.covers(&s.digits)
                 && predicts(&kernels[i], s.state)
-                && !kept.iter().enumerate().any(|(j, o)| {
-                    j != i && o.firm && !o.unfair && o.hyp.covers(&s.digits) && predicts(&kernels[j], s.state)
-                })
+                && !kept
+                    .iter()
+                    .enumerate()
+                    .any(|(j, o)| j != i && o.firm && o.hyp.covers(&s.digits) && predicts(&kernels[j], s.state))
                 && !designer
                     .iter()
                     .zip(&designer_kernels)
@@ -1383,6 +1417,7 @@ fn keep_needed_unfair_rules(
     for i in needed {
         kept[i].firm = true;
         kept[i].unfair = false;
+        kept[i].unmet = false;
     }
 }
 

@@ -18,6 +18,13 @@ pub fn rules_text(model: &Model, la: &LearnedAction, indent: &str) -> String {
                 "; possible: tried again and again without it in {} of the {} (episode, state) pairs that could tell, so its chance depends on what the state does not show",
                 e.refuted, e.testable
             )
+        } else if r.unmet {
+            format!(
+                "; possible: missions met it in {} (mission, state) pairs and saw its outcome in {}, rate there at least {:.3} at 95%",
+                e.mission_pairs,
+                e.mission_hits,
+                crate::learn::wilson_lower(e.mission_hits, e.mission_pairs)
+            )
         } else if e.hits == 0 && e.drawn_hits > 0 {
             format!(
                 "; possible: seen only from drawn starts ({}), never in the {} reached by acting",

@@ -612,3 +612,58 @@ fn an_outcome_missed_again_and_again_in_some_episodes_is_not_relied_on() {
     let (_, las) = learn(&m, &episodes(false), None, &Tuning::default());
     assert!(rule(&las, "a").firm && rule(&las, "b").firm);
 }
+
+/// Evidence from missions: exploration shows `a` from one state in 40% of its episodes (from
+/// starts a mission never has, say), but the rounds' missions meet that state in 20 missions and
+/// never see it. The rule for `a` is written `possible`, with the missions' counts; `c`, seen
+/// everywhere, stays firm. Fewer than `MIN_MISSION_PAIRS` missions, or the option off, leave the
+/// exploration's verdict standing.
+#[test]
+fn an_outcome_missions_seldom_see_is_not_relied_on() {
+    let m = model("spec t\nsensor a: bool\nsensor c: bool\ngoal c\naction go\n");
+    let go = m.action_by_name("go").unwrap();
+    let from = st(&m, &[]);
+    let data = |missions: u64| {
+        let mut samples: Vec<Sample> = (0..200u64)
+            .map(|episode| Sample {
+                episode,
+                ..Sample::new(go, from, st(&m, &[(if episode % 5 < 2 { "a" } else { "c" }, 1)]))
+            })
+            .collect();
+        for mission in 0..missions {
+            for _ in 0..3 {
+                samples.push(Sample {
+                    episode: 1_000 + mission,
+                    mission: true,
+                    ..Sample::new(go, from, st(&m, &[("c", 1)]))
+                });
+            }
+        }
+        samples
+    };
+    let rule_a = |las: &[LearnedAction]| {
+        las[0]
+            .rules
+            .iter()
+            .find(|r| r.hyp.effect[m.sensor_by_name("a").unwrap().idx()].is_some())
+            .cloned()
+            .expect("a rule giving a")
+    };
+    let (_, las) = learn(&m, &data(20), None, &Tuning::default());
+    let a = rule_a(&las);
+    assert!(a.unmet && !a.firm, "{:?}", a.evidence);
+    assert_eq!((a.evidence.mission_hits, a.evidence.mission_pairs), (0, 20));
+    assert!(las[0].rules.iter().filter(|r| !r.unmet).all(|r| r.firm));
+    let text = render::rules_text(&m, &las[0], "");
+    assert!(
+        text.contains("possible: missions met it in 20 (mission, state) pairs"),
+        "{text}"
+    );
+    let (_, few) = learn(&m, &data(MIN_MISSION_PAIRS - 1), None, &Tuning::default());
+    assert!(rule_a(&few).firm);
+    let off = Tuning {
+        mission_evidence: false,
+        ..Tuning::default()
+    };
+    assert!(rule_a(&learn(&m, &data(20), None, &off).1).firm);
+}
