@@ -752,6 +752,8 @@ fn a_non_rover_spec_runs_through_every_command() {
     let _ = std::fs::remove_file(&learned);
     let rounds_dir = tmp("warehouse-rounds");
     let _ = std::fs::remove_dir_all(&rounds_dir);
+    let network = tmp("warehouse.learned.ran.json");
+    let _ = std::fs::remove_file(&network);
     let learn = [
         "learn",
         "specs/learn/warehouse.bnet",
@@ -765,6 +767,8 @@ fn a_non_rover_spec_runs_through_every_command() {
         "1",
         "--round-specs",
         rounds_dir.to_str().unwrap(),
+        "--network",
+        network.to_str().unwrap(),
         "-o",
         learned.to_str().unwrap(),
     ];
@@ -773,12 +777,40 @@ fn a_non_rover_spec_runs_through_every_command() {
     let text = std::fs::read_to_string(&learned).unwrap();
     assert!(text.contains("Validation gate passed: 200 of 200"), "{text}");
     assert!(text.contains("action drive {"), "{text}");
+    // The gate's network is written beside: it verifies against the written spec, and runs the
+    // gate's missions as the header says.
+    let (learned_s, network_s) = (learned.to_str().unwrap(), network.to_str().unwrap());
+    let (code, out, err) = ranc(&["verify", learned_s, network_s]);
+    assert_eq!(code, 0, "{out}{err}");
+    let (code, out, err) = ranc(&[
+        "simulate",
+        learned_s,
+        "--plant",
+        "spec",
+        "--plant-spec",
+        "specs/warehouse.bnet",
+        "--ran",
+        network_s,
+        "--seed",
+        "1000001",
+        "--runs",
+        "200",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("successes: 200 (100.0%)"), "{out}");
     // Every round's spec is written beside, and checks; a second run does not overwrite them.
     for k in 0..2 {
         let round = rounds_dir.join(format!("round{k}.bnet"));
         assert_eq!(ranc(&["check", round.to_str().unwrap()]).0, 0, "{}", round.display());
     }
     let _ = std::fs::remove_file(&learned);
+    let (code, _, err) = ranc(&learn);
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("warehouse.learned.ran.json") && err.contains("--force"),
+        "{err}"
+    );
+    let _ = std::fs::remove_file(&network);
     let (code, _, err) = ranc(&learn);
     assert_eq!(code, 2);
     assert!(err.contains("round0.bnet") && err.contains("--force"), "{err}");

@@ -108,6 +108,11 @@ pub struct LearnArgs {
     /// are overwritten only with --force).
     #[arg(long, value_name = "DIR")]
     round_specs: Option<String>,
+    /// Write the network the validation gate ran for the kept round (a RAN file, verified when it
+    /// was compiled): the network whose success the spec's header reports. `ranc compile` of the
+    /// spec searches longer, and may find another.
+    #[arg(long, value_name = "FILE", conflicts_with = "no_gate")]
+    network: Option<String>,
     /// No validation gate and no rounds: explore, learn, write (as before the gate existed).
     #[arg(long, conflicts_with_all = ["rounds", "gate_missions"])]
     no_gate: bool,
@@ -185,11 +190,15 @@ pub fn run(args: &LearnArgs) -> u8 {
         .collect();
     if let Err(c) = check_outputs(
         &inputs,
-        &[("-o", args.output.as_deref()), ("--curve", args.curve.as_deref())],
+        &[
+            ("-o", args.output.as_deref()),
+            ("--curve", args.curve.as_deref()),
+            ("--network", args.network.as_deref()),
+        ],
     ) {
         return c;
     }
-    if let Some(out) = &args.output {
+    for out in [&args.output, &args.network].into_iter().flatten() {
         if std::path::Path::new(out).exists() && !args.force {
             eprintln!("error: `{out}` exists\nhint: pass --force to overwrite it");
             return EXIT_INPUT;
@@ -408,6 +417,19 @@ pub fn run(args: &LearnArgs) -> u8 {
             }
         }
         None => print!("{}", s.text),
+    }
+    if let Some(p) = &args.network {
+        match &s.ran {
+            Some(ran) => {
+                let text = serde_json::to_string_pretty(&ran.to_file(&s.model)).expect("RAN serializes") + "\n";
+                if let Err(c) = write_file(p, &text) {
+                    return c;
+                }
+            }
+            None => lines.push(format!(
+                "no network written to {p}: the kept round's spec compiled to none"
+            )),
+        }
     }
     let to_stdout = args.output.is_some();
     let out = if args.json {
