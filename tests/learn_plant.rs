@@ -164,6 +164,8 @@ action jump
 struct Track {
     pos: u32,
     spring: bool,
+    /// The spring stays loaded until a jump from 0 uses it (the variant for evidence from missions).
+    sticky: bool,
     actions: Vec<String>,
 }
 
@@ -176,10 +178,13 @@ impl Plant for Track {
         match self.actions[action.idx()].as_str() {
             "step" => self.pos = (self.pos + 1).min(3),
             "back" => self.pos = self.pos.saturating_sub(1),
-            _ if self.spring && self.pos == 0 => self.pos = 3,
+            _ if self.spring && self.pos == 0 => {
+                self.pos = 3;
+                self.spring = false;
+            }
             _ => {}
         }
-        self.spring = false;
+        self.spring &= self.sticky;
     }
 
     fn is_instant(&self, action: ActionId) -> bool {
@@ -194,8 +199,28 @@ impl TrackEpisodes<'_> {
         Track {
             pos,
             spring,
+            sticky: false,
             actions: self.0.actions.iter().map(|a| a.name.clone()).collect(),
         }
+    }
+}
+
+/// The track whose spring stays loaded: half the exploration episodes load it, and then a jump
+/// from 0 lands at 3 whenever the cart comes back to 0 (states reached by acting, so the landing is
+/// firm by exploration's evidence); no mission loads it.
+struct StickyTrackEpisodes<'m>(&'m Model);
+
+impl Explorable for StickyTrackEpisodes<'_> {
+    fn episode(&self, _seed: u64, rng: &mut Rng, explore: &mut dyn FnMut(&mut dyn Plant, &mut Rng)) {
+        let mut t = TrackEpisodes(self.0).track(rng.below(3) as u32, rng.chance(1, 2));
+        t.sticky = true;
+        explore(&mut t, rng);
+    }
+
+    fn mission(&self, _seed: u64, rng: &mut Rng, run: &mut dyn FnMut(&mut dyn Plant, &mut Rng)) {
+        let mut t = TrackEpisodes(self.0).track(0, false);
+        t.sticky = true;
+        run(&mut t, rng);
     }
 }
 
@@ -262,4 +287,35 @@ fn an_outcome_seen_only_from_drawn_starts_is_not_relied_on() {
     assert_eq!(name, "jump");
     let mut t = TrackEpisodes(&trusting).track(0, false);
     assert_ne!(exec::run(&trusting, &ran, &mut t, 100, false).outcome, Outcome::Success);
+}
+
+/// Evidence from missions: exploration lands the jump from 0 often (from states reached by acting),
+/// so the exploration's network jumps, and no mission lands it. The round's missions meet the rule
+/// in their own (mission, state) pairs, the learner writes it `possible` with the missions' counts,
+/// and the round's network steps: the gate goes from 0 to all 200 missions. (Fairness refuted by
+/// repetition would find the same; it is off here, to see the missions' evidence alone.) Without
+/// the missions' evidence every round jumps.
+#[test]
+fn an_outcome_missions_never_see_is_not_relied_on_after_a_round() {
+    let model = check_text("track.bnet", TRACK, &CheckOptions::default()).model.unwrap();
+    let opts = |mission_evidence: bool| LearnOptions {
+        samples: 4000,
+        seed: 5,
+        rounds: 1,
+        tuning: ranc::learn::Tuning {
+            max_unfair_share: 1.0,
+            mission_evidence,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let s = session::learn_spec(&model, TRACK, &StickyTrackEpisodes(&model), &opts(true), &|_| {}).unwrap();
+    let successes: Vec<u64> = s.rounds.iter().map(|r| r.gate.successes).collect();
+    assert_eq!(successes, vec![0, 200], "{}", s.text);
+    assert_eq!(s.kept_round, 1);
+    assert!(s.text.contains("possible when pos = 0 then pos = 3"), "{}", s.text);
+    assert!(s.text.contains("possible: missions met it in"), "{}", s.text);
+    let off = session::learn_spec(&model, TRACK, &StickyTrackEpisodes(&model), &opts(false), &|_| {}).unwrap();
+    let successes: Vec<u64> = off.rounds.iter().map(|r| r.gate.successes).collect();
+    assert_eq!(successes, vec![0, 0], "{}", off.text);
 }

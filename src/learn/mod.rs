@@ -1373,7 +1373,9 @@ pub fn learn_action(
 /// another firm rule whose fairness is not refuted, or one of the designer's, predicts something
 /// too. Where every outcome is refuted (which of two bearings crosses 0 first is set by the pose,
 /// so each episode sees one of them only), they stay firm: the action does end in one of them,
-/// and a network that copes with each (strong, terminating) may rely on that.
+/// and a network that copes with each (strong, terminating) may rely on that. A rule the missions
+/// did not bear out ([`LearnedRule::unmet`]) is not kept so: what they saw instead, another outcome
+/// or none, is the evidence that the action need not end in it.
 fn keep_needed_unfair_rules(
     model: &Model,
     space: &Bitset,
@@ -1395,7 +1397,7 @@ fn keep_needed_unfair_rules(
     };
     let mut needed = Vec::new();
     for (i, r) in kept.iter().enumerate() {
-        if !(r.unfair || r.unmet) || !r.evidence.enough(t.min_firm_rate) {
+        if !r.unfair || r.unmet || !r.evidence.enough(t.min_firm_rate) {
             continue;
         }
         let alone_somewhere = data.states.iter().any(|s| {
