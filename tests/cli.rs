@@ -814,6 +814,27 @@ fn a_non_rover_spec_runs_through_every_command() {
     let (code, _, err) = ranc(&learn);
     assert_eq!(code, 2);
     assert!(err.contains("round0.bnet") && err.contains("--force"), "{err}");
+    // Judging every sample alike is an option, and the header names it.
+    let alike = tmp("warehouse.alike.bnet");
+    let _ = std::fs::remove_file(&alike);
+    let (code, out, err) = ranc(&[
+        "learn",
+        "specs/learn/warehouse.bnet",
+        "--plant",
+        "spec",
+        "--plant-spec",
+        "specs/warehouse.bnet",
+        "--samples",
+        "5000",
+        "--rounds",
+        "1",
+        "--no-mission-evidence",
+        "-o",
+        alike.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{out}{err}");
+    let text = std::fs::read_to_string(&alike).unwrap();
+    assert!(text.lines().next().unwrap().contains("--no-mission-evidence"), "{text}");
     // Without the truth to follow, learning says what is missing.
     let (code, _, err) = ranc(&["learn", "specs/learn/warehouse.bnet", "--plant", "spec"]);
     assert_eq!(code, 2);
