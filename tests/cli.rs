@@ -754,24 +754,31 @@ fn a_non_rover_spec_runs_through_every_command() {
     let _ = std::fs::remove_dir_all(&rounds_dir);
     let network = tmp("warehouse.learned.ran.json");
     let _ = std::fs::remove_file(&network);
-    let learn = [
-        "learn",
-        "specs/learn/warehouse.bnet",
-        "--plant",
-        "spec",
-        "--plant-spec",
-        "specs/warehouse.bnet",
-        "--samples",
-        "5000",
-        "--rounds",
-        "1",
+    // The motions learned from 5000 transitions and one round, with `extra` options.
+    let learn_with = |extra: &[&str]| -> Vec<String> {
+        let base = [
+            "learn",
+            "specs/learn/warehouse.bnet",
+            "--plant",
+            "spec",
+            "--plant-spec",
+            "specs/warehouse.bnet",
+            "--samples",
+            "5000",
+            "--rounds",
+            "1",
+        ];
+        base.iter().chain(extra).map(|a| a.to_string()).collect()
+    };
+    let learn = learn_with(&[
         "--round-specs",
         rounds_dir.to_str().unwrap(),
         "--network",
         network.to_str().unwrap(),
         "-o",
         learned.to_str().unwrap(),
-    ];
+    ]);
+    let learn: Vec<&str> = learn.iter().map(String::as_str).collect();
     let (code, out, err) = ranc(&learn);
     assert_eq!(code, 0, "{out}{err}");
     let text = std::fs::read_to_string(&learned).unwrap();
@@ -817,21 +824,8 @@ fn a_non_rover_spec_runs_through_every_command() {
     // Judging every sample alike is an option, and the header names it.
     let alike = tmp("warehouse.alike.bnet");
     let _ = std::fs::remove_file(&alike);
-    let (code, out, err) = ranc(&[
-        "learn",
-        "specs/learn/warehouse.bnet",
-        "--plant",
-        "spec",
-        "--plant-spec",
-        "specs/warehouse.bnet",
-        "--samples",
-        "5000",
-        "--rounds",
-        "1",
-        "--no-mission-evidence",
-        "-o",
-        alike.to_str().unwrap(),
-    ]);
+    let alike_args = learn_with(&["--no-mission-evidence", "-o", alike.to_str().unwrap()]);
+    let (code, out, err) = ranc(&alike_args.iter().map(String::as_str).collect::<Vec<_>>());
     assert_eq!(code, 0, "{out}{err}");
     let text = std::fs::read_to_string(&alike).unwrap();
     assert!(text.lines().next().unwrap().contains("--no-mission-evidence"), "{text}");

@@ -585,14 +585,7 @@ fn an_outcome_missed_again_and_again_in_some_episodes_is_not_relied_on() {
         samples
     };
     let (_, las) = learn(&m, &episodes(true), None, &Tuning::default());
-    let rule = |las: &[LearnedAction], sensor: &str| {
-        las[0]
-            .rules
-            .iter()
-            .find(|r| r.hyp.effect[m.sensor_by_name(sensor).unwrap().idx()].is_some())
-            .cloned()
-            .unwrap_or_else(|| panic!("a rule giving {sensor}"))
-    };
+    let rule = |las: &[LearnedAction], sensor: &str| rule_giving(&m, las, sensor);
     let (a, c) = (rule(&las, "a"), rule(&las, "c"));
     assert!(a.unfair && !a.firm, "{:?}", a.evidence);
     assert_eq!((a.evidence.refuted, a.evidence.testable), (10, 20));
@@ -641,14 +634,7 @@ fn an_outcome_missions_seldom_see_is_not_relied_on() {
         }
         samples
     };
-    let rule_a = |las: &[LearnedAction]| {
-        las[0]
-            .rules
-            .iter()
-            .find(|r| r.hyp.effect[m.sensor_by_name("a").unwrap().idx()].is_some())
-            .cloned()
-            .expect("a rule giving a")
-    };
+    let rule_a = |las: &[LearnedAction]| rule_giving(&m, las, "a");
     let (_, las) = learn(&m, &data(20), None, &Tuning::default());
     let a = rule_a(&las);
     assert!(a.unmet && !a.firm, "{:?}", a.evidence);
@@ -666,4 +652,14 @@ fn an_outcome_missions_seldom_see_is_not_relied_on() {
         ..Tuning::default()
     };
     assert!(rule_a(&learn(&m, &data(20), None, &off).1).firm);
+}
+
+/// The first learned rule of the first action that sets `sensor`.
+fn rule_giving(m: &Model, las: &[LearnedAction], sensor: &str) -> LearnedRule {
+    las[0]
+        .rules
+        .iter()
+        .find(|r| r.hyp.effect[m.sensor_by_name(sensor).unwrap().idx()].is_some())
+        .cloned()
+        .unwrap_or_else(|| panic!("a rule giving {sensor}"))
 }
