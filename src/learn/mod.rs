@@ -353,7 +353,8 @@ fn evidence(model: &Model, space: &Bitset, h: &Hypothesis, samples: &[&Sample]) 
     let mut scratch = Vec::new();
     let mut digits = Vec::new();
     let mut to_digits = Vec::new();
-    // Per (episode, state): the tries and the hits. An unknown episode is its own.
+    // Per (episode, state): the tries, the hits, and whether the episode is a mission of the rounds
+    // (their numbers never meet exploration's). An unknown episode is its own.
     let mut pairs: BTreeMap<(u64, u64, usize), (u64, u64, bool)> = BTreeMap::new();
     let mut drawn_hits = 0;
     let (mut hit_ticks, mut timed_hits) = (0u64, 0u64);
@@ -1419,7 +1420,6 @@ fn keep_needed_unfair_rules(
     for i in needed {
         kept[i].firm = true;
         kept[i].unfair = false;
-        kept[i].unmet = false;
     }
 }
 
