@@ -1351,6 +1351,24 @@ pub fn learn_action(
             kept.push(r.clone());
         }
     }
+    // A rule every outcome of which, wherever the data shows it, one of the designer's events
+    // predicts only says the event again (backing up until a rear sensor touches): an anomaly is
+    // no purpose, and the compiler takes an action's own rules as what it is for.
+    kept.retain(|r| {
+        let mut hits = 0;
+        let restates = data.states.iter().filter(|st| r.hyp.covers(&st.digits)).all(|st| {
+            st.outcomes
+                .iter()
+                .filter(|(to, digits, progress, _)| {
+                    *to != st.state && r.hyp.predicts(&st.digits, digits) && r.hyp.fits(progress)
+                })
+                .all(|(to, _, _, _)| {
+                    hits += 1;
+                    by_designer_rule(st, *to)
+                })
+        });
+        !(restates && hits > 0)
+    });
     keep_needed_unfair_rules(model, &space, &data, designer, &mut kept, t);
     let mut unexplained = 0;
     for &(n, k, j) in &seeds {

@@ -663,3 +663,44 @@ fn rule_giving(m: &Model, las: &[LearnedAction], sensor: &str) -> LearnedRule {
         .cloned()
         .unwrap_or_else(|| panic!("a rule giving {sensor}"))
 }
+
+#[test]
+fn a_rule_that_only_says_a_designers_event_again_is_dropped() {
+    // A contact moves from sensor 1 to 2 while `d` shrinks (no event explains that), and the
+    // designer's `bump` makes a contact on sensor 2 from none (while `d` grows). Generalising the
+    // first over `touch` and splitting it by its claims leaves a part for `touch = 0` every outcome
+    // of which the event already predicts: it is dropped, so that `go` is not taken to be for
+    // bumping into things where only the anomaly makes the contact.
+    let m = model(
+        "spec t
+sensor d: real >= 0
+sensor touch: 0..2
+goal d = 0
+action go
+event bump during go {
+  when touch = 0 then touch = 2
+}
+",
+    );
+    let a = m.action_by_name("go").unwrap();
+    let (one, none) = (st(&m, &[("d", 1), ("touch", 1)]), st(&m, &[("d", 1), ("touch", 0)]));
+    let to = st(&m, &[("d", 1), ("touch", 2)]);
+    let mut samples = Vec::new();
+    for _ in 0..20 {
+        let mut s = Sample::new(a, one, to);
+        s.progress.dec = 1;
+        samples.push(s);
+        let mut s = Sample::new(a, none, to);
+        s.progress.inc = 1;
+        samples.push(s);
+    }
+    let (_, las) = learn(&m, &samples, None, &Tuning::default());
+    assert_eq!(las[0].by_designer, 20);
+    let mut digits = Vec::new();
+    let covers = |state: u64, digits: &mut Vec<u32>| {
+        m.decode(state, digits);
+        las[0].rules.iter().any(|r| r.hyp.covers(digits))
+    };
+    assert!(covers(one, &mut digits), "{:?}", rules_of(&m, &las[0]));
+    assert!(!covers(none, &mut digits), "{:?}", rules_of(&m, &las[0]));
+}

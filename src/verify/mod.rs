@@ -189,6 +189,10 @@ pub struct Report {
     pub n_unreachable: u64,
     /// States from which some path avoids the goal forever (not strong).
     pub n_not_strong: u64,
+    /// For a `fair` network whose loop was checked for termination: the states in cycles that no
+    /// decreasing quantity breaks (where progress rests on fairness alone).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub n_unbroken: Option<sieve::Unbroken>,
     /// The largest rank of the certificate (0 when there is none).
     pub max_rank: u32,
     /// Sum of the ranks over all states (strong ranks are worst-case steps).
@@ -206,6 +210,9 @@ pub struct Report {
 }
 
 pub const NO_RANK: u32 = u32::MAX;
+
+/// Cubes at most in the description of the states on idle cycles (the rest is counted).
+const IDLE_DESCRIBE_CUBES: usize = 4;
 const UNCOVERED: u16 = u16::MAX - 1;
 const NOT_FIRING: u16 = u16::MAX;
 
@@ -338,6 +345,7 @@ pub fn verify(model: &Model, ran: &Ran, opts: &VerifyOptions) -> Result<Report, 
         n_stuck,
         n_unreachable: 0,
         n_not_strong: n_states - n_strong,
+        n_unbroken: None,
         max_rank: 0,
         sum_rank: 0,
         counterexamples: Vec::new(),
@@ -371,6 +379,14 @@ pub fn verify(model: &Model, ran: &Ran, opts: &VerifyOptions) -> Result<Report, 
                 }
                 sieve::Termination::Livelock(walk) => {
                     report.verdict = Verdict::Fair;
+                    report.n_unbroken = sieve::n_unbroken(model, ran, &space, &unsolved, &firing).map(|mut u| {
+                        let mut set = Bitset::new(model.n_valuations);
+                        for &s in &u.idle {
+                            set.set(s);
+                        }
+                        u.idle_where = describe(model, &set, &space, IDLE_DESCRIBE_CUBES);
+                        u
+                    });
                     report.counterexamples = vec![livelock_counterexample(model, &walk, &firing)];
                 }
                 sieve::Termination::Unchecked(why) => {

@@ -1,6 +1,6 @@
 //! Rendering of verifier reports: a summary and counterexamples as tables.
 
-use super::{CexKind, Counterexample, Report, Verdict};
+use super::{sieve, CexKind, Counterexample, Report, Verdict};
 use crate::model::Model;
 use crate::ran::Ran;
 
@@ -35,9 +35,26 @@ pub fn summary(model: &Model, report: &Report) -> String {
             ));
             match &report.termination_unchecked {
                 Some(why) => out.push_str(&format!("termination not checked: {why}\n")),
-                None => out.push_str(
-                    "not terminating: a cycle that no decreasing quantity breaks; the network relies on fairness (every outcome eventually happens)\n",
-                ),
+                None => {
+                    out.push_str(
+                        "not terminating: a cycle that no decreasing quantity breaks; the network relies on fairness (every outcome eventually happens)",
+                    );
+                    match &report.n_unbroken {
+                        Some(u) => {
+                            out.push_str(&format!(" in {} states\n", u.n_states));
+                            out.push_str(&format!(
+                                "{} on idle cycles of at most {} steps (every quantity one step decreases another may increase): a deterministic plant can repeat such a cycle for ever{}\n",
+                                crate::text::count(u.n_idle, "state lies", "states lie"),
+                                sieve::IDLE_CYCLE_MAX_LEN,
+                                if u.idle_complete { "" } else { " (the search stopped at its step limit: a lower bound)" }
+                            ));
+                            if !u.idle_where.is_empty() {
+                                out.push_str(&format!("  idle cycles pass through: {}\n", u.idle_where.join("; ")));
+                            }
+                        }
+                        None => out.push('\n'),
+                    }
+                }
             }
         }
         _ => out.push_str(&format!(

@@ -290,6 +290,80 @@ pub fn sieve(g: &LabelledGraph) -> Termination {
     }
 }
 
+/// Cycles of at most this many steps are looked for by [`idle_cycle_nodes`]. Default 4: the
+/// livelocks measured on the learned rovers are cycles of 2 to 4 behaviours.
+pub const IDLE_CYCLE_MAX_LEN: usize = 4;
+
+/// Search steps [`idle_cycle_nodes`] takes at most; past them it stops, with what it found.
+pub const IDLE_CYCLE_MAX_STEPS: u64 = 20_000_000;
+
+/// The local nodes on *idle* cycles of at most `max_len` steps: cycles on which every quantity that
+/// some step may decrease some other step may increase, so that nothing on them changes for good.
+/// SIEVE asks whether a whole component can run for ever; this asks something narrower and more
+/// telling for a deterministic plant, whose next outcome is set by its continuous state: an idle
+/// cycle can bring that state back to where it was (turning left and right again in place), and
+/// then the run repeats it for ever, whatever the rates of the outcomes say. A cycle that some
+/// quantity only decreases (a drive that shortens a distance, turns that keep it) cannot. Each
+/// simple cycle is looked at once, from its least node, with every choice of the edges' labels;
+/// the search stops after [`IDLE_CYCLE_MAX_STEPS`] steps (the second value is then `false`).
+pub fn idle_cycle_nodes(g: &LabelledGraph, max_len: usize) -> (Vec<u32>, bool) {
+    struct Walk<'a> {
+        g: &'a LabelledGraph,
+        max_len: usize,
+        start: usize,
+        path: Vec<u32>,
+        on_path: Vec<bool>,
+        idle: Vec<bool>,
+        steps: u64,
+    }
+    impl Walk<'_> {
+        fn go(&mut self, v: usize, dec: u64, inc: u64) {
+            for e in self.g.edges(v) {
+                self.steps += 1;
+                if self.steps > IDLE_CYCLE_MAX_STEPS {
+                    return;
+                }
+                let j = self.g.dst[e] as usize;
+                let l = self.g.lab(e);
+                let (d, i) = (dec | l.dec, inc | l.inc);
+                if j == self.start {
+                    if d & !i == 0 {
+                        for &k in &self.path {
+                            self.idle[k as usize] = true;
+                        }
+                    }
+                } else if j > self.start && !self.on_path[j] && self.path.len() < self.max_len {
+                    self.path.push(j as u32);
+                    self.on_path[j] = true;
+                    self.go(j, d, i);
+                    self.on_path[j] = false;
+                    self.path.pop();
+                }
+            }
+        }
+    }
+    let n = g.nodes.len();
+    let mut w = Walk {
+        g,
+        max_len,
+        start: 0,
+        path: Vec::new(),
+        on_path: vec![false; n],
+        idle: vec![false; n],
+        steps: 0,
+    };
+    for v in 0..n {
+        w.start = v;
+        w.path.clear();
+        w.path.push(v as u32);
+        w.on_path[v] = true;
+        w.go(v, 0, 0);
+        w.on_path[v] = false;
+    }
+    let complete = w.steps <= IDLE_CYCLE_MAX_STEPS;
+    ((0..n as u32).filter(|&v| w.idle[v as usize]).collect(), complete)
+}
+
 /// The local nodes of every component SIEVE cannot break (empty: the loop terminates). Unlike
 /// [`sieve`] it goes on past the first such component, so that the compiler can tell a policy
 /// that is nearly terminating from one that is far from it.
@@ -558,4 +632,105 @@ pub fn check(model: &Model, ran: &Ran, space: &Bitset, unsolved: &Bitset, firing
         },
     );
     sieve(&g)
+}
+
+/// What [`n_unbroken`] counts.
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize)]
+pub struct Unbroken {
+    /// States in cycles SIEVE cannot break.
+    pub n_states: u64,
+    /// The states (valuations, ascending) on idle cycles of at most [`IDLE_CYCLE_MAX_LEN`] steps
+    /// ([`idle_cycle_nodes`]).
+    #[serde(skip)]
+    pub idle: Vec<u64>,
+    /// How many they are.
+    pub n_idle: u64,
+    /// Whether the idle-cycle search finished within its step budget.
+    pub idle_complete: bool,
+    /// Those states described as formulas (at most a few; filled in by the verifier).
+    pub idle_where: Vec<String>,
+}
+
+/// How many states of `unsolved` lie in cycles of the network's loop that SIEVE cannot break (0: the
+/// loop terminates), and which lie on idle cycles; `None` without a quantity to check. It tells a
+/// network that relies on fairness in a few states from one that relies on it nearly everywhere,
+/// and names the short cycles a deterministic plant can repeat for ever.
+pub fn n_unbroken(model: &Model, ran: &Ran, space: &Bitset, unsolved: &Bitset, firing: &[u16]) -> Option<Unbroken> {
+    let qi = QuantityIndex::new(model)?;
+    if qi.quantities.is_empty() {
+        return None;
+    }
+    let g = LabelledGraph::build(
+        model,
+        &qi,
+        unsolved,
+        |t| space.get(t),
+        |s| {
+            let b = firing[s as usize] as usize;
+            ran.behaviours.get(b).map(|b| b.action.idx())
+        },
+    );
+    let (idle, complete) = idle_cycle_nodes(&g, IDLE_CYCLE_MAX_LEN);
+    Some(Unbroken {
+        n_states: residual(&g).len() as u64,
+        n_idle: idle.len() as u64,
+        idle: idle.iter().map(|&v| g.nodes[v as usize]).collect(),
+        idle_complete: complete,
+        idle_where: Vec::new(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::spec::{check_text, CheckOptions};
+
+    /// A lamp blinks while a distance `d` stays (`wait`), swings down and up again (`swing`), or
+    /// shrinks each time (`step`).
+    const SWING: &str = "spec swing
+sensor d: real >= 0
+sensor lamp: bool
+goal d = 0
+action wait {
+  when d > 0 & !lamp then lamp, keep d
+  when d > 0 & lamp then !lamp, keep d
+}
+action swing {
+  when d > 0 & !lamp then lamp, dec d
+  when d > 0 & lamp then !lamp, inc d
+}
+action step {
+  when d > 0 & !lamp then lamp, dec d
+  when d > 0 & lamp then !lamp, dec d
+  when d > 0 then d = 0
+}
+";
+
+    /// The loop over the two non-goal states when both run `action`: its idle nodes with cycles
+    /// of at most `max_len` steps.
+    fn idle_under(action: &str, max_len: usize) -> Vec<u32> {
+        let m = check_text("swing.bnet", SWING, &CheckOptions::default())
+            .model
+            .expect("checks");
+        let space = m.space_set();
+        let mut live = space.clone();
+        live.and_not_with(&m.eval_set(&m.goal));
+        let qi = QuantityIndex::new(&m).unwrap();
+        let labels = ActionLabels::build(&m, &qi, &live, |t| space.get(t));
+        assert_eq!(labels.nodes().len(), 2);
+        let a = m.action_by_name(action).unwrap().idx();
+        let (idle, complete) = idle_cycle_nodes(&labels.graph(|_| Some(a)), max_len);
+        assert!(complete);
+        idle
+    }
+
+    #[test]
+    fn a_cycle_that_changes_nothing_for_good_is_idle_and_one_that_shrinks_a_distance_is_not() {
+        assert_eq!(idle_under("wait", IDLE_CYCLE_MAX_LEN), vec![0, 1]);
+        // Down and up again: SIEVE cannot break it either, and it can come back to where it was.
+        assert_eq!(idle_under("swing", IDLE_CYCLE_MAX_LEN), vec![0, 1]);
+        assert_eq!(idle_under("step", IDLE_CYCLE_MAX_LEN), Vec::<u32>::new());
+        // The blinking takes two steps: no cycle of one.
+        assert_eq!(idle_under("wait", 1), Vec::<u32>::new());
+    }
 }
