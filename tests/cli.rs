@@ -863,3 +863,27 @@ fn a_fault_file_applies_to_the_spec_plant() {
     // monitor sees transitions the spec does not predict.
     assert!(out.contains("unpredicted by action: turn_left"), "{out}");
 }
+
+/// A fair network that relies on fairness: `verify` says in how many states, and names the states on
+/// idle cycles (the drive that may not shorten the distance, and the align after it).
+#[test]
+fn verify_counts_the_states_that_rely_on_fairness_and_names_the_idle_cycles() {
+    let ran = tmp("progress_fair.ran.json");
+    let spec = "tests/specs/compile/progress_fair.bnet";
+    assert_eq!(ranc(&["compile", spec, "-o", ran.to_str().unwrap()]).0, 0);
+    let (code, out, _) = ranc(&["verify", spec, ran.to_str().unwrap()]);
+    assert_eq!(code, 0, "{out}");
+    assert!(out.contains("relies on fairness (every outcome eventually happens) in 2 states\n"), "{out}");
+    assert!(out.contains("2 states lie on idle cycles of at most 4 steps"), "{out}");
+    assert!(out.contains("  idle cycles pass through: dist > 0\n"), "{out}");
+    let (_, json, _) = ranc(&["verify", spec, ran.to_str().unwrap(), "--json"]);
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(v["report"]["n_unbroken"]["n_states"], 2);
+    assert_eq!(v["report"]["n_unbroken"]["n_idle"], 2);
+    // The same spec with the drive's progress stated terminates: nothing of the kind is said.
+    let ran2 = tmp("progress_dec.ran.json");
+    let spec2 = "tests/specs/compile/progress_dec.bnet";
+    assert_eq!(ranc(&["compile", spec2, "-o", ran2.to_str().unwrap()]).0, 0);
+    let (_, out2, _) = ranc(&["verify", spec2, ran2.to_str().unwrap()]);
+    assert!(out2.contains("verdict: terminating") && !out2.contains("idle cycles"), "{out2}");
+}

@@ -93,7 +93,14 @@ fn every_json_output_matches_its_schema() {
     let (_, fail, _) = ranc(&["verify", "specs/rover.bnet", broken.to_str().unwrap(), "--json"]);
     let fail: Value = serde_json::from_str(&fail).unwrap();
     assert!(!fail["report"]["counterexamples"].as_array().unwrap().is_empty());
-    check("verify", &[serde_json::from_str(&pass).unwrap(), fail]);
+    // A fair network that relies on fairness (with the count of idle cycles).
+    let fair_ran = std::env::temp_dir().join(format!("ranc-schema-fair-{}.ran.json", std::process::id()));
+    let spec = "tests/specs/compile/progress_fair.bnet";
+    assert_eq!(ranc(&["compile", spec, "-o", fair_ran.to_str().unwrap()]).0, 0);
+    let (_, fair, _) = ranc(&["verify", spec, fair_ran.to_str().unwrap(), "--json"]);
+    let fair: Value = serde_json::from_str(&fair).unwrap();
+    assert!(fair["report"]["n_unbroken"].is_object(), "{fair}");
+    check("verify", &[serde_json::from_str(&pass).unwrap(), fail, fair]);
     // compile: a network, and a spec with none.
     let (_, ok, _) = ranc(&["compile", "specs/warehouse.bnet", "--json"]);
     let (_, none, _) = ranc(&["compile", "specs/arm.bnet", "--json"]);
