@@ -873,7 +873,10 @@ fn verify_counts_the_states_that_rely_on_fairness_and_names_the_idle_cycles() {
     assert_eq!(ranc(&["compile", spec, "-o", ran.to_str().unwrap()]).0, 0);
     let (code, out, _) = ranc(&["verify", spec, ran.to_str().unwrap()]);
     assert_eq!(code, 0, "{out}");
-    assert!(out.contains("relies on fairness (every outcome eventually happens) in 2 states\n"), "{out}");
+    assert!(
+        out.contains("relies on fairness (every outcome eventually happens) in 2 states\n"),
+        "{out}"
+    );
     assert!(out.contains("2 states lie on idle cycles of at most 4 steps"), "{out}");
     assert!(out.contains("  idle cycles pass through: dist > 0\n"), "{out}");
     let (_, json, _) = ranc(&["verify", spec, ran.to_str().unwrap(), "--json"]);
@@ -885,5 +888,8 @@ fn verify_counts_the_states_that_rely_on_fairness_and_names_the_idle_cycles() {
     let spec2 = "tests/specs/compile/progress_dec.bnet";
     assert_eq!(ranc(&["compile", spec2, "-o", ran2.to_str().unwrap()]).0, 0);
     let (_, out2, _) = ranc(&["verify", spec2, ran2.to_str().unwrap()]);
-    assert!(out2.contains("verdict: terminating") && !out2.contains("idle cycles"), "{out2}");
+    assert!(
+        out2.contains("verdict: terminating") && !out2.contains("idle cycles"),
+        "{out2}"
+    );
 }
