@@ -424,7 +424,6 @@ impl Layering<'_> {
 mod tests {
     use super::*;
     use crate::model::QuantityIndex;
-    use crate::spec::{check_text, CheckOptions};
 
     /// `wait` blinks the lamp and now and then arrives; `step` blinks it too but closes in each time.
     /// Under `wait` everywhere the lamp's cycle decreases nothing; one state changed to `step` still
@@ -448,15 +447,7 @@ action step {
 
     /// The blinking lamp's model, space, quantities and labelled rows over its two non-goal states.
     fn blink() -> (crate::model::Model, crate::bitset::Bitset, QuantityIndex, ActionLabels) {
-        let m = check_text("blink.bnet", BLINK, &CheckOptions::default())
-            .model
-            .expect("checks");
-        let space = m.space_set();
-        let mut live = space.clone();
-        live.and_not_with(&m.eval_set(&m.goal));
-        let qi = QuantityIndex::new(&m).unwrap();
-        let labels = ActionLabels::build(&m, &qi, &live, |t| space.get(t));
-        (m, space, qi, labels)
+        sieve::labelled_rows("blink.bnet", BLINK)
     }
 
     #[test]

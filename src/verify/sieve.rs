@@ -621,17 +621,28 @@ pub fn check(model: &Model, ran: &Ran, space: &Bitset, unsolved: &Bitset, firing
     if qi.quantities.is_empty() {
         return Termination::NoQuantities;
     }
-    let g = LabelledGraph::build(
+    sieve(&loop_graph(model, &qi, ran, space, unsolved, firing))
+}
+
+/// The network's labelled loop over `unsolved`: each state runs the action of its firing behaviour.
+fn loop_graph(
+    model: &Model,
+    qi: &QuantityIndex,
+    ran: &Ran,
+    space: &Bitset,
+    unsolved: &Bitset,
+    firing: &[u16],
+) -> LabelledGraph {
+    LabelledGraph::build(
         model,
-        &qi,
+        qi,
         unsolved,
         |t| space.get(t),
         |s| {
             let b = firing[s as usize] as usize;
             ran.behaviours.get(b).map(|b| b.action.idx())
         },
-    );
-    sieve(&g)
+    )
 }
 
 /// What [`n_unbroken`] counts.
@@ -660,16 +671,7 @@ pub fn n_unbroken(model: &Model, ran: &Ran, space: &Bitset, unsolved: &Bitset, f
     if qi.quantities.is_empty() {
         return None;
     }
-    let g = LabelledGraph::build(
-        model,
-        &qi,
-        unsolved,
-        |t| space.get(t),
-        |s| {
-            let b = firing[s as usize] as usize;
-            ran.behaviours.get(b).map(|b| b.action.idx())
-        },
-    );
+    let g = loop_graph(model, &qi, ran, space, unsolved, firing);
     let (idle, complete) = idle_cycle_nodes(&g, IDLE_CYCLE_MAX_LEN);
     Some(Unbroken {
         n_states: residual(&g).len() as u64,
@@ -680,10 +682,23 @@ pub fn n_unbroken(model: &Model, ran: &Ran, space: &Bitset, unsolved: &Bitset, f
     })
 }
 
+/// For unit tests: a spec's model, space, quantities and labelled rows over its non-goal states.
+#[cfg(test)]
+pub(crate) fn labelled_rows(name: &str, text: &str) -> (Model, Bitset, QuantityIndex, ActionLabels) {
+    let m = crate::spec::check_text(name, text, &crate::spec::CheckOptions::default())
+        .model
+        .expect("checks");
+    let space = m.space_set();
+    let mut live = space.clone();
+    live.and_not_with(&m.eval_set(&m.goal));
+    let qi = QuantityIndex::new(&m).unwrap();
+    let labels = ActionLabels::build(&m, &qi, &live, |t| space.get(t));
+    (m, space, qi, labels)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::spec::{check_text, CheckOptions};
 
     /// A lamp blinks while a distance `d` stays (`wait`), swings down and up again (`swing`), or
     /// shrinks each time (`step`).
@@ -709,14 +724,7 @@ action step {
     /// The loop over the two non-goal states when both run `action`: its idle nodes with cycles
     /// of at most `max_len` steps.
     fn idle_under(action: &str, max_len: usize) -> Vec<u32> {
-        let m = check_text("swing.bnet", SWING, &CheckOptions::default())
-            .model
-            .expect("checks");
-        let space = m.space_set();
-        let mut live = space.clone();
-        live.and_not_with(&m.eval_set(&m.goal));
-        let qi = QuantityIndex::new(&m).unwrap();
-        let labels = ActionLabels::build(&m, &qi, &live, |t| space.get(t));
+        let (m, _, _, labels) = labelled_rows("swing.bnet", SWING);
         assert_eq!(labels.nodes().len(), 2);
         let a = m.action_by_name(action).unwrap().idx();
         let (idle, complete) = idle_cycle_nodes(&labels.graph(|_| Some(a)), max_len);
