@@ -189,8 +189,9 @@ pub struct Report {
     pub n_unreachable: u64,
     /// States from which some path avoids the goal forever (not strong).
     pub n_not_strong: u64,
-    /// For a `fair` network whose loop was checked for termination: the states in cycles that no
-    /// decreasing quantity breaks (where progress rests on fairness alone).
+    /// For a `fair` network whose loop was checked for termination: how many states lie in cycles
+    /// no decreasing quantity breaks (where progress rests on fairness alone), and which on idle
+    /// cycles ([`sieve::unbroken`]).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub n_unbroken: Option<sieve::Unbroken>,
     /// The largest rank of the certificate (0 when there is none).
@@ -372,14 +373,15 @@ pub fn verify(model: &Model, ran: &Ran, opts: &VerifyOptions) -> Result<Report, 
                 unsolved.clear(s);
             }
             report.ranks = dist;
-            match sieve::check(model, ran, &space, &unsolved, &firing) {
+            let (termination, unbroken) = sieve::check(model, ran, &space, &unsolved, &firing);
+            match termination {
                 sieve::Termination::Terminates(steps) => {
                     report.verdict = Verdict::Terminating;
                     report.sieve = steps;
                 }
                 sieve::Termination::Livelock(walk) => {
                     report.verdict = Verdict::Fair;
-                    report.n_unbroken = sieve::n_unbroken(model, ran, &space, &unsolved, &firing).map(|mut u| {
+                    report.n_unbroken = unbroken.map(|mut u| {
                         let mut set = Bitset::new(model.n_valuations);
                         for &s in &u.idle {
                             set.set(s);

@@ -609,19 +609,33 @@ fn src_of(g: &LabelledGraph, e: usize) -> usize {
 }
 
 /// The termination check of a network over the states that can still avoid the goal (`unsolved`:
-/// in scope, not a goal, not strongly solved).
-pub fn check(model: &Model, ran: &Ran, space: &Bitset, unsolved: &Bitset, firing: &[u16]) -> Termination {
+/// in scope, not a goal, not strongly solved), and, when a cycle is left that SIEVE cannot break,
+/// what [`unbroken`] counts on the same labelled loop.
+pub fn check(
+    model: &Model,
+    ran: &Ran,
+    space: &Bitset,
+    unsolved: &Bitset,
+    firing: &[u16],
+) -> (Termination, Option<Unbroken>) {
     let Some(qi) = QuantityIndex::new(model) else {
-        return Termination::Unchecked(format!(
-            "the spec has more than {} numeric sensors and measures",
-            QuantityIndex::MAX
-        ));
+        return (
+            Termination::Unchecked(format!(
+                "the spec has more than {} numeric sensors and measures",
+                QuantityIndex::MAX
+            )),
+            None,
+        );
     };
     // With nothing to decrease, no cycle can be broken: the caller's cycle is the counterexample.
     if qi.quantities.is_empty() {
-        return Termination::NoQuantities;
+        return (Termination::NoQuantities, None);
     }
-    sieve(&loop_graph(model, &qi, ran, space, unsolved, firing))
+    let g = loop_graph(model, &qi, ran, space, unsolved, firing);
+    match sieve(&g) {
+        Termination::Livelock(l) => (Termination::Livelock(l), Some(unbroken(&g))),
+        t => (t, None),
+    }
 }
 
 /// The network's labelled loop over `unsolved`: each state runs the action of its firing behaviour.
@@ -645,7 +659,7 @@ fn loop_graph(
     )
 }
 
-/// What [`n_unbroken`] counts.
+/// What [`unbroken`] counts.
 #[derive(Clone, Debug, PartialEq, Eq, serde::Serialize)]
 pub struct Unbroken {
     /// States in cycles SIEVE cannot break.
@@ -662,24 +676,19 @@ pub struct Unbroken {
     pub idle_where: Vec<String>,
 }
 
-/// How many states of `unsolved` lie in cycles of the network's loop that SIEVE cannot break (0: the
-/// loop terminates), and which lie on idle cycles; `None` without a quantity to check. It tells a
-/// network that relies on fairness in a few states from one that relies on it nearly everywhere,
-/// and names the short cycles a deterministic plant can repeat for ever.
-pub fn n_unbroken(model: &Model, ran: &Ran, space: &Bitset, unsolved: &Bitset, firing: &[u16]) -> Option<Unbroken> {
-    let qi = QuantityIndex::new(model)?;
-    if qi.quantities.is_empty() {
-        return None;
-    }
-    let g = loop_graph(model, &qi, ran, space, unsolved, firing);
-    let (idle, complete) = idle_cycle_nodes(&g, IDLE_CYCLE_MAX_LEN);
-    Some(Unbroken {
-        n_states: residual(&g).len() as u64,
+/// How many states of a network's labelled loop lie in cycles SIEVE cannot break (0: the loop
+/// terminates), and which lie on idle cycles. It tells a network that relies on fairness in a few
+/// states from one that relies on it nearly everywhere, and names the short cycles a deterministic
+/// plant can repeat for ever.
+pub fn unbroken(g: &LabelledGraph) -> Unbroken {
+    let (idle, complete) = idle_cycle_nodes(g, IDLE_CYCLE_MAX_LEN);
+    Unbroken {
+        n_states: residual(g).len() as u64,
         n_idle: idle.len() as u64,
         idle: idle.iter().map(|&v| g.nodes[v as usize]).collect(),
         idle_complete: complete,
         idle_where: Vec::new(),
-    })
+    }
 }
 
 /// For unit tests: a spec's model, space, quantities and labelled rows over its non-goal states.
