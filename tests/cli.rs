@@ -881,8 +881,8 @@ fn verify_counts_the_states_that_rely_on_fairness_and_names_the_idle_cycles() {
     assert!(out.contains("  idle cycles pass through: dist > 0\n"), "{out}");
     let (_, json, _) = ranc(&["verify", spec, ran.to_str().unwrap(), "--json"]);
     let v: serde_json::Value = serde_json::from_str(&json).unwrap();
-    assert_eq!(v["report"]["n_unbroken"]["n_states"], 2);
-    assert_eq!(v["report"]["n_unbroken"]["n_idle"], 2);
+    assert_eq!(v["report"]["unbroken"]["n_states"], 2);
+    assert_eq!(v["report"]["unbroken"]["n_idle"], 2);
     // The same spec with the drive's progress stated terminates: nothing of the kind is said.
     let ran2 = tmp("progress_dec.ran.json");
     let spec2 = "tests/specs/compile/progress_dec.bnet";

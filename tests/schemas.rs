@@ -99,7 +99,7 @@ fn every_json_output_matches_its_schema() {
     assert_eq!(ranc(&["compile", spec, "-o", fair_ran.to_str().unwrap()]).0, 0);
     let (_, fair, _) = ranc(&["verify", spec, fair_ran.to_str().unwrap(), "--json"]);
     let fair: Value = serde_json::from_str(&fair).unwrap();
-    assert!(fair["report"]["n_unbroken"].is_object(), "{fair}");
+    assert!(fair["report"]["unbroken"].is_object(), "{fair}");
     check("verify", &[serde_json::from_str(&pass).unwrap(), fail, fair]);
     // compile: a network, and a spec with none.
     let (_, ok, _) = ranc(&["compile", "specs/warehouse.bnet", "--json"]);

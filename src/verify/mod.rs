@@ -193,7 +193,7 @@ pub struct Report {
     /// no decreasing quantity breaks (where progress rests on fairness alone), and which on idle
     /// cycles ([`sieve::unbroken`]).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub n_unbroken: Option<sieve::Unbroken>,
+    pub unbroken: Option<sieve::Unbroken>,
     /// The largest rank of the certificate (0 when there is none).
     pub max_rank: u32,
     /// Sum of the ranks over all states (strong ranks are worst-case steps).
@@ -346,7 +346,7 @@ pub fn verify(model: &Model, ran: &Ran, opts: &VerifyOptions) -> Result<Report, 
         n_stuck,
         n_unreachable: 0,
         n_not_strong: n_states - n_strong,
-        n_unbroken: None,
+        unbroken: None,
         max_rank: 0,
         sum_rank: 0,
         counterexamples: Vec::new(),
@@ -381,7 +381,7 @@ pub fn verify(model: &Model, ran: &Ran, opts: &VerifyOptions) -> Result<Report, 
                 }
                 sieve::Termination::Livelock(walk) => {
                     report.verdict = Verdict::Fair;
-                    report.n_unbroken = unbroken.map(|mut u| {
+                    report.unbroken = unbroken.map(|mut u| {
                         let mut set = Bitset::new(model.n_valuations);
                         for &s in &u.idle {
                             set.set(s);

@@ -39,7 +39,7 @@ pub fn summary(model: &Model, report: &Report) -> String {
                     out.push_str(
                         "not terminating: a cycle that no decreasing quantity breaks; the network relies on fairness (every outcome eventually happens)",
                     );
-                    match &report.n_unbroken {
+                    match &report.unbroken {
                         Some(u) => {
                             out.push_str(&format!(" in {} states\n", u.n_states));
                             out.push_str(&format!(
