@@ -184,12 +184,16 @@ fn agrees_with_brute_force(model: &Model) -> Result<(), TestCaseError> {
                 "the Bellman optimum bounds every network"
             );
             prop_assert!(got.1 >= brute.0 .1 - 1e-6, "brute force has the best steps");
-            if let Optimality::Relaxed { .. } | Optimality::FoundByFairSearch { .. } | Optimality::Unproven { .. } =
-                c.optimality
+            if let Optimality::Relaxed { .. }
+            | Optimality::FoundByFairSearch { .. }
+            | Optimality::Unproven { .. }
+            | Optimality::RaceFree { .. } = c.optimality
             {
                 // Not proven: a limit stopped the search (the relaxed list is kept only when the
                 // second phase run from it was stopped; it used to be returned as it was, and the
-                // committed regression seed is a case where its steps were not the best).
+                // committed regression seed is a case where its steps were not the best), or the
+                // race repair traded steps for a network that waits on no race (compile::race;
+                // the two committed seeds of 2026-12-18 are such cases).
                 return Ok(());
             }
             prop_assert!(

@@ -62,6 +62,10 @@ pub struct CompileArgs {
     /// network's policy into a terminating one (docs/compiler.md; up to about 1.5 s more).
     #[arg(long)]
     repair_terminating: bool,
+    /// Keep the fair network's races: decisions that wait on an outcome a deterministic plant can
+    /// miss for ever (docs/compiler.md, "Races"). By default they are changed.
+    #[arg(long)]
+    keep_races: bool,
     /// The largest state space (valuations) to build: 1 to 2^32.
     #[arg(long, default_value_t = spec::DEFAULT_MAX_STATES, value_parser = clap::value_parser!(u64).range(1..=spec::HARD_MAX_STATES))]
     max_states: u64,
@@ -99,6 +103,7 @@ pub fn run(args: &CompileArgs) -> u8 {
         },
         partial: args.partial,
         repair_terminating: args.repair_terminating,
+        repair_races: !args.keep_races,
         max_memory: (args.max_memory_mib << 20).min(super::common::memory_ceiling().unwrap_or(u64::MAX)),
         ..Default::default()
     };
@@ -150,6 +155,10 @@ pub fn run(args: &CompileArgs) -> u8 {
             "network": file,
             "stats": c.stats,
         });
+        let mut j = j;
+        if let Some(r) = &c.races {
+            j["races"] = serde_json::to_value(r).expect("serializes");
+        }
         println!("{}", serde_json::to_string_pretty(&j).expect("serializes"));
     } else {
         print_network(&model, &c, args.stats);
@@ -278,6 +287,11 @@ fn print_network(model: &Model, c: &Compiled, stats: bool) {
             "the fair class's best network ({fair_steps:.3} expected steps summed over all states) relies on fairness, and {searched}; this network realises a policy built layer by layer so that every cycle is broken by a decreasing quantity: terminating, {:.3} expected steps (NOT PROVEN the best terminating network)",
             c.steps
         ),
+        Optimality::RaceFree { changes, fair_steps } => println!(
+            "the fair class's network ({fair_steps:.3} expected steps summed over all states) relies on fairness and waits on races (below); this network realises its policy with {} changed: fair, {:.3} expected steps (NOT PROVEN the best network without races)",
+            ranc::text::count(*changes as u64, "decision", "decisions"),
+            c.steps
+        ),
         Optimality::FoundByFairSearch { strong_search } => println!(
             "NOT PROVEN OPTIMAL: a strong network ({:.3} worst-case steps summed over all states; the least any policy takes is {:.3}), found by the fair class's search after the strong class's search ended without one ({strong_search})",
             c.steps, c.optimal_steps
@@ -293,6 +307,9 @@ fn print_network(model: &Model, c: &Compiled, stats: bool) {
     }
     if let Some(n) = &c.termination_note {
         println!("no terminating network: {n}");
+    }
+    if let Some(r) = &c.races {
+        print_races(model, r, c.steps);
     }
     if c.class != compile::policy::Class::Strong && weighed(model) {
         println!(
@@ -327,4 +344,32 @@ fn print_network(model: &Model, c: &Compiled, stats: bool) {
             println!("  {phase}: {ms:.1} ms");
         }
     }
+}
+
+/// The race repair's lines: how many races, what was changed, where they were.
+fn print_races(model: &ranc::Model, r: &compile::RaceRepair, steps: f64) {
+    let states = |n: usize| ranc::text::count(n as u64, "state", "states");
+    let waited = format!(
+        "races: the fair network waited in {} on a race a deterministic plant can lose for ever (an outcome no nearer the goal that the next decision undoes at once, changing nothing for good)",
+        states(r.races)
+    );
+    match &r.not_taken {
+        None => println!(
+            "{waited}; {} changed in {}, to an action whose own firm rules move on from there; {} left; this network takes {steps:.3} expected steps summed over all states, the fair network {:.3}",
+            ranc::text::count(r.changes as u64, "decision", "decisions"),
+            ranc::text::count(r.rounds as u64, "round", "rounds"),
+            r.left,
+            r.fair_steps
+        ),
+        Some(why) => println!("{waited}; not repaired: {why}"),
+    }
+    let mut set = ranc::bitset::Bitset::new(model.n_valuations);
+    for &s in &r.race_states {
+        set.set(s);
+    }
+    let space = model.space_set();
+    println!(
+        "  races at: {}",
+        ranc::verify::describe(model, &set, &space, 4).join("; ")
+    );
 }

@@ -20,6 +20,7 @@ pub mod candidates;
 pub mod emit;
 pub mod expected;
 pub mod policy;
+pub mod race;
 pub mod repair;
 pub mod search;
 
@@ -52,6 +53,10 @@ pub struct CompileOptions {
     /// (`--repair-terminating`): on the specs measured it has not yet given a network, and it can
     /// add 1.5 s to a compile of 0.3 s.
     pub repair_terminating: bool,
+    /// When the network is `fair` and relies on fairness, change the decisions that wait on a race a
+    /// deterministic plant can lose for ever (`compile::race`) and realise the changed policy.
+    /// Default on (`--keep-races`: off).
+    pub repair_races: bool,
     /// Stop (with the memory limit) when the action graph and the candidates together would hold
     /// more than this many bytes. Default [`crate::verify::DEFAULT_MAX_MEMORY`] (8 GiB); range 1 up.
     pub max_memory: u64,
@@ -66,6 +71,7 @@ impl Default for CompileOptions {
             partial: false,
             search_terminating: true,
             repair_terminating: false,
+            repair_races: true,
             max_memory: crate::verify::DEFAULT_MAX_MEMORY,
         }
     }
@@ -118,6 +124,14 @@ pub enum Optimality {
     /// and not claimed to be the best terminating network.
     Layered {
         searched: String,
+        /// The expected steps of the fair network it replaces.
+        fair_steps: f64,
+    },
+    /// The fair class's network relies on fairness and waits on races (`compile::race`): this
+    /// network realises its policy with `changes` decisions changed so that it waits on none it
+    /// could avoid. Not claimed to be the best such network.
+    RaceFree {
+        changes: usize,
         /// The expected steps of the fair network it replaces.
         fair_steps: f64,
     },
@@ -183,6 +197,8 @@ pub struct Compiled {
     pub strong_note: Option<String>,
     /// Why no terminating network replaced a fair one that relies on fairness, when none did.
     pub termination_note: Option<String>,
+    /// The race repair, when the network relied on fairness and had races (`compile::race`).
+    pub races: Option<RaceRepair>,
 }
 
 #[derive(Clone, Debug, Default, serde::Serialize)]
@@ -436,6 +452,7 @@ pub fn compile(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failure
         // Class order strong > terminating > fair: a fair network that relies on fairness gives way
         // to the best terminating one, if the space has one.
         let (mut list, mut optimality, mut termination_note) = (list, optimality, None);
+        let mut races: Option<RaceRepair> = None;
         let relies_on_fairness = report.verdict == verify::Verdict::Fair && report.termination_unchecked.is_none();
         let has_quantities = crate::model::QuantityIndex::new(model).is_some_and(|q| !q.quantities.is_empty());
         if opt.class == Class::Fair && relies_on_fairness {
@@ -489,6 +506,51 @@ pub fn compile(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failure
                     Err(note) => termination_note = Some(note),
                 }
             }
+            // A fair network that still relies on fairness: take out the races it waits on.
+            if opts.repair_races && report.verdict == verify::Verdict::Fair {
+                let fair_steps = policy::evaluate(
+                    &p.graph,
+                    opt.class,
+                    &actions_of(&p.cands, &list, &p.live),
+                    &p.live,
+                    &p.goal,
+                )
+                .unwrap_or(f64::INFINITY);
+                let repaired = race_free(&p, opt, &list);
+                lap(&mut stats, "races");
+                match repaired {
+                    Ok(None) => {}
+                    Ok(Some((better, found))) => {
+                        let mut better_ran = to_ran(model, &p.cands, &better);
+                        better_ran.domain = domain.clone();
+                        let better_report =
+                            verify::verify(model, &better_ran, &VerifyOptions::default()).map_err(Failure::Verify)?;
+                        lap(&mut stats, "verify");
+                        // The verifier has the last word, as for the terminating network.
+                        if matches!(
+                            better_report.verdict,
+                            verify::Verdict::Fair | verify::Verdict::Terminating | verify::Verdict::Strong
+                        ) {
+                            (list, ran, report) = (better, better_ran, better_report);
+                            optimality = Optimality::RaceFree {
+                                changes: found.changes,
+                                fair_steps,
+                            };
+                            races = Some(RaceRepair { fair_steps, ..found });
+                        } else {
+                            races = Some(RaceRepair {
+                                fair_steps,
+                                not_taken: Some(format!(
+                                    "the verifier finds the repaired network {}",
+                                    better_report.verdict.as_str()
+                                )),
+                                ..found
+                            });
+                        }
+                    }
+                    Err(found) => races = Some(RaceRepair { fair_steps, ..found }),
+                }
+            }
         }
         // A network the fair class's search found may verify strong, when the strong class's search
         // ended without one (a limit stopped it): it is then a strong network, measured by
@@ -525,6 +587,7 @@ pub fn compile(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failure
             stats,
             strong_note,
             termination_note,
+            races,
         });
     }
     Err(last_failure.unwrap_or(Failure::Unsupported("no class to compile".into())))
@@ -789,6 +852,170 @@ fn terminating_search(
             repaired.changes
         )),
     }
+}
+
+/// The actions some candidate can take in each valuation (active, and able to make progress to its
+/// `until`), a bit per action: a policy using another could not be realised by any network.
+fn takeable(p: &Problem<'_>) -> Vec<u64> {
+    let mut takeable = vec![0u64; p.model.n_valuations as usize];
+    for (c, set) in p.cands.iter().zip(progress_sets(p)) {
+        for st in set.ones() {
+            takeable[st as usize] |= 1 << c.variant.action.idx();
+        }
+    }
+    takeable
+}
+
+/// The fewest behaviours whose network takes, in each state of `nodes`, one of the actions of
+/// `choices` (a bit per action).
+fn realise_choices(
+    p: &Problem<'_>,
+    opt: &Optimum,
+    nodes: &[u64],
+    choices: &[u64],
+    max_nodes: u64,
+) -> Result<Vec<usize>, String> {
+    let mut target = opt.clone();
+    for (i, &s) in nodes.iter().enumerate() {
+        target.best[s as usize] = choices[i];
+    }
+    let corr = correct_sets(&p.cands, &target);
+    let mut budget = p.search_options();
+    budget.max_nodes = budget.max_nodes.min(max_nodes);
+    let (found, _, _) = search::search(&p.cands, &corr, &p.live, &budget);
+    match found {
+        Found::Optimal(list) | Found::Stopped { best: Some(list), .. } => Ok(list),
+        Found::Stopped { best: None, reason, .. } => Err(format!(
+            "the search for a network that realises it stopped by the {reason}"
+        )),
+        Found::None => Err("no network of the search space realises it".to_string()),
+    }
+}
+
+/// Whether a firm rule of action `a` itself (not an event during it) gives state `s` a successor:
+/// a decision that only an event (a bump) makes progress from counts on hitting something.
+fn own_firm(p: &Problem<'_>, s: u64, a: usize) -> bool {
+    let mut scratch = Vec::new();
+    p.model.actions[a].rules.iter().any(|r| {
+        if r.possible || r.origin != crate::model::Origin::Action || !p.model.eval_set(&r.cond).get(s) {
+            return false;
+        }
+        let mut any = false;
+        crate::model::RuleKernel::new(p.model, r).successors(s, |t| p.space.get(t), &mut scratch, &mut |_| any = true);
+        any
+    })
+}
+
+/// The fair network with its races taken out ([`race`]): round by round (at most
+/// [`MAX_RACE_ROUNDS`]), each race's decision is changed to the best other action by the fair
+/// lookahead that is no race there and that a firm rule of the action itself moves on from there
+/// ([`own_firm`]), and the changed policy is realised by the first phase's search. `Ok(None)`: the
+/// network has no race. `Err`: the races found, and why no network was taken (`not_taken`).
+fn race_free(p: &Problem<'_>, opt: &Optimum, list: &[usize]) -> Result<Option<(Vec<usize>, RaceRepair)>, RaceRepair> {
+    let Some(qi) = crate::model::QuantityIndex::new(p.model) else {
+        return Ok(None);
+    };
+    let labels = verify::sieve::ActionLabels::build(p.model, &qi, &p.live, |t| p.space.get(t));
+    let nodes = labels.nodes().to_vec();
+    let (qa, _) = policy::lookahead(&p.graph, opt);
+    let takeable = takeable(p);
+    let live_states: Vec<usize> = p.live.ones().map(|s| s as usize).collect();
+    // Per node, the actions a repair has taken away (the races' decisions so far).
+    let mut banned = vec![0u64; nodes.len()];
+    let mut found = RaceRepair::default();
+    let mut current = list.to_vec();
+    for round in 0..MAX_RACE_ROUNDS {
+        let actions = actions_of(&p.cands, &current, &p.live);
+        let mut steps = vec![0.0f64; p.model.n_valuations as usize];
+        expected::solve(
+            &live_states,
+            |s| p.graph.outcomes(s, usize::from(actions[s])),
+            &mut steps,
+        );
+        let local: Vec<usize> = nodes.iter().map(|&s| usize::from(actions[s as usize])).collect();
+        let policy = race::Policy {
+            model: p.model,
+            labels: &labels,
+            graph: &p.graph,
+            action: &local,
+            steps: &steps,
+        };
+        let races = policy.races();
+        if round == 0 {
+            found.races = races.len();
+            found.race_states = races.iter().map(|&i| nodes[i]).collect();
+        }
+        let mut choices: Vec<u64> = local.iter().map(|&a| 1u64 << a).collect();
+        let mut changed = 0;
+        let mut left = 0;
+        for &i in &races {
+            let s = nodes[i] as usize;
+            if banned[i] >> local[i] & 1 == 1 {
+                // Taken away before, and the realised network took it again: leave it.
+                left += 1;
+                continue;
+            }
+            banned[i] |= 1 << local[i];
+            let allowed = opt.safe[s] & takeable[s] & !banned[i];
+            let mut alternatives: Vec<usize> = (0..p.graph.n_actions)
+                .filter(|&a| allowed >> a & 1 == 1 && own_firm(p, s as u64, a))
+                .collect();
+            alternatives.sort_by(|&x, &y| qa[x][s].total_cmp(&qa[y][s]).then(x.cmp(&y)));
+            match alternatives.into_iter().find(|&a| policy.race(i, a).is_none()) {
+                Some(a) => {
+                    choices[i] = 1 << a;
+                    changed += 1;
+                }
+                None => left += 1,
+            }
+        }
+        found.left = left;
+        if changed == 0 {
+            return match (round, races.is_empty()) {
+                (0, true) => Ok(None),
+                (0, false) => Err(RaceRepair {
+                    not_taken: Some("no other action there is free of races".to_string()),
+                    ..found
+                }),
+                _ => Ok(Some((current, found))),
+            };
+        }
+        found.changes += changed;
+        found.rounds = round + 1;
+        current = realise_choices(p, opt, &nodes, &choices, RACE_MAX_NODES).map_err(|why| RaceRepair {
+            not_taken: Some(format!("for the policy with the races' decisions changed, {why}")),
+            ..found.clone()
+        })?;
+    }
+    Ok(Some((current, found)))
+}
+
+/// Rounds of the race repair at most (each a search that realises the changed policy). Default 8;
+/// the learned rovers need 2 or 3.
+pub const MAX_RACE_ROUNDS: usize = 8;
+
+/// The node budget of each search that realises a policy the race repair changed: the best
+/// network found within it is taken. Default 2 000: on the learned rover (docs/learning.md) the
+/// network found within it reaches the goal as often as the one the default 200 000 nodes give
+/// (990 of 1000 worlds each), in 0.6 s instead of 134 s.
+pub const RACE_MAX_NODES: u64 = 2_000;
+
+/// What the race repair found and did (`Compiled::races`).
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct RaceRepair {
+    /// The races of the fair network (states), and those states.
+    pub races: usize,
+    #[serde(skip)]
+    pub race_states: Vec<u64>,
+    /// Decisions changed, over `rounds` rounds; races left in the last round's network (no action
+    /// without a race there, or the search took the same decision again).
+    pub changes: usize,
+    pub rounds: usize,
+    pub left: usize,
+    /// The expected steps of the fair network before the repair.
+    pub fair_steps: f64,
+    /// Why the repaired network was not taken (then the network is the fair one).
+    pub not_taken: Option<String>,
 }
 
 /// How the terminating network was found.
