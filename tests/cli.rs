@@ -893,3 +893,31 @@ fn verify_counts_the_states_that_rely_on_fairness_and_names_the_idle_cycles() {
         "{out2}"
     );
 }
+
+#[test]
+fn compile_takes_out_a_race_and_keep_races_keeps_it() {
+    let spec = "tests/specs/compile/race_dead_ahead.bnet";
+    let ran = tmp("race_dead_ahead.ran.json");
+    let (code, out, _) = ranc(&["compile", spec, "-o", ran.to_str().unwrap()]);
+    assert_eq!(code, 0, "{out}");
+    assert!(
+        out.contains("races: the fair network waited in 2 states on a race a deterministic plant can lose for ever"),
+        "{out}"
+    );
+    assert!(out.contains("2 decisions changed in 1 round"), "{out}");
+    assert!(out.contains("  races at: gh = 0 & oh <= 0 & od > 0 & !jam\n"), "{out}");
+    assert!(out.contains("(NOT PROVEN the best network without races)"), "{out}");
+    // The repaired network drives where both bearings are in the band; the verifier has checked it.
+    let file = std::fs::read_to_string(&ran).unwrap();
+    assert!(!file.contains("turn_left"), "{file}");
+    let (_, json, _) = ranc(&["compile", spec, "--json"]);
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(v["races"]["races"], 2);
+    assert_eq!(v["races"]["changes"], 2);
+    assert_eq!(v["optimality"]["status"], "race_free");
+    // `--keep-races`: the fair objective's network, which turns left there and waits.
+    let (code, kept, _) = ranc(&["compile", spec, "--keep-races"]);
+    assert_eq!(code, 0, "{kept}");
+    assert!(!kept.contains("races:"), "{kept}");
+    assert!(kept.contains("turn_left(gh > 0)"), "{kept}");
+}

@@ -126,7 +126,6 @@ action rock {
             .model
             .expect("checks");
         let opts = CompileOptions {
-            partial: true,
             repair_races,
             ..Default::default()
         };
