@@ -445,9 +445,14 @@ pub fn compile(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failure
                 continue;
             }
         };
-        let mut ran = to_ran(model, &p.cands, &list);
-        ran.domain = domain.clone();
-        let mut report = verify::verify(model, &ran, &VerifyOptions::default()).map_err(Failure::Verify)?;
+        // A list as the network it is, with the domain, through the independent verifier.
+        let emit = |list: &[usize]| -> Result<(Ran, Report), Failure> {
+            let mut ran = to_ran(model, &p.cands, list);
+            ran.domain = domain.clone();
+            let report = verify::verify(model, &ran, &VerifyOptions::default()).map_err(Failure::Verify)?;
+            Ok((ran, report))
+        };
+        let (mut ran, mut report) = emit(&list)?;
         lap(&mut stats, "verify");
         // Class order strong > terminating > fair: a fair network that relies on fairness gives way
         // to the best terminating one, if the space has one.
@@ -456,26 +461,23 @@ pub fn compile(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failure
         let relies_on_fairness = report.verdict == verify::Verdict::Fair && report.termination_unchecked.is_none();
         let has_quantities = crate::model::QuantityIndex::new(model).is_some_and(|q| !q.quantities.is_empty());
         if opt.class == Class::Fair && relies_on_fairness {
+            let fair_steps = policy::evaluate(
+                &p.graph,
+                opt.class,
+                &actions_of(&p.cands, &list, &p.live),
+                &p.live,
+                &p.goal,
+            )
+            .unwrap_or(f64::INFINITY);
             if !opts.search_terminating {
                 termination_note = Some("the search for a terminating network is off".to_string());
             } else if !has_quantities {
                 termination_note =
                     Some("the spec has no numeric sensor and no measure, so no network of it terminates".to_string());
             } else {
-                let fair_steps = policy::evaluate(
-                    &p.graph,
-                    opt.class,
-                    &actions_of(&p.cands, &list, &p.live),
-                    &p.live,
-                    &p.goal,
-                )
-                .unwrap_or(f64::INFINITY);
                 match terminating_search(&p, opt, &list, &mut stats, &mut lap) {
                     Ok((better, how)) => {
-                        let mut better_ran = to_ran(model, &p.cands, &better);
-                        better_ran.domain = domain.clone();
-                        let better_report =
-                            verify::verify(model, &better_ran, &VerifyOptions::default()).map_err(Failure::Verify)?;
+                        let (better_ran, better_report) = emit(&better)?;
                         // The verifier has the last word: a network it does not find terminating
                         // is not taken (and the note says so).
                         if matches!(
@@ -508,23 +510,12 @@ pub fn compile(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failure
             }
             // A fair network that still relies on fairness: take out the races it waits on.
             if opts.repair_races && report.verdict == verify::Verdict::Fair {
-                let fair_steps = policy::evaluate(
-                    &p.graph,
-                    opt.class,
-                    &actions_of(&p.cands, &list, &p.live),
-                    &p.live,
-                    &p.goal,
-                )
-                .unwrap_or(f64::INFINITY);
                 let repaired = race_free(&p, opt, &list);
                 lap(&mut stats, "races");
                 match repaired {
                     Ok(None) => {}
                     Ok(Some((better, found))) => {
-                        let mut better_ran = to_ran(model, &p.cands, &better);
-                        better_ran.domain = domain.clone();
-                        let better_report =
-                            verify::verify(model, &better_ran, &VerifyOptions::default()).map_err(Failure::Verify)?;
+                        let (better_ran, better_report) = emit(&better)?;
                         lap(&mut stats, "verify");
                         // The verifier has the last word, as for the terminating network.
                         if matches!(
