@@ -916,8 +916,20 @@ fn compile_takes_out_a_race_and_keep_races_keeps_it() {
     assert_eq!(v["races"]["changes"], 2);
     assert_eq!(v["optimality"]["status"], "race_free");
     // `--keep-races`: the fair objective's network, which turns left there and waits.
-    let (code, kept, _) = ranc(&["compile", spec, "--keep-races"]);
+    let kept_ran = tmp("race_dead_ahead.kept.ran.json");
+    let (code, kept, _) = ranc(&["compile", spec, "--keep-races", "-o", kept_ran.to_str().unwrap()]);
     assert_eq!(code, 0, "{kept}");
     assert!(!kept.contains("races:"), "{kept}");
     assert!(kept.contains("turn_left(gh > 0)"), "{kept}");
+    // The verifier finds the same races by itself, from the network and the spec (by the
+    // behaviours' `until`, not the compiler's expected steps), and none in the repaired network.
+    let (code, v, _) = ranc(&["verify", spec, kept_ran.to_str().unwrap()]);
+    assert_eq!(code, 0, "{v}");
+    assert!(v.contains("2 states wait on a race"), "{v}");
+    assert!(v.contains("  races at: gh = 0 & oh <= 0 & od > 0 & !jam\n"), "{v}");
+    let (_, v, _) = ranc(&["verify", spec, ran.to_str().unwrap()]);
+    assert!(v.contains("verdict: fair") && !v.contains("on a race"), "{v}");
+    let (_, json, _) = ranc(&["verify", spec, kept_ran.to_str().unwrap(), "--json"]);
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(v["report"]["unbroken"]["n_races"], 2);
 }

@@ -51,6 +51,13 @@ pub fn summary(model: &Model, report: &Report) -> String {
                             if !u.idle_where.is_empty() {
                                 out.push_str(&format!("  idle cycles pass through: {}\n", u.idle_where.join("; ")));
                             }
+                            if u.n_races > 0 {
+                                out.push_str(&format!(
+                                    "{} on a race (an outcome that misses the behaviour's `until` and that the next behaviour undoes at once, changing nothing for good): a deterministic plant can lose it for ever; `ranc compile` takes races out (docs/compiler.md)\n  races at: {}\n",
+                                    crate::text::count(u.n_races, "state waits", "states wait"),
+                                    u.races_where.join("; ")
+                                ));
+                            }
                         }
                         None => out.push('\n'),
                     }

@@ -633,9 +633,84 @@ pub fn check(
     }
     let g = loop_graph(model, &qi, ran, space, unsolved, firing);
     match sieve(&g) {
-        Termination::Livelock(l) => (Termination::Livelock(l), Some(unbroken(&g))),
+        Termination::Livelock(l) => {
+            let mut u = unbroken(&g);
+            u.races = race_states(model, &qi, ran, space, unsolved, firing);
+            u.n_races = u.races.len() as u64;
+            (Termination::Livelock(l), Some(u))
+        }
         t => (t, None),
     }
+}
+
+/// The states of `unsolved` where the network waits on a **race** (docs/semantics.md): a firm
+/// outcome of the firing behaviour's action moves a `real` sensor across a threshold without
+/// meeting the behaviour's `until`, the behaviour that fires there runs another action, and that
+/// action may bring the state straight back (by any rule, `possible` ones too), the two steps an
+/// idle cycle. The motion back stops as soon as the threshold is crossed again, so a deterministic
+/// plant is where it was and loses the same way again. Derived here from the network and the spec
+/// alone; the compiler has its own test for the networks it chooses (`compile::race`).
+pub fn race_states(
+    model: &Model,
+    qi: &QuantityIndex,
+    ran: &Ran,
+    space: &Bitset,
+    unsolved: &Bitset,
+    firing: &[u16],
+) -> Vec<u64> {
+    let kernels = rule_kernels(model, qi);
+    let behaviour = |s: u64| ran.behaviours.get(firing[s as usize] as usize);
+    let real: Vec<bool> = model
+        .sensors
+        .iter()
+        .map(|x| matches!(x.domain, crate::model::Domain::Real | crate::model::Domain::RealNonNeg))
+        .collect();
+    let (mut digits, mut to_digits, mut scratch) = (Vec::new(), Vec::new(), Vec::new());
+    let mut races = Vec::new();
+    for s in unsolved.ones() {
+        let Some(b) = behaviour(s) else { continue };
+        let a = b.action.idx();
+        model.decode(s, &mut digits);
+        // The firm outcomes, with their labels.
+        let mut out: Vec<(u64, EdgeLabel)> = Vec::new();
+        for (r, (cond, k, rl)) in kernels[a].iter().enumerate() {
+            if model.actions[a].rules[r].possible || !cond.get(s) {
+                continue;
+            }
+            k.successors(s, |t| space.get(t), &mut scratch, &mut |t| {
+                out.push((t, qi.label_states(model, rl, s, t)))
+            });
+        }
+        let race = out.iter().any(|&(t, l)| {
+            model.decode(t, &mut to_digits);
+            let crosses = (0..digits.len()).any(|k| real[k] && digits[k] != to_digits[k]);
+            if !crosses || b.until.eval(&to_digits) || !unsolved.get(t) {
+                return false;
+            }
+            let Some(next) = behaviour(t) else { return false };
+            let a2 = next.action.idx();
+            if a2 == a {
+                return false;
+            }
+            let mut back = false;
+            for (cond, k, rl) in &kernels[a2] {
+                if back || !cond.get(t) {
+                    continue;
+                }
+                k.successors(t, |u| space.get(u), &mut scratch, &mut |u| {
+                    if u == s {
+                        let l2 = qi.label_states(model, rl, t, s);
+                        back |= (l.dec | l2.dec) & !(l.inc | l2.inc) == 0;
+                    }
+                });
+            }
+            back
+        });
+        if race {
+            races.push(s);
+        }
+    }
+    races
 }
 
 /// The network's labelled loop over `unsolved`: each state runs the action of its firing behaviour.
@@ -674,6 +749,12 @@ pub struct Unbroken {
     pub idle_complete: bool,
     /// Those states described as formulas (at most a few; filled in by the verifier).
     pub idle_where: Vec<String>,
+    /// The states (valuations, ascending) where the network waits on a race ([`race_states`]),
+    /// how many, and where (filled in by the verifier).
+    #[serde(skip)]
+    pub races: Vec<u64>,
+    pub n_races: u64,
+    pub races_where: Vec<String>,
 }
 
 /// How many states of a network's labelled loop lie in cycles SIEVE cannot break (0: the loop
@@ -688,6 +769,9 @@ pub fn unbroken(g: &LabelledGraph) -> Unbroken {
         idle: idle.iter().map(|&v| g.nodes[v as usize]).collect(),
         idle_complete: complete,
         idle_where: Vec::new(),
+        races: Vec::new(),
+        n_races: 0,
+        races_where: Vec::new(),
     }
 }
 
