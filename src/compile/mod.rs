@@ -703,22 +703,12 @@ fn terminating_search(
     // policy allows.
     let realise =
         |stats: &mut Stats, lap: &mut dyn FnMut(&mut Stats, &str), choices: &[u64]| -> Result<Vec<usize>, String> {
-            let mut target = opt.clone();
-            for (i, &s) in nodes.iter().enumerate() {
-                target.best[s as usize] = choices[i];
-            }
-            let corr = correct_sets(&p.cands, &target);
-            let (found, _, _) = search::search(&p.cands, &corr, &p.live, &p.search_options());
+            let found = realise_choices(p, opt, nodes, choices, u64::MAX);
             lap(stats, "search (terminating policy)");
             match found {
-                Found::Optimal(list) | Found::Stopped { best: Some(list), .. } if terminates(&list) => Ok(list),
-                Found::Optimal(_) | Found::Stopped { best: Some(_), .. } => {
-                    Err("the network found for it does not terminate".to_string())
-                }
-                Found::Stopped { best: None, reason, .. } => Err(format!(
-                    "the search for a network that realises it stopped by the {reason}"
-                )),
-                Found::None => Err("no network of the search space realises it".to_string()),
+                Ok(list) if terminates(&list) => Ok(list),
+                Ok(_) => Err("the network found for it does not terminate".to_string()),
+                Err(why) => Err(why),
             }
         };
     // No terminating network near the fair optimum: build a terminating policy bottom up, layer by
@@ -734,12 +724,7 @@ fn terminating_search(
         .collect();
     // Only actions some candidate can take there (active, and able to make progress to its
     // `until`): a policy using another could not be realised by any network of the space.
-    let mut takeable = vec![0u64; p.model.n_valuations as usize];
-    for (c, set) in p.cands.iter().zip(progress_sets(p)) {
-        for st in set.ones() {
-            takeable[st as usize] |= 1 << c.variant.action.idx();
-        }
-    }
+    let takeable = takeable(p);
     let firm_rows: Vec<Vec<u32>> = nodes
         .iter()
         .flat_map(|&st| {
@@ -887,8 +872,10 @@ fn realise_choices(
 /// a decision that only an event (a bump) makes progress from counts on hitting something.
 fn own_firm(p: &Problem<'_>, s: u64, a: usize) -> bool {
     let mut scratch = Vec::new();
+    let mut digits = Vec::new();
+    p.model.decode(s, &mut digits);
     p.model.actions[a].rules.iter().any(|r| {
-        if r.possible || r.origin != crate::model::Origin::Action || !p.model.eval_set(&r.cond).get(s) {
+        if r.possible || r.origin != crate::model::Origin::Action || !r.cond.eval(&digits) {
             return false;
         }
         let mut any = false;
@@ -982,7 +969,7 @@ fn race_free(p: &Problem<'_>, opt: &Optimum, list: &[usize]) -> Result<Option<(V
 }
 
 /// Rounds of the race repair at most (each a search that realises the changed policy). Default 8;
-/// the learned rovers need 2 or 3.
+/// the learned rover of docs/learning.md needs 1.
 pub const MAX_RACE_ROUNDS: usize = 8;
 
 /// The node budget of each search that realises a policy the race repair changed: the best
