@@ -101,6 +101,22 @@ fn bench(c: &mut Criterion) {
     g.bench_function("learned-rover-rates", |b| {
         b.iter(|| compile(&rated, &CompileOptions::default()).expect("compiles"))
     });
+    // All five motor actions learned (`ranc learn specs/learn/rover-all.bnet`, seed 1, 2026-12-18): a
+    // fair network with one race taken out (docs/compiler.md, "Races"), and the same without the repair.
+    let all = model_of(
+        "rover-all.learned-2026-12-18.bnet",
+        &std::fs::read_to_string("benches/rover-all.learned-2026-12-18.bnet").expect("learned spec"),
+    );
+    g.bench_function("learned-rover-all", |b| {
+        b.iter(|| compile(&all, &CompileOptions::default()).expect("compiles"))
+    });
+    let keep_races = CompileOptions {
+        repair_races: false,
+        ..Default::default()
+    };
+    g.bench_function("learned-rover-all-keep-races", |b| {
+        b.iter(|| compile(&all, &keep_races).expect("compiles"))
+    });
     let adapted = adapted_rover(&rover);
     g.bench_function("adaptation-recompile", |b| {
         b.iter(|| compile(&adapted, &adapt_compile_options()).expect("compiles"))
