@@ -280,6 +280,25 @@ proptest! {
         }
     }
 
+    /// The compiler's race test (policy level, by expected steps) and the verifier's (network level,
+    /// by the behaviours' `until`) are written apart; where the compiler says it left no race, the
+    /// verifier finds none in the network it emitted.
+    #[test]
+    fn a_network_compiled_without_races_has_none_by_the_verifier(seed in any::<u64>()) {
+        let model = small_model_with(seed, true);
+        prop_assume!(model.is_some(), "the generator gave no spec");
+        let model = model.unwrap();
+        let Ok(c) = compile(&model, &opts()) else { return Ok(()) };
+        let Some(u) = &c.report.unbroken else { return Ok(()) };
+        let clean = match &c.races {
+            None => true,
+            Some(r) => r.not_taken.is_none() && r.left == 0,
+        };
+        if clean {
+            prop_assert_eq!(u.n_races, 0, "{:?} {:?}", c.races, u.races_where);
+        }
+    }
+
     #[test]
     fn search_agrees_with_the_integer_program(seed in any::<u64>()) {
         let model = small_model(seed);
