@@ -91,33 +91,8 @@ mod tests {
     /// bearings out of the band and which leaves first is a race; turning right brings the object's
     /// bearing back; driving shortens the distance and lets the object's bearing drift out. A jammed
     /// wheel comes free only by chance (rocking blinks a lamp), so that no network terminates and
-    /// the fair one is kept.
-    const RACE: &str = "spec race
-sensor gh: real
-sensor oh: real
-sensor od: real >= 0
-sensor jam: bool
-sensor lamp: bool
-goal od = 0 & !jam
-invariant oh >= 0
-action turn_left {
-  when gh = 0 & oh = 0 & !jam then gh > 0, keep od
-  when gh = 0 & oh = 0 & !jam then oh > 0, keep od
-}
-action turn_right {
-  when oh > 0 & !jam then oh = 0, keep od
-  when gh = 0 & oh > 0 & !jam then gh < 0, keep od
-}
-action drive {
-  when gh != 0 & oh = 0 & od > 0 & !jam then od = 0
-  when gh = 0 & oh = 0 & od > 0 & !jam then oh > 0, od > 0, dec od
-}
-action rock {
-  when jam & lamp then !lamp
-  when jam & !lamp then lamp
-  when jam & !lamp then !jam
-}
-";
+    /// the fair one is kept. The corpus spec, so that the CLI test and this one read one text.
+    const RACE: &str = include_str!("../../tests/specs/compile/race_dead_ahead.bnet");
 
     /// The action the compiled network takes with both bearings dead ahead, the object away and
     /// the wheel free.
