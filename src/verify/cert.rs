@@ -30,6 +30,14 @@ pub struct Certificate {
     /// states increases, whose decreasing edges it removes.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub sieve: Vec<CertStep>,
+    /// `fair` or `terminating` by forced progress: the unranked states (valuations, ascending)
+    /// with no firm way to the goal, which every run leaves; each has a firm outcome, every
+    /// outcome is ranked or forced, and `forced_sieve` breaks every cycle among them.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub forced: Vec<u64>,
+    /// The SIEVE steps over the forced states alone.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub forced_sieve: Vec<CertStep>,
 }
 
 /// One step of a termination proof.
@@ -53,18 +61,24 @@ impl Certificate {
             verdict: report.verdict.as_str().to_string(),
             n_valuations: model.n_valuations,
             ranks: report.ranks.iter().map(|&r| (r != NO_RANK).then_some(r)).collect(),
-            sieve: match QuantityIndex::new(model) {
-                Some(qi) => report
-                    .sieve
-                    .iter()
-                    .map(|st| CertStep {
-                        quantities: qi.names(model, st.quantities),
-                        states: st.states.clone(),
-                    })
-                    .collect(),
-                None => Vec::new(),
-            },
+            sieve: cert_steps(model, &report.sieve),
+            forced: report.forced.clone(),
+            forced_sieve: cert_steps(model, &report.forced_sieve),
         })
+    }
+}
+
+/// SIEVE steps with their quantities by name.
+fn cert_steps(model: &Model, steps: &[super::sieve::SieveStep]) -> Vec<CertStep> {
+    match QuantityIndex::new(model) {
+        Some(qi) => steps
+            .iter()
+            .map(|st| CertStep {
+                quantities: qi.names(model, st.quantities),
+                states: st.states.clone(),
+            })
+            .collect(),
+        None => Vec::new(),
     }
 }
 
@@ -140,6 +154,13 @@ pub fn check_within(
             model.n_valuations
         )));
     }
+    if cert.forced.windows(2).any(|w| w[0] >= w[1]) {
+        return Err(whole("the forced states are not in ascending order".into()));
+    }
+    if strong && !cert.forced.is_empty() {
+        return Err(whole("a strong certificate has forced states".into()));
+    }
+    let is_forced = |t: u64| cert.forced.binary_search(&t).is_ok();
     let in_space = |t: u64| {
         let mut d = Vec::with_capacity(model.sensors.len());
         model.decode(t, &mut d);
@@ -153,8 +174,38 @@ pub fn check_within(
         let mut digits = Vec::with_capacity(model.sensors.len());
         model.decode(s, &mut digits);
         let rank = cert.ranks[s as usize];
+        let forced = is_forced(s);
         if !model.in_space(&digits) {
+            if forced {
+                return fail("is forced but violates an invariant".into());
+            }
             return rank.and_then(|_| fail("has a rank but violates an invariant".into()));
+        }
+        if forced {
+            if rank.is_some() {
+                return fail("is forced but has a rank".into());
+            }
+            if model.goal.eval(&digits) {
+                return fail("is forced but is a goal state".into());
+            }
+            let Some(b) = ran.firing(&digits) else {
+                return fail("is forced but no behaviour is active".into());
+            };
+            let action = ran.behaviours[b].action;
+            if model.action_firm_successors(action, s, in_space).is_empty() {
+                return fail(format!(
+                    "is forced but behaviour `{}`'s action has no firm successor",
+                    ran.behaviours[b].name
+                ));
+            }
+            let succ = model.action_successors(action, s, in_space);
+            return match succ
+                .iter()
+                .find(|&&t| cert.ranks[t as usize].is_none() && !is_forced(t))
+            {
+                Some(t) => fail(format!("successor {t} has no rank and is not forced")),
+                None => None,
+            };
         }
         let Some(rank) = rank else {
             // A partial network need not work outside its domain; states
@@ -189,8 +240,8 @@ pub fn check_within(
             ));
         }
         let ranks: Vec<Option<u32>> = succ.iter().map(|&t| cert.ranks[t as usize]).collect();
-        if let Some(k) = ranks.iter().position(|r| r.is_none()) {
-            return fail(format!("successor {} has no rank", succ[k]));
+        if let Some(k) = (0..succ.len()).find(|&k| ranks[k].is_none() && !is_forced(succ[k])) {
+            return fail(format!("successor {} has no rank and is not forced", succ[k]));
         }
         // Progress only through outcomes the network may rely on: not `possible` ones.
         let firm = model.action_firm_successors(ran.behaviours[b].action, s, in_space);
@@ -216,30 +267,36 @@ pub fn check_within(
     if let Some(r) = failure {
         return Err(r);
     }
+    if !cert.forced.is_empty() {
+        check_sieve(model, ran, cert.forced.clone(), &cert.forced_sieve)
+            .map_err(|reason| whole(format!("forced progress proof: {reason}")))?;
+    }
     if terminating {
-        check_sieve(model, ran, cert).map_err(|reason| whole(format!("termination proof: {reason}")))?;
+        // The nodes: ranked states that are not goals, and the forced ones.
+        let mut digits = Vec::new();
+        let mut nodes: Vec<u64> = (0..model.n_valuations)
+            .filter(|&s| {
+                cert.ranks[s as usize].is_some() && {
+                    model.decode(s, &mut digits);
+                    !model.goal.eval(&digits)
+                }
+            })
+            .chain(cert.forced.iter().copied())
+            .collect();
+        nodes.sort_unstable();
+        check_sieve(model, ran, nodes, &cert.sieve).map_err(|reason| whole(format!("termination proof: {reason}")))?;
         return Ok(Verdict::Terminating);
     }
     Ok(if strong { Verdict::Strong } else { Verdict::Fair })
 }
 
-/// Replays a termination proof on the closed loop among the ranked non-goal states, built here
-/// from the spec and the network: each step's states must be a union of strongly connected
-/// components of what is left, no edge among them may increase a named quantity, and the edges
-/// among them that decrease one are removed; at the end no cycle may be left.
-fn check_sieve(model: &Model, ran: &Ran, cert: &Certificate) -> Result<(), String> {
+/// Replays a termination proof on the closed loop among `nodes` (ascending), built here from the
+/// spec and the network: each step's states must be a union of strongly connected components of
+/// what is left, no edge among them may increase a named quantity, and the edges among them that
+/// decrease one are removed; at the end no cycle may be left.
+fn check_sieve(model: &Model, ran: &Ran, nodes: Vec<u64>, steps: &[CertStep]) -> Result<(), String> {
     let qi = QuantityIndex::new(model).ok_or("the spec has too many quantities for a termination proof")?;
-    // The nodes: ranked states that are not goals.
     let mut digits = Vec::new();
-    let mut nodes: Vec<u64> = Vec::new();
-    for s in 0..model.n_valuations {
-        if cert.ranks[s as usize].is_some() {
-            model.decode(s, &mut digits);
-            if !model.goal.eval(&digits) {
-                nodes.push(s);
-            }
-        }
-    }
     let local = |t: u64| nodes.binary_search(&t).ok();
     let in_space = |t: u64| {
         let mut d = Vec::new();
@@ -268,7 +325,7 @@ fn check_sieve(model: &Model, ran: &Ran, cert: &Certificate) -> Result<(), Strin
     }
     let mut alive = vec![true; edges.len()];
     let mut in_step = vec![false; nodes.len()];
-    for (k, step) in cert.sieve.iter().enumerate() {
+    for (k, step) in steps.iter().enumerate() {
         let mut mask = 0u64;
         for name in &step.quantities {
             let p = (0..qi.quantities.len())
@@ -281,7 +338,7 @@ fn check_sieve(model: &Model, ran: &Ran, cert: &Certificate) -> Result<(), Strin
         }
         in_step.iter_mut().for_each(|x| *x = false);
         for &s in &step.states {
-            let i = local(s).ok_or_else(|| format!("step {k} holds state {s}, not a ranked non-goal state"))?;
+            let i = local(s).ok_or_else(|| format!("step {k} holds state {s}, not one of the states it is about"))?;
             in_step[i] = true;
         }
         let comp = scc_ids(nodes.len(), &edges, &alive);

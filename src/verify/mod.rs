@@ -187,6 +187,19 @@ pub struct Report {
     pub n_stuck: u64,
     /// States from which the goal cannot be reached.
     pub n_unreachable: u64,
+    /// States with no firm way to the goal that pass by **forced progress**: every run leaves them
+    /// (each has a firm outcome and SIEVE breaks every cycle among them), into states with one, so
+    /// an outcome that is only `possible` must come (docs/semantics.md).
+    pub n_forced: u64,
+    /// Those states described as formulas (at most a few).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub forced_where: Vec<String>,
+    /// Those states (valuations, ascending) and the SIEVE steps that prove no run stays among
+    /// them (for the certificate).
+    #[serde(skip)]
+    pub forced: Vec<u64>,
+    #[serde(skip)]
+    pub forced_sieve: Vec<sieve::SieveStep>,
     /// States from which some path avoids the goal forever (not strong).
     pub n_not_strong: u64,
     /// For a `fair` network whose loop was checked for termination: how many states lie in cycles
@@ -345,6 +358,10 @@ pub fn verify(model: &Model, ran: &Ran, opts: &VerifyOptions) -> Result<Report, 
         n_uncovered,
         n_stuck,
         n_unreachable: 0,
+        n_forced: 0,
+        forced_where: Vec::new(),
+        forced: Vec::new(),
+        forced_sieve: Vec::new(),
         n_not_strong: n_states - n_strong,
         unbroken: None,
         max_rank: 0,
@@ -365,7 +382,27 @@ pub fn verify(model: &Model, ran: &Ran, opts: &VerifyOptions) -> Result<Report, 
         let reached = scope.ones().filter(|&s| dist[s as usize] != NO_RANK).count() as u64;
         clock.lap("fair fixpoint")?;
         report.n_unreachable = n_states - reached;
-        if reached == n_states {
+        // Forced progress: the states with no firm way to the goal still pass when no run can stay
+        // among them: each is covered and not stuck (it has a firm outcome), and SIEVE breaks every
+        // cycle among them (over all their outcomes, `possible` ones too), so every run leaves
+        // them, into states that have a firm way.
+        if reached < n_states && n_uncovered == 0 && n_stuck == 0 {
+            let mut unranked = scope.clone();
+            for (s, &d) in dist.iter().enumerate() {
+                if d != NO_RANK {
+                    unranked.clear(s as u64);
+                }
+            }
+            if let (sieve::Termination::Terminates(steps), _) = sieve::check(model, ran, &space, &unranked, &firing) {
+                report.n_unreachable = 0;
+                report.n_forced = n_states - reached;
+                report.forced = unranked.ones().collect();
+                report.forced_where = describe(model, &unranked, &space, IDLE_DESCRIBE_CUBES);
+                report.forced_sieve = steps;
+            }
+            clock.lap("forced progress")?;
+        }
+        if report.n_unreachable == 0 {
             // Phase 6: the termination check on the states that can still avoid the goal.
             let mut unsolved = scope.clone();
             unsolved.and_not_with(&goal);

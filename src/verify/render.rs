@@ -18,6 +18,14 @@ pub fn summary(model: &Model, report: &Report) -> String {
         crate::text::count(report.n_valuations, "valuation", "valuations"),
         crate::text::count(report.n_transitions, "transition", "transitions")
     ));
+    if report.n_forced > 0 && v.is_pass() {
+        out.push_str(&format!(
+            "{} no firm way to the goal (their progress rests on outcomes that are only `possible`), but no run can stay among them: each has a firm outcome and every cycle among them is broken by a quantity that decreases on it and never increases ({}), so one of those outcomes must come (forced progress)\n  forced at: {}\n",
+            crate::text::count(report.n_forced, "state has", "states have"),
+            crate::text::count(report.forced_sieve.len() as u64, "SIEVE step", "SIEVE steps"),
+            report.forced_where.join("; ")
+        ));
+    }
     match v {
         Verdict::Strong => out.push_str(&format!(
             "every path reaches the goal from every state, in at most {} steps (sum of worst-case steps over all states: {})\n",
@@ -30,8 +38,10 @@ pub fn summary(model: &Model, report: &Report) -> String {
         )),
         Verdict::Fair => {
             out.push_str(&format!(
-                "the goal stays reachable from every state (shortest path at most {} steps), but {} states can loop without reaching it\n",
-                report.max_rank, report.n_not_strong
+                "the goal stays reachable from every {}state (shortest path at most {} steps), but {} states can loop without reaching it\n",
+                if report.n_forced > 0 { "other " } else { "" },
+                report.max_rank,
+                report.n_not_strong
             ));
             match &report.termination_unchecked {
                 Some(why) => out.push_str(&format!("termination not checked: {why}\n")),

@@ -213,7 +213,8 @@ pub fn reference(m: &Model, ran: &Ran) -> Verdict {
 }
 
 /// A `possible` outcome may happen but need not: the goal must be reachable through firm outcomes,
-/// and a state whose outcomes are all `possible` is stuck.
+/// or forced (no run can stay where it is not), and a state whose outcomes are all `possible` is
+/// stuck.
 fn verdict(l: &Loop) -> Verdict {
     let (goal, succ, firm) = (&l.goal, &l.succ, &l.firm);
     let n = l.states.len();
@@ -226,6 +227,13 @@ fn verdict(l: &Loop) -> Verdict {
                 queue.push_back(p);
             }
         }
+    }
+    // Forced progress: the states with no firm way to the goal pass when none is uncovered or
+    // stuck and no run can stay among them (SIEVE over every outcome among them).
+    let unreached: Vec<bool> = (0..n).map(|i| !can_reach[i]).collect();
+    let covered = (0..n).all(|i| goal[i] || (l.decided[i].is_some() && !firm[i].is_empty()));
+    if unreached.iter().any(|&u| u) && covered && sieve_terminates(l, &unreached) {
+        can_reach = vec![true; n];
     }
     if can_reach.iter().all(|&c| c) {
         // Strong iff no cycle among non-goal states: repeatedly remove
