@@ -117,6 +117,15 @@ fn bench(c: &mut Criterion) {
     g.bench_function("learned-rover-all-keep-races", |b| {
         b.iter(|| compile(&all, &keep_races).expect("compiles"))
     });
+    // The spec `ranc learn specs/learn/rover-all.bnet --seed 3` writes after its first round: no state
+    // away from the object has a firm way to it, and the network exists by forced progress alone.
+    let forced = model_of(
+        "rover-all.round1-seed3-2026-12-18.bnet",
+        &std::fs::read_to_string("benches/rover-all.round1-seed3-2026-12-18.bnet").expect("round spec"),
+    );
+    g.bench_function("learned-rover-all-round1-forced", |b| {
+        b.iter(|| compile(&forced, &CompileOptions::default()).expect("compiles"))
+    });
     let adapted = adapted_rover(&rover);
     g.bench_function("adaptation-recompile", |b| {
         b.iter(|| compile(&adapted, &adapt_compile_options()).expect("compiles"))

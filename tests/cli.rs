@@ -933,3 +933,57 @@ fn compile_takes_out_a_race_and_keep_races_keeps_it() {
     let v: serde_json::Value = serde_json::from_str(&json).unwrap();
     assert_eq!(v["report"]["unbroken"]["n_races"], 2);
 }
+
+/// Forced progress: the arrival is only `possible`, so no state away from the goal has a firm way
+/// to it; the compiler decides them so that no run can stay there (`--no-forced-progress`: no
+/// network), the verifier finds the same states by itself, and its certificate is checked.
+#[test]
+fn compile_and_verify_forced_progress() {
+    let spec = "tests/specs/compile/forced_contact.bnet";
+    let ran = tmp("forced_contact.ran.json");
+    let (code, out, _) = ranc(&["compile", spec, "-o", ran.to_str().unwrap()]);
+    assert_eq!(code, 0, "{out}");
+    assert!(
+        out.contains("forced progress: 6 states have no firm way to the goal; the network decides all of them"),
+        "{out}"
+    );
+    assert!(out.contains("  forced at: d > 0\n"), "{out}");
+    let (_, json, _) = ranc(&["compile", spec, "--json"]);
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(v["forced"]["n_states"], 6);
+    assert_eq!(v["forced"]["n_left"], 0);
+    let (code, off, err) = ranc(&["compile", spec, "--no-forced-progress"]);
+    assert_ne!(code, 0, "{off}");
+    assert!(
+        format!("{off}{err}").contains("no network exists: from 6 states"),
+        "{off}{err}"
+    );
+    let cert = tmp("forced_contact.cert.json");
+    let (code, v, _) = ranc(&[
+        "verify",
+        spec,
+        ran.to_str().unwrap(),
+        "--certificate",
+        cert.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{v}");
+    assert!(v.contains("verdict: fair"), "{v}");
+    assert!(
+        v.contains("6 states have no firm way to the goal")
+            && v.contains("cycles through 4 states that fairness carries a run out of"),
+        "{v}"
+    );
+    let (_, json, _) = ranc(&["verify", spec, ran.to_str().unwrap(), "--json"]);
+    let j: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(j["report"]["n_forced"], 6);
+    let (code, checked, _) = ranc(&["check-cert", spec, ran.to_str().unwrap(), cert.to_str().unwrap()]);
+    assert_eq!(code, 0, "{checked}");
+    // Without its forced states the certificate proves nothing.
+    let mut c: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&cert).unwrap()).unwrap();
+    c["forced"] = serde_json::json!([]);
+    c["forced_sieve"] = serde_json::json!([]);
+    let forged = tmp("forced_contact.forged.json");
+    std::fs::write(&forged, c.to_string()).unwrap();
+    let (code, _, _) = ranc(&["check-cert", spec, ran.to_str().unwrap(), forged.to_str().unwrap()]);
+    assert_ne!(code, 0);
+}

@@ -148,38 +148,6 @@ proptest! {
         prop_assert!(cert::check(&model, &ran, &c).is_err(), "accepted without step {}", k);
     }
 
-    /// A network that passes by forced progress (states with no firm way to the goal that every
-    /// run leaves): its certificate is accepted, and rejected without the forced states, without
-    /// any one step of their SIEVE proof, or with a state the proof does not cover added.
-    #[test]
-    fn forced_progress_certificates_are_checked(seed in any::<u64>(), ran_seed in any::<u64>(), pick in any::<u64>()) {
-        let pair = model_and_ran_of(seed, ran_seed, true, true);
-        prop_assume!(pair.is_some(), "the generator gave no spec");
-        let (model, ran) = pair.unwrap();
-        let report = verify(&model, &ran, &VerifyOptions::default()).unwrap();
-        prop_assume!(report.n_forced > 0, "no forced progress");
-        prop_assert!(report.verdict.is_pass());
-        prop_assert_eq!(reference(&model, &ran), report.verdict);
-        let c = cert::Certificate::from_report(&model, &ran, &report).unwrap();
-        prop_assert_eq!(cert::check(&model, &ran, &c), Ok(report.verdict));
-        let mut without = c.clone();
-        without.forced.clear();
-        without.forced_sieve.clear();
-        prop_assert!(cert::check(&model, &ran, &without).is_err());
-        let mut short = c.clone();
-        let k = (pick % short.forced_sieve.len() as u64) as usize;
-        short.forced_sieve.remove(k);
-        prop_assert!(cert::check(&model, &ran, &short).is_err(), "accepted without step {}", k);
-        // A ranked non-goal state declared forced as well: it has a rank, so it is refused.
-        let ranked: Vec<u64> = (0..c.ranks.len() as u64).filter(|&s| c.ranks[s as usize].is_some_and(|r| r > 0)).collect();
-        if !ranked.is_empty() {
-            let mut more = c.clone();
-            more.forced.push(ranked[(pick % ranked.len() as u64) as usize]);
-            more.forced.sort_unstable();
-            prop_assert!(cert::check(&model, &ran, &more).is_err());
-        }
-    }
-
     /// The compiler's termination check (every state's labelled rows built once, then a
     /// network's rows picked) gives SIEVE the same graph, so the same answer, as the verifier's
     /// graph built for that network.
@@ -210,6 +178,49 @@ proptest! {
         };
         prop_assert_eq!(kind(sieve(&direct)), kind(sieve(&picked)));
     }
+}
+
+proptest! {
+    // Random networks that pass by forced progress are rare (the 20 below are found within 60 000
+    // tries).
+    #![proptest_config(ProptestConfig {
+        cases: 20,
+        max_global_rejects: 60_000,
+        failure_persistence: Some(Box::new(proptest::test_runner::FileFailurePersistence::Direct(
+            "tests/proptest-regressions/verify_ref.txt"
+        ))),
+        ..ProptestConfig::default()
+    })]
+
+    /// A network that passes by forced progress (states with no firm way to the goal that every
+    /// run leaves): its certificate is accepted, and rejected without the forced states or with a
+    /// ranked state declared forced too. (Without one of its SIEVE steps it may still hold: what is
+    /// left may be components that fairness carries a run out of.)
+    #[test]
+    fn forced_progress_certificates_are_checked(seed in any::<u64>(), ran_seed in any::<u64>(), pick in any::<u64>()) {
+        let pair = model_and_ran_of(seed, ran_seed, true, true);
+        prop_assume!(pair.is_some(), "the generator gave no spec");
+        let (model, ran) = pair.unwrap();
+        let report = verify(&model, &ran, &VerifyOptions::default()).unwrap();
+        prop_assume!(report.n_forced > 0, "no forced progress");
+        prop_assert!(report.verdict.is_pass());
+        prop_assert_eq!(reference(&model, &ran), report.verdict);
+        let c = cert::Certificate::from_report(&model, &ran, &report).unwrap();
+        prop_assert_eq!(cert::check(&model, &ran, &c), Ok(report.verdict));
+        let mut without = c.clone();
+        without.forced.clear();
+        without.forced_sieve.clear();
+        prop_assert!(cert::check(&model, &ran, &without).is_err());
+        // A ranked non-goal state declared forced as well: it has a rank, so it is refused.
+        let ranked: Vec<u64> = (0..c.ranks.len() as u64).filter(|&s| c.ranks[s as usize].is_some_and(|r| r > 0)).collect();
+        if !ranked.is_empty() {
+            let mut more = c.clone();
+            more.forced.push(ranked[(pick % ranked.len() as u64) as usize]);
+            more.forced.sort_unstable();
+            prop_assert!(cert::check(&model, &ran, &more).is_err());
+        }
+    }
+
 }
 
 // ---- The rover ----

@@ -66,6 +66,10 @@ pub struct CompileArgs {
     /// miss for ever (docs/compiler.md, "Races"). By default they are changed.
     #[arg(long)]
     keep_races: bool,
+    /// Compile only what has a firm way to the goal: no forced progress (states where SIEVE, with
+    /// fairness where a firm way out is at hand, proves no run can stay; docs/compiler.md).
+    #[arg(long)]
+    no_forced_progress: bool,
     /// The largest state space (valuations) to build: 1 to 2^32.
     #[arg(long, default_value_t = spec::DEFAULT_MAX_STATES, value_parser = clap::value_parser!(u64).range(1..=spec::HARD_MAX_STATES))]
     max_states: u64,
@@ -104,6 +108,7 @@ pub fn run(args: &CompileArgs) -> u8 {
         partial: args.partial,
         repair_terminating: args.repair_terminating,
         repair_races: !args.keep_races,
+        forced_progress: !args.no_forced_progress,
         max_memory: (args.max_memory_mib << 20).min(super::common::memory_ceiling().unwrap_or(u64::MAX)),
         ..Default::default()
     };
@@ -158,6 +163,9 @@ pub fn run(args: &CompileArgs) -> u8 {
         let mut j = j;
         if let Some(r) = &c.races {
             j["races"] = serde_json::to_value(r).expect("serializes");
+        }
+        if let Some(f) = &c.forced {
+            j["forced"] = serde_json::to_value(f).expect("serializes");
         }
         println!("{}", serde_json::to_string_pretty(&j).expect("serializes"));
     } else {
@@ -310,6 +318,15 @@ fn print_network(model: &Model, c: &Compiled, stats: bool) {
     }
     if let Some(r) = &c.races {
         print_races(model, r, c.steps);
+    }
+    if let Some(f) = &c.forced {
+        println!(
+            "forced progress: {} no firm way to the goal; the network decides {} so that no run can stay there (SIEVE, and fairness only where a firm way out is at hand; the expected steps count every outcome there as equally likely, `possible` ones too){}",
+            ranc::text::count(f.n_states + f.n_left, "state has", "states have"),
+            if f.n_left == 0 { "all of them".to_string() } else { ranc::text::count(f.n_states, "of them", "of them") },
+            if f.n_left == 0 { String::new() } else { format!("; {} left without a policy", ranc::text::count(f.n_left, "state is", "states are")) }
+        );
+        println!("  forced at: {}", f.region.join("; "));
     }
     if c.class != compile::policy::Class::Strong && weighed(model) {
         println!(

@@ -19,6 +19,7 @@ pub mod budget;
 pub mod candidates;
 pub mod emit;
 pub mod expected;
+pub mod forced;
 pub mod policy;
 pub mod race;
 pub mod repair;
@@ -57,6 +58,9 @@ pub struct CompileOptions {
     /// deterministic plant can lose for ever (`compile::race`) and realise the changed policy.
     /// Default on (`--keep-races`: off).
     pub repair_races: bool,
+    /// Where some states have no firm way to the goal, decide them so that every run must leave
+    /// them (forced progress, `compile::forced`). Default on (`--no-forced-progress`: off).
+    pub forced_progress: bool,
     /// Stop (with the memory limit) when the action graph and the candidates together would hold
     /// more than this many bytes. Default [`crate::verify::DEFAULT_MAX_MEMORY`] (8 GiB); range 1 up.
     pub max_memory: u64,
@@ -72,6 +76,7 @@ impl Default for CompileOptions {
             search_terminating: true,
             repair_terminating: false,
             repair_races: true,
+            forced_progress: true,
             max_memory: crate::verify::DEFAULT_MAX_MEMORY,
         }
     }
@@ -199,6 +204,9 @@ pub struct Compiled {
     pub termination_note: Option<String>,
     /// The race repair, when the network relied on fairness and had races (`compile::race`).
     pub races: Option<RaceRepair>,
+    /// The states the fair class reaches only by forced progress, when there are any
+    /// (`compile::forced`).
+    pub forced: Option<forced::ForcedRegion>,
 }
 
 #[derive(Clone, Debug, Default, serde::Serialize)]
@@ -230,6 +238,9 @@ pub enum Failure {
         region: Vec<String>,
         /// The spec has `possible` rules, whose outcomes no policy may rely on.
         possible: bool,
+        /// Why forced progress gave no network, when it gave one the verifier rejected (the compile
+        /// then ran without it).
+        forced_rejected: Option<String>,
     },
     /// A policy exists, but no network of the search space realises an
     /// optimal one; `uncovered` lists states no candidate handles.
@@ -264,13 +275,19 @@ impl Failure {
     /// The evidence and the hint, as indented lines.
     pub fn details(&self) -> Vec<String> {
         match self {
-            Failure::NoPolicy { region, possible, .. } => region
+            Failure::NoPolicy {
+                region,
+                possible,
+                forced_rejected,
+                ..
+            } => region
                 .iter()
                 .map(|r| format!("  from: {r}"))
                 .chain(possible.then(|| {
-                    "  note: `possible` outcomes are never relied on; only the other rules' outcomes can make progress"
+                    "  note: `possible` outcomes are never relied on, but by forced progress (where no run can stay without one: docs/semantics.md)"
                         .to_string()
                 }))
+                .chain(forced_rejected.as_ref().map(|why| format!("  note: {why}")))
                 .chain(std::iter::once(
                     "  help: --partial compiles a network for the other states".to_string(),
                 ))
@@ -355,6 +372,48 @@ struct ClassMiss {
 /// (strong before fair), then the independent verifier on the emitted
 /// network.
 pub fn compile(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failure> {
+    let result = compile_with(model, opts);
+    // The verifier has the last word on forced progress too: a network it rejects is not emitted,
+    // and the compile runs again without it (the construction is meant to make that never happen).
+    let rejected = match &result {
+        Ok(c) if c.forced.is_some() && !c.report.verdict.is_pass() => Some(format!(
+            "forced progress gave a network the verifier finds {} (not taken; compiled without forced progress)",
+            c.report.verdict.as_str()
+        )),
+        _ => None,
+    };
+    let Some(why) = rejected else { return result };
+    let again = compile_with(
+        model,
+        &CompileOptions {
+            forced_progress: false,
+            ..opts.clone()
+        },
+    );
+    match again {
+        Ok(mut c) => {
+            c.termination_note = Some(match c.termination_note {
+                Some(n) => format!("{n}; {why}"),
+                None => why,
+            });
+            Ok(c)
+        }
+        Err(Failure::NoPolicy {
+            n_states,
+            region,
+            possible,
+            ..
+        }) => Err(Failure::NoPolicy {
+            n_states,
+            region,
+            possible,
+            forced_rejected: Some(why),
+        }),
+        Err(e) => Err(e),
+    }
+}
+
+fn compile_with(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failure> {
     let mut lap = {
         let mut last = Instant::now();
         move |stats: &mut Stats, name: &str| {
@@ -395,7 +454,6 @@ pub fn compile(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failure
     let fair_region = policy::fair_region(model, &graph, &space, &goal);
     lap(&mut stats, "policy");
     check_deadline(deadline, "the policy phase")?;
-    let (solvable, domain) = solvable_region(model, opts, &space, &fair_region)?;
     // The candidates' bitsets share the budget with the action graph, which is kept.
     let cand_budget = Budget {
         max_bytes: budget.max_bytes.saturating_sub(graph.bytes()),
@@ -407,6 +465,19 @@ pub fn compile(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failure
     stats.n_candidates = cands.len();
     lap(&mut stats, "candidates");
     check_deadline(deadline, "the candidate phase")?;
+    // States with no firm way to the goal: decide what can be decided so that no run stays there.
+    let extended = opts
+        .forced_progress
+        .then(|| forced::extend(model, &graph, &space, &goal, &fair_region, &takeable_of(model, &cands)))
+        .flatten();
+    let (graph, fair_region, forced) = match extended {
+        Some((g, f, found)) => {
+            lap(&mut stats, "forced progress");
+            (g, f, Some(found))
+        }
+        None => (graph, fair_region, None),
+    };
+    let (solvable, domain) = solvable_region(model, opts, &space, &fair_region)?;
     let mut live = solvable.clone();
     live.and_not_with(&goal);
     let p = Problem {
@@ -579,6 +650,7 @@ pub fn compile(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failure
             strong_note,
             termination_note,
             races,
+            forced,
         });
     }
     Err(last_failure.unwrap_or(Failure::Unsupported("no class to compile".into())))
@@ -833,8 +905,15 @@ fn terminating_search(
 /// The actions some candidate can take in each valuation (active, and able to make progress to its
 /// `until`), a bit per action: a policy using another could not be realised by any network.
 fn takeable(p: &Problem<'_>) -> Vec<u64> {
-    let mut takeable = vec![0u64; p.model.n_valuations as usize];
-    for (c, set) in p.cands.iter().zip(progress_sets(p)) {
+    takeable_of(p.model, &p.cands)
+}
+
+/// [`takeable`] before there is a problem.
+fn takeable_of(model: &Model, cands: &[Candidate]) -> Vec<u64> {
+    let mut takeable = vec![0u64; model.n_valuations as usize];
+    for c in cands {
+        let mut set = c.active.clone();
+        set.and_with(&c.progress);
         for st in set.ones() {
             takeable[st as usize] |= 1 << c.variant.action.idx();
         }
@@ -1036,6 +1115,7 @@ fn solvable_region(
             n_states: hopeless.count(),
             region: verify::describe(model, &hopeless, space, 6),
             possible: model.actions.iter().any(|a| a.rules.iter().any(|r| r.possible)),
+            forced_rejected: None,
         });
     }
     solvable.and_not_with(&hopeless);

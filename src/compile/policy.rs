@@ -240,6 +240,53 @@ impl ActionGraph {
         })
     }
 
+    /// Whether some rule is `possible` (the firm rows differ from [`ActionGraph::succ`]).
+    pub fn has_possible(&self) -> bool {
+        self.firm.is_some()
+    }
+
+    /// The graph with some rows changed: per (state, action), [`Row::Keep`] it, [`Row::Drop`] it
+    /// (no policy may take the action there), or [`Row::Promote`] every successor to firm, equally
+    /// likely (forced progress: `compile::forced`). Costs stay.
+    pub fn with_rows(&self, row: impl Fn(usize, usize) -> Row) -> ActionGraph {
+        let na = self.n_actions;
+        let mut off = Vec::with_capacity(self.off.len());
+        let mut dst = Vec::with_capacity(self.dst.len());
+        let mut firm_off = vec![0u32];
+        let mut firm_dst = Vec::new();
+        let mut weights = Vec::new();
+        off.push(0u32);
+        for s in 0..self.n_states {
+            for a in 0..na {
+                let (all, firm): (&[u32], &[u32]) = match row(s, a) {
+                    Row::Keep => (self.succ(s, a), self.firm(s, a)),
+                    Row::Drop => (&[], &[]),
+                    Row::Promote => (self.succ(s, a), self.succ(s, a)),
+                };
+                dst.extend_from_slice(all);
+                off.push(dst.len() as u32);
+                firm_dst.extend_from_slice(firm);
+                firm_off.push(firm_dst.len() as u32);
+                if self.weights.is_some() {
+                    let promoted = matches!(row(s, a), Row::Promote) && firm.len() != self.firm(s, a).len();
+                    match self.outcomes(s, a).p {
+                        Some(p) if !promoted && p.len() == firm.len() => weights.extend_from_slice(p),
+                        _ => weights.extend(std::iter::repeat_n(1.0 / firm.len().max(1) as f64, firm.len())),
+                    }
+                }
+            }
+        }
+        ActionGraph {
+            n_states: self.n_states,
+            n_actions: na,
+            off,
+            dst,
+            firm: self.firm.is_some().then_some((firm_off, firm_dst)),
+            weights: self.weights.is_some().then_some(weights),
+            costs: self.costs.clone(),
+        }
+    }
+
     /// The bytes the graph holds, with its reverse (built by the fair fixpoint: a `(u32, u16)` pair,
     /// 8 bytes, per edge).
     pub fn bytes(&self) -> u64 {
@@ -336,6 +383,14 @@ impl ActionGraph {
         }
         Reverse { off, src }
     }
+}
+
+/// What [`ActionGraph::with_rows`] does with one (state, action) row.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Row {
+    Keep,
+    Drop,
+    Promote,
 }
 
 /// The action graph reversed: per state, the (predecessor, action) pairs.

@@ -240,19 +240,63 @@ pub fn layered(
         decided: vec![false; n],
         fitting: vec![0; n],
         checks: 0,
+        firm: None,
     };
     let region = vec![true; n];
     st.attract(&region, &mut Vec::new());
+    prune_to_firm_ways(st.fitting, firm, n)
+}
+
+/// Forced progress ([`layered`] without its last part, and with fair steps): the actions that fit
+/// per node when it was decided (0 where undecided), whether or not they lead anywhere firm. Where
+/// SIEVE's layers decide nothing more, a *fair step* decides the greatest set of nodes whose
+/// actions fit when the set counts as decided and that have a path of firm outcomes (`firm`, per
+/// `node * n_actions + action`, [`GOAL`] for a node outside) through the set into decided nodes:
+/// SIEVE may not break the set's cycles, but fairness carries a run out of them. Every run then
+/// leaves the nodes (an outcome without a node counts as decided): `compile::forced`.
+///
+/// `decided` nodes count as decided already (their outcomes as exits); the others are decided if
+/// they can be, and only they get fitting actions.
+pub fn attracted(
+    labels: &ActionLabels,
+    allowed: &[u64],
+    firm: &[Vec<u32>],
+    n_quantities: usize,
+    decided: &[bool],
+) -> Vec<u64> {
+    let n = labels.nodes().len();
+    let n_actions = allowed.iter().fold(0u64, |a, &m| a | m);
+    let n_actions = 64 - n_actions.leading_zeros() as usize;
+    let preference = vec![(0..n_actions).collect::<Vec<usize>>(); n];
+    let mut st = Layering {
+        labels,
+        allowed,
+        preference: &preference,
+        n_quantities,
+        decided: decided.to_vec(),
+        fitting: vec![0; n],
+        checks: 0,
+        firm: Some(firm),
+    };
+    let region: Vec<bool> = decided.iter().map(|&d| !d).collect();
+    st.attract(&region, &mut Vec::new());
+    st.fitting
+}
+
+/// Keeps per node only the fitting actions with a firm outcome nearer the goal (by firm outcomes
+/// through kept actions); a node with none is undecided, and returned as stranded when it had
+/// fitting actions.
+fn prune_to_firm_ways(mut fitting: Vec<u64>, firm: &[Vec<u32>], n: usize) -> (Vec<u64>, Vec<usize>) {
     // Firm distances to the goal through fitting actions, by rounds.
-    let n_actions = preference.first().map_or(0, Vec::len);
+    let n_actions = firm.len().checked_div(n).unwrap_or(0);
     let mut round = vec![u32::MAX; n];
     let mut k = 0;
     loop {
         k += 1;
         let mut next = Vec::new();
-        for i in (0..n).filter(|&i| round[i] == u32::MAX && st.fitting[i] != 0) {
+        for i in (0..n).filter(|&i| round[i] == u32::MAX && fitting[i] != 0) {
             let near = (0..n_actions).any(|a| {
-                st.fitting[i] >> a & 1 == 1
+                fitting[i] >> a & 1 == 1
                     && firm[i * n_actions + a]
                         .iter()
                         .any(|&j| j == GOAL || round[j as usize] < k)
@@ -271,10 +315,10 @@ pub fn layered(
     let mut stranded = Vec::new();
     for i in 0..n {
         if round[i] == u32::MAX {
-            if st.fitting[i] != 0 {
+            if fitting[i] != 0 {
                 stranded.push(i);
             }
-            st.fitting[i] = 0;
+            fitting[i] = 0;
             continue;
         }
         for a in 0..n_actions {
@@ -282,11 +326,11 @@ pub fn layered(
                 .iter()
                 .any(|&j| j == GOAL || round[j as usize] < round[i]);
             if !near {
-                st.fitting[i] &= !(1u64 << a);
+                fitting[i] &= !(1u64 << a);
             }
         }
     }
-    (st.fitting, stranded)
+    (fitting, stranded)
 }
 
 /// In [`layered`]'s firm outcomes: a goal state.
@@ -301,6 +345,10 @@ struct Layering<'a> {
     /// Per node, the actions that fit when it was decided.
     fitting: Vec<u64>,
     checks: u64,
+    /// For forced progress ([`attracted`]): per `node * n_actions + action`, the firm outcomes
+    /// (local nodes, [`GOAL`] for a node outside), and with them the fair step. `None`: a
+    /// terminating policy, no fairness.
+    firm: Option<&'a [Vec<u32>]>,
 }
 
 /// One layer: its quantity's bit and its states.
@@ -310,6 +358,11 @@ impl Layering<'_> {
     /// Whether node `i` may take action `a` now: every outcome is decided or leaves a layer by a
     /// decrease, and none inside a layer increases that layer's quantity.
     fn fits(&mut self, i: usize, a: usize, levels: &[Level]) -> bool {
+        self.fits_with(i, a, levels, None)
+    }
+
+    /// [`Layering::fits`], where an outcome in `with` counts as decided too.
+    fn fits_with(&mut self, i: usize, a: usize, levels: &[Level], with: Option<&[bool]>) -> bool {
         for (j, l) in self.labels.row(i, a) {
             self.checks += 1;
             let j = j as usize;
@@ -322,11 +375,112 @@ impl Layering<'_> {
                     leaves |= l.dec & q != 0;
                 }
             }
-            if !self.decided[j] && !leaves {
+            if !self.decided[j] && !leaves && !with.is_some_and(|w| w[j]) {
                 return false;
             }
         }
         true
+    }
+
+    /// [`Layering::fair_step`], its nodes added to `added`: whether there were any.
+    fn more_by_fairness(&mut self, region: &[bool], levels: &[Level], added: &mut Vec<usize>) -> bool {
+        let fair = self.fair_step(region, levels);
+        let any = !fair.is_empty();
+        added.extend(fair);
+        any
+    }
+
+    /// The fair step (forced progress only): the greatest set of undecided nodes of `region` with
+    /// actions that fit when the set counts as decided and from each a path of firm outcomes
+    /// through the set out of it (into a decided node, or by leaving a layer: an action that fits
+    /// has no other outcome outside). Fairness carries a run along that path out of any cycle the
+    /// set has, and nothing leads back into it but by leaving a layer, which SIEVE removes first.
+    /// Decides them, each with the actions that fit and have a firm outcome nearer the way out.
+    fn fair_step(&mut self, region: &[bool], levels: &[Level]) -> Vec<usize> {
+        let Some(firm) = self.firm else { return Vec::new() };
+        let n = region.len();
+        let n_actions = firm.len().checked_div(n).unwrap_or(0);
+        let mut inside: Vec<bool> = (0..n).map(|i| region[i] && !self.decided[i]).collect();
+        // Per (node, action): the outcomes that leave a layer, a way out even into the set (SIEVE
+        // removes those edges before it looks at the set's cycles).
+        let leaving: Vec<Vec<u32>> = (0..n * n_actions)
+            .map(|r| {
+                let (i, a) = (r / n_actions, r % n_actions);
+                if !inside[i] {
+                    return Vec::new();
+                }
+                let mut out: Vec<u32> = self
+                    .labels
+                    .row(i, a)
+                    .filter(|&(j, l)| levels.iter().any(|(q, reg)| reg[j as usize] && l.dec & q != 0))
+                    .map(|(j, _)| j)
+                    .collect();
+                out.dedup();
+                out
+            })
+            .collect();
+        let mut safe = vec![0u64; n];
+        let mut round = vec![u32::MAX; n];
+        loop {
+            for i in (0..n).filter(|&i| inside[i]) {
+                safe[i] = 0;
+                for a in 0..n_actions {
+                    if self.allowed[i] >> a & 1 == 1 && self.fits_with(i, a, levels, Some(&inside)) {
+                        safe[i] |= 1 << a;
+                    }
+                }
+            }
+            round.iter_mut().for_each(|r| *r = u32::MAX);
+            let mut k = 0;
+            loop {
+                k += 1;
+                let next: Vec<usize> = (0..n)
+                    .filter(|&i| inside[i] && round[i] == u32::MAX)
+                    .filter(|&i| {
+                        (0..n_actions).any(|a| {
+                            safe[i] >> a & 1 == 1
+                                && firm[i * n_actions + a].iter().any(|&j| {
+                                    j == GOAL
+                                        || !inside[j as usize]
+                                        || round[j as usize] < k
+                                        || leaving[i * n_actions + a].contains(&j)
+                                })
+                        })
+                    })
+                    .collect();
+                if next.is_empty() {
+                    break;
+                }
+                for i in next {
+                    round[i] = k;
+                }
+            }
+            let reached: Vec<bool> = (0..n).map(|i| inside[i] && round[i] != u32::MAX).collect();
+            if reached == inside {
+                break;
+            }
+            inside = reached;
+        }
+        let mut added = Vec::new();
+        for i in (0..n).filter(|&i| inside[i]) {
+            let mask = (0..n_actions)
+                .filter(|&a| {
+                    safe[i] >> a & 1 == 1
+                        && firm[i * n_actions + a].iter().any(|&j| {
+                            j == GOAL
+                                || !inside[j as usize]
+                                || round[j as usize] < round[i]
+                                || leaving[i * n_actions + a].contains(&j)
+                        })
+                })
+                .fold(0u64, |m, a| m | 1 << a);
+            added.push((i, mask));
+        }
+        for &(i, mask) in &added {
+            self.decided[i] = true;
+            self.fitting[i] = mask;
+        }
+        added.into_iter().map(|(i, _)| i).collect()
     }
 
     /// Decides what it can of `region`, bottom up, with layers inside; returns the nodes decided.
@@ -357,6 +511,13 @@ impl Layering<'_> {
                 if !changed {
                     break;
                 }
+            }
+            // A firm way into what is decided (forced progress only) before a new layer: a layer
+            // proves that no run goes on for ever, not that one ends anywhere, and where a firm way
+            // is at hand the layers' decisions would go nowhere (turning for ever in a model that
+            // claims the bearing shrinks on each turn).
+            if self.more_by_fairness(region, levels, &mut added) {
+                continue;
             }
             let rest: Vec<bool> = (0..region.len()).map(|i| region[i] && !self.decided[i]).collect();
             if !rest.iter().any(|&r| r) || levels.len() >= MAX_LAYER_DEPTH || self.checks > MAX_LAYER_CHECKS {

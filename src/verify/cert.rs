@@ -268,7 +268,20 @@ pub fn check_within(
         return Err(r);
     }
     if !cert.forced.is_empty() {
-        check_sieve(model, ran, cert.forced.clone(), &cert.forced_sieve)
+        // The goal reachable from them (by any outcome): a way out of the forced states, whose
+        // successors are ranked or forced (checked above).
+        let all_of = |s: u64| {
+            let mut d = Vec::new();
+            model.decode(s, &mut d);
+            match ran.firing(&d) {
+                Some(b) => model.action_successors(ran.behaviours[b].action, s, in_space),
+                None => Vec::new(),
+            }
+        };
+        if !escapes(&cert.forced, all_of) {
+            return Err(whole("some forced state has no way out of the forced states".into()));
+        }
+        check_sieve(model, ran, cert.forced.clone(), &cert.forced_sieve, true)
             .map_err(|reason| whole(format!("forced progress proof: {reason}")))?;
     }
     if terminating {
@@ -284,7 +297,8 @@ pub fn check_within(
             .chain(cert.forced.iter().copied())
             .collect();
         nodes.sort_unstable();
-        check_sieve(model, ran, nodes, &cert.sieve).map_err(|reason| whole(format!("termination proof: {reason}")))?;
+        check_sieve(model, ran, nodes, &cert.sieve, false)
+            .map_err(|reason| whole(format!("termination proof: {reason}")))?;
         return Ok(Verdict::Terminating);
     }
     Ok(if strong { Verdict::Strong } else { Verdict::Fair })
@@ -293,8 +307,9 @@ pub fn check_within(
 /// Replays a termination proof on the closed loop among `nodes` (ascending), built here from the
 /// spec and the network: each step's states must be a union of strongly connected components of
 /// what is left, no edge among them may increase a named quantity, and the edges among them that
-/// decrease one are removed; at the end no cycle may be left.
-fn check_sieve(model: &Model, ran: &Ran, nodes: Vec<u64>, steps: &[CertStep]) -> Result<(), String> {
+/// decrease one are removed; at the end no cycle may be left, or, with `fair_exits`, only cycles
+/// within components every state of which has a path of firm outcomes out of its component.
+fn check_sieve(model: &Model, ran: &Ran, nodes: Vec<u64>, steps: &[CertStep], fair_exits: bool) -> Result<(), String> {
     let qi = QuantityIndex::new(model).ok_or("the spec has too many quantities for a termination proof")?;
     let mut digits = Vec::new();
     let local = |t: u64| nodes.binary_search(&t).ok();
@@ -374,12 +389,59 @@ fn check_sieve(model: &Model, ran: &Ran, nodes: Vec<u64>, steps: &[CertStep]) ->
     for &c in &comp {
         size[c] += 1;
     }
+    if fair_exits {
+        // Each component left with a cycle: a path of firm outcomes out of it from every state.
+        let mut parts: std::collections::BTreeMap<usize, Vec<u64>> = Default::default();
+        for i in (0..nodes.len()).filter(|&i| size[comp[i]] > 1) {
+            parts.entry(comp[i]).or_default().push(nodes[i]);
+        }
+        for part in parts.values() {
+            let firm_of = |s: u64| {
+                let mut d = Vec::new();
+                model.decode(s, &mut d);
+                match ran.firing(&d) {
+                    Some(b) => model.action_firm_successors(ran.behaviours[b].action, s, in_space),
+                    None => Vec::new(),
+                }
+            };
+            if !escapes(part, firm_of) {
+                return Err(format!(
+                    "a cycle through state {} is left after the last step, and not every state of its component has a firm way out",
+                    part[0]
+                ));
+            }
+        }
+        return Ok(());
+    }
     match (0..nodes.len()).find(|&i| size[comp[i]] > 1) {
         Some(i) => Err(format!(
             "a cycle through state {} is left after the last step",
             nodes[i]
         )),
         None => Ok(()),
+    }
+}
+
+/// Whether every state of `part` (ascending) reaches, by the successors `succ_of` gives within
+/// it, one with a successor outside it: rounds until nothing changes (written apart from the
+/// verifier's search on purpose).
+fn escapes(part: &[u64], succ_of: impl Fn(u64) -> Vec<u64>) -> bool {
+    let firm: Vec<Vec<u64>> = part.iter().map(|&s| succ_of(s)).collect();
+    let mut out: Vec<bool> = firm
+        .iter()
+        .map(|f| f.iter().any(|t| part.binary_search(t).is_err()))
+        .collect();
+    loop {
+        let mut changed = false;
+        for i in 0..part.len() {
+            if !out[i] && firm[i].iter().any(|t| part.binary_search(t).is_ok_and(|j| out[j])) {
+                out[i] = true;
+                changed = true;
+            }
+        }
+        if !changed {
+            return out.iter().all(|&o| o);
+        }
     }
 }
 

@@ -191,6 +191,9 @@ pub struct Report {
     /// (each has a firm outcome and SIEVE breaks every cycle among them), into states with one, so
     /// an outcome that is only `possible` must come (docs/semantics.md).
     pub n_forced: u64,
+    /// Of them, the states in cycles SIEVE cannot break, each with a firm way out of its cycles
+    /// (where forced progress rests on fairness).
+    pub n_forced_fair: u64,
     /// Those states described as formulas (at most a few).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub forced_where: Vec<String>,
@@ -359,6 +362,7 @@ pub fn verify(model: &Model, ran: &Ran, opts: &VerifyOptions) -> Result<Report, 
         n_stuck,
         n_unreachable: 0,
         n_forced: 0,
+        n_forced_fair: 0,
         forced_where: Vec::new(),
         forced: Vec::new(),
         forced_sieve: Vec::new(),
@@ -384,8 +388,8 @@ pub fn verify(model: &Model, ran: &Ran, opts: &VerifyOptions) -> Result<Report, 
         report.n_unreachable = n_states - reached;
         // Forced progress: the states with no firm way to the goal still pass when no run can stay
         // among them: each is covered and not stuck (it has a firm outcome), and SIEVE breaks every
-        // cycle among them (over all their outcomes, `possible` ones too), so every run leaves
-        // them, into states that have a firm way.
+        // cycle among them (over all their outcomes, `possible` ones too) but within components
+        // that fairness carries a run out of, so every run leaves them, into states with a firm way.
         if reached < n_states && n_uncovered == 0 && n_stuck == 0 {
             let mut unranked = scope.clone();
             for (s, &d) in dist.iter().enumerate() {
@@ -393,12 +397,22 @@ pub fn verify(model: &Model, ran: &Ran, opts: &VerifyOptions) -> Result<Report, 
                     unranked.clear(s as u64);
                 }
             }
-            if let (sieve::Termination::Terminates(steps), _) = sieve::check(model, ran, &space, &unranked, &firing) {
+            // As in QNPs, termination needs the goal reachable as well (by any outcome): else a
+            // model that claims a quantity shrinks on every step would pass states that end nowhere.
+            let forced_states: Vec<u64> = unranked.ones().collect();
+            let reachable = sieve::way_out(&forced_states, |s| {
+                graph.succ(s as usize).iter().map(|&t| u64::from(t)).collect()
+            });
+            if let Some(f) = reachable
+                .then(|| sieve::forced(model, ran, &space, &unranked, &firing).ok())
+                .flatten()
+            {
                 report.n_unreachable = 0;
                 report.n_forced = n_states - reached;
+                report.n_forced_fair = f.fair_parts.iter().map(|c| c.len() as u64).sum();
                 report.forced = unranked.ones().collect();
                 report.forced_where = describe(model, &unranked, &space, IDLE_DESCRIBE_CUBES);
-                report.forced_sieve = steps;
+                report.forced_sieve = f.steps;
             }
             clock.lap("forced progress")?;
         }

@@ -20,9 +20,17 @@ pub fn summary(model: &Model, report: &Report) -> String {
     ));
     if report.n_forced > 0 && v.is_pass() {
         out.push_str(&format!(
-            "{} no firm way to the goal (their progress rests on outcomes that are only `possible`), but no run can stay among them: each has a firm outcome and every cycle among them is broken by a quantity that decreases on it and never increases ({}), so one of those outcomes must come (forced progress)\n  forced at: {}\n",
+            "{} no firm way to the goal (their progress rests on outcomes that are only `possible`), but no run can stay among them: each has a firm outcome and every cycle among them is broken by a quantity that decreases on it and never increases ({}){}, so one of those outcomes must come (forced progress)\n  forced at: {}\n",
             crate::text::count(report.n_forced, "state has", "states have"),
             crate::text::count(report.forced_sieve.len() as u64, "SIEVE step", "SIEVE steps"),
+            if report.n_forced_fair > 0 {
+                format!(
+                    ", but for cycles through {} that fairness carries a run out of (each has a firm way out)",
+                    crate::text::count(report.n_forced_fair, "state", "states")
+                )
+            } else {
+                String::new()
+            },
             report.forced_where.join("; ")
         ));
     }

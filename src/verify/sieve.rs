@@ -286,7 +286,7 @@ pub fn sieve(g: &LabelledGraph) -> Termination {
     match run(g, true) {
         Run::Terminates(steps) => Termination::Terminates(steps),
         Run::Livelock(l) => Termination::Livelock(l),
-        Run::Residual(_) => unreachable!("run stops at the first component when asked to"),
+        Run::Residual(..) => unreachable!("run stops at the first component when asked to"),
     }
 }
 
@@ -370,7 +370,8 @@ pub fn idle_cycle_nodes(g: &LabelledGraph, max_len: usize) -> (Vec<u32>, bool) {
 pub fn residual(g: &LabelledGraph) -> Vec<u32> {
     match run(g, false) {
         Run::Terminates(_) => Vec::new(),
-        Run::Residual(mut nodes) => {
+        Run::Residual(_, comps) => {
+            let mut nodes: Vec<u32> = comps.concat();
             nodes.sort_unstable();
             nodes
         }
@@ -381,7 +382,28 @@ pub fn residual(g: &LabelledGraph) -> Vec<u32> {
 enum Run {
     Terminates(Vec<SieveStep>),
     Livelock(Livelock),
-    Residual(Vec<u32>),
+    /// The steps SIEVE took, and the components it could not break (local nodes).
+    Residual(Vec<SieveStep>, Vec<Vec<u32>>),
+}
+
+/// SIEVE taken as far as it goes: its steps, and the components it cannot break, each as
+/// valuations in ascending order (in the order SIEVE met them). No component: the loop terminates.
+pub fn sieve_parts(g: &LabelledGraph) -> (Vec<SieveStep>, Vec<Vec<u64>>) {
+    match run(g, false) {
+        Run::Terminates(steps) => (steps, Vec::new()),
+        Run::Residual(steps, comps) => {
+            let comps = comps
+                .into_iter()
+                .map(|c| {
+                    let mut c: Vec<u64> = c.into_iter().map(|v| g.nodes[v as usize]).collect();
+                    c.sort_unstable();
+                    c
+                })
+                .collect();
+            (steps, comps)
+        }
+        Run::Livelock(_) => unreachable!("run goes on past a component when asked to"),
+    }
 }
 
 fn run(g: &LabelledGraph, stop_at_first: bool) -> Run {
@@ -398,7 +420,7 @@ fn run(g: &LabelledGraph, stop_at_first: bool) -> Run {
     };
     let mut stack = components(g, &alive, &all, &mut member, &mut stamp, &mut tarjan);
     let mut steps = Vec::new();
-    let mut stuck: Vec<u32> = Vec::new();
+    let mut stuck: Vec<Vec<u32>> = Vec::new();
     while let Some(comp) = stack.pop() {
         stamp += 1;
         for &v in &comp {
@@ -417,7 +439,7 @@ fn run(g: &LabelledGraph, stop_at_first: bool) -> Run {
             if stop_at_first {
                 return Run::Livelock(livelock(g, &alive, &comp, &member, stamp));
             }
-            stuck.extend_from_slice(&comp);
+            stuck.push(comp);
             continue;
         }
         for &v in &comp {
@@ -437,7 +459,7 @@ fn run(g: &LabelledGraph, stop_at_first: bool) -> Run {
     if stuck.is_empty() {
         Run::Terminates(steps)
     } else {
-        Run::Residual(stuck)
+        Run::Residual(steps, stuck)
     }
 }
 
@@ -641,6 +663,68 @@ pub fn check(
         }
         t => (t, None),
     }
+}
+
+/// Forced progress over the states with no firm way to the goal (`within`): SIEVE's steps, and the
+/// components it cannot break (each with a firm way out of it from every state, so that fairness
+/// carries a run out of it), or the first component from which some state has no firm way out.
+pub struct Forced {
+    pub steps: Vec<SieveStep>,
+    /// Components SIEVE cannot break, as valuations in ascending order.
+    pub fair_parts: Vec<Vec<u64>>,
+}
+
+/// Whether no run stays for ever among the states of `within` (each covered, with a firm outcome):
+/// SIEVE breaks every cycle there except within components each state of which has a path of firm
+/// outcomes out of its component; a run then leaves such a component with probability 1 (every
+/// firm outcome keeps a chance), and can come back only finitely often, since the cycles between
+/// components are broken. `Err`: the component SIEVE cannot break that some state has no firm way
+/// out of (empty when the spec has no quantity at all).
+pub fn forced(model: &Model, ran: &Ran, space: &Bitset, within: &Bitset, firing: &[u16]) -> Result<Forced, Vec<u64>> {
+    let qi = QuantityIndex::new(model)
+        .filter(|q| !q.quantities.is_empty())
+        .ok_or_else(Vec::new)?;
+    let g = loop_graph(model, &qi, ran, space, within, firing);
+    let (steps, fair_parts) = sieve_parts(&g);
+    let firm_of = |s: u64| match ran.behaviours.get(firing[s as usize] as usize) {
+        Some(b) => model.action_firm_successors(b.action, s, |t| space.get(t)),
+        None => Vec::new(),
+    };
+    for part in &fair_parts {
+        if !way_out(part, firm_of) {
+            return Err(part.clone());
+        }
+    }
+    Ok(Forced { steps, fair_parts })
+}
+
+/// Whether every state of `part` (ascending) has a path, within it, to a state with a successor
+/// outside it, by the successors `succ_of` gives (the firm ones, or all).
+pub fn way_out(part: &[u64], succ_of: impl Fn(u64) -> Vec<u64>) -> bool {
+    let n = part.len();
+    let mut preds: Vec<Vec<usize>> = vec![Vec::new(); n];
+    let mut out = vec![false; n];
+    let mut queue = std::collections::VecDeque::new();
+    for (i, &s) in part.iter().enumerate() {
+        for t in succ_of(s) {
+            match part.binary_search(&t) {
+                Ok(j) => preds[j].push(i),
+                Err(_) => out[i] = true,
+            }
+        }
+        if out[i] {
+            queue.push_back(i);
+        }
+    }
+    while let Some(j) = queue.pop_front() {
+        for &i in &preds[j] {
+            if !out[i] {
+                out[i] = true;
+                queue.push_back(i);
+            }
+        }
+    }
+    out.iter().all(|&o| o)
 }
 
 /// The states of `unsolved` where the network waits on a **race** (docs/semantics.md): a firm

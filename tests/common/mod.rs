@@ -232,7 +232,7 @@ fn verdict(l: &Loop) -> Verdict {
     // stuck and no run can stay among them (SIEVE over every outcome among them).
     let unreached: Vec<bool> = (0..n).map(|i| !can_reach[i]).collect();
     let covered = (0..n).all(|i| goal[i] || (l.decided[i].is_some() && !firm[i].is_empty()));
-    if unreached.iter().any(|&u| u) && covered && sieve_terminates(l, &unreached) {
+    if unreached.iter().any(|&u| u) && covered && reaches_out(succ, &unreached) && forced(l, &unreached) {
         can_reach = vec![true; n];
     }
     if can_reach.iter().all(|&c| c) {
@@ -272,6 +272,52 @@ fn verdict(l: &Loop) -> Verdict {
 /// (by pairwise reachability) with an edge inside loses the edges that decrease a quantity no edge
 /// inside increases; a component with none fails. Terminates iff no component with an edge is left.
 fn sieve_terminates(l: &Loop, cyclic: &[bool]) -> bool {
+    sieve_left(l, cyclic).is_empty()
+}
+
+/// Whether every state of `among` reaches, by any outcomes, one outside it.
+fn reaches_out(succ: &[BTreeSet<usize>], among: &[bool]) -> bool {
+    let mut out: Vec<bool> = (0..among.len()).map(|i| !among[i]).collect();
+    loop {
+        let more: Vec<usize> = (0..among.len())
+            .filter(|&i| !out[i] && succ[i].iter().any(|&j| out[j]))
+            .collect();
+        if more.is_empty() {
+            return out.iter().all(|&o| o);
+        }
+        for i in more {
+            out[i] = true;
+        }
+    }
+}
+
+/// Forced progress among `among`: every component naive SIEVE cannot break has, from each of its
+/// states, a path of firm outcomes within it to a state with a firm outcome outside it.
+fn forced(l: &Loop, among: &[bool]) -> bool {
+    sieve_left(l, among).iter().all(|part| {
+        let mut out: Vec<usize> = part
+            .iter()
+            .copied()
+            .filter(|&i| l.firm[i].iter().any(|j| !part.contains(j)))
+            .collect();
+        loop {
+            let more: Vec<usize> = part
+                .iter()
+                .copied()
+                .filter(|i| !out.contains(i) && l.firm[*i].iter().any(|j| out.contains(j)))
+                .collect();
+            if more.is_empty() {
+                break;
+            }
+            out.extend(more);
+        }
+        out.len() == part.len()
+    })
+}
+
+/// The components naive SIEVE cannot break (each as its states), in rounds as
+/// [`sieve_terminates`] describes, going on past them.
+fn sieve_left(l: &Loop, cyclic: &[bool]) -> Vec<Vec<usize>> {
     let n = l.states.len();
     let edges: Vec<&(usize, usize, BTreeSet<String>, BTreeSet<String>)> = l
         .labelled
@@ -279,6 +325,7 @@ fn sieve_terminates(l: &Loop, cyclic: &[bool]) -> bool {
         .filter(|(i, j, _, _)| cyclic[*i] && cyclic[*j])
         .collect();
     let mut removed = vec![false; edges.len()];
+    let mut stuck: Vec<usize> = Vec::new();
     loop {
         let reach: Vec<Vec<bool>> = (0..n)
             .map(|s| {
@@ -300,9 +347,16 @@ fn sieve_terminates(l: &Loop, cyclic: &[bool]) -> bool {
             let (a, b, _, _) = edges[e];
             !removed[e] && same(*a, *b) && reach[*b][*a]
         };
-        let inner: Vec<usize> = (0..edges.len()).filter(|&e| inside(e)).collect();
+        let inner: Vec<usize> = (0..edges.len())
+            .filter(|&e| inside(e) && !stuck.contains(&edges[e].0))
+            .collect();
         if inner.is_empty() {
-            return true;
+            let mut parts: std::collections::BTreeMap<usize, Vec<usize>> = Default::default();
+            for s in stuck {
+                let r = (0..n).find(|&t| same(s, t)).unwrap();
+                parts.entry(r).or_default().push(s);
+            }
+            return parts.into_values().collect();
         }
         // Group the inner edges by their component's smallest member.
         let rep = |s: usize| (0..n).find(|&t| same(s, t)).unwrap();
@@ -315,7 +369,15 @@ fn sieve_terminates(l: &Loop, cyclic: &[bool]) -> bool {
             let inc: BTreeSet<&String> = es.iter().flat_map(|&e| edges[e].3.iter()).collect();
             let only_dec: BTreeSet<&String> = dec.difference(&inc).copied().collect();
             if only_dec.is_empty() {
-                return false;
+                // Left as it is: every state of the component, from now on.
+                for &e in es {
+                    for s in [edges[e].0, edges[e].1] {
+                        if !stuck.contains(&s) {
+                            stuck.push(s);
+                        }
+                    }
+                }
+                continue;
             }
             for &e in es {
                 if edges[e].2.iter().any(|q| only_dec.contains(q)) {
