@@ -328,6 +328,35 @@ proptest! {
     }
 }
 
+proptest! {
+    // Random specs compiled by forced progress: about 30 per second here; 300 by default,
+    // `RANC_FORCED_CASES=N` for a campaign.
+    #![proptest_config(ProptestConfig {
+        cases: std::env::var("RANC_FORCED_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(300),
+        max_global_rejects: 1_000_000,
+        failure_persistence: Some(Box::new(proptest::test_runner::FileFailurePersistence::Direct(
+            "tests/proptest-regressions/compile_props.txt"
+        ))),
+        ..ProptestConfig::default()
+    })]
+
+    /// Forced progress (`possible` rules with magnitudes): a network the compiler emits by forced
+    /// progress verifies, and the reference, with its own naive SIEVE and its own search for the
+    /// firm ways out, gives the same verdict.
+    #[test]
+    fn a_network_compiled_by_forced_progress_passes_by_the_reference(seed in any::<u64>()) {
+        let model = small_model_of(seed, true, true);
+        prop_assume!(model.is_some(), "the generator gave no spec");
+        let model = model.unwrap();
+        let c = compile(&model, &opts());
+        prop_assume!(c.as_ref().is_ok_and(|c| c.forced.is_some()), "no forced progress");
+        let c = c.unwrap();
+        prop_assert!(c.report.verdict.is_pass(), "{:?}", c.report.verdict);
+        prop_assert!(c.report.n_forced > 0);
+        prop_assert_eq!(evaluate(&model, &c.ran).verdict, c.report.verdict);
+    }
+}
+
 #[test]
 fn the_rover_compiles_to_the_papers_network() {
     let text = std::fs::read_to_string("specs/rover.bnet").unwrap();

@@ -159,28 +159,15 @@ mod tests {
     use super::*;
     use crate::compile::budget::Budget;
 
-    /// A drive that shortens the distance each time, blinking a lamp, and arrives only now and
-    /// then (`possible`): no state has a firm way to the goal, yet no run can blink for ever.
-    /// `wait` also blinks but may lengthen the distance: it is never chosen.
-    const BLINK: &str = "spec blink
-sensor d: real >= 0
-sensor lamp: bool
-goal d = 0
-action wait {
-  when d > 0 & !lamp then lamp
-  when d > 0 & lamp then !lamp
-  possible when d > 0 & lamp then d = 0
-}
-action step {
-  when d > 0 & !lamp then lamp, d > 0, dec d
-  when d > 0 & lamp then !lamp, d > 0, dec d
-  possible when d > 0 then d = 0
-}
-";
+    /// tests/specs/compile/forced_drive.bnet: a drive that shortens the distance each time,
+    /// blinking a lamp, and arrives only now and then (`possible`): no state has a firm way to the
+    /// goal, yet no run can blink for ever. `wait` also blinks but may lengthen the distance: it is
+    /// never chosen.
+    const BLINK: &str = include_str!("../../tests/specs/compile/forced_drive.bnet");
 
     #[test]
     fn a_region_every_run_must_leave_joins_the_fair_region_with_its_decreasing_action() {
-        let checked = crate::spec::check_text("blink.bnet", BLINK, &crate::spec::CheckOptions::default());
+        let checked = crate::spec::check_text("forced_drive.bnet", BLINK, &crate::spec::CheckOptions::default());
         let model = checked.model.expect("the spec checks");
         let space = model.space_set();
         let mut goal = model.eval_set(&model.goal);
@@ -198,7 +185,7 @@ action step {
         let (promoted, region, found) = extend(&model, &graph, &space, &goal, &fair, &all).expect("forced");
         assert_eq!((found.n_states, found.n_left), (2, 0));
         assert_eq!(found.region, vec!["d > 0".to_string()]);
-        let step = model.action_by_name("step").unwrap().idx();
+        let step = model.action_by_name("drive").unwrap().idx();
         for &s in &live {
             assert!(region.solvable(s as usize));
             assert_eq!(region.safe[s as usize], 1 << step);

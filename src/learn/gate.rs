@@ -62,6 +62,10 @@ pub struct GateReport {
     pub unpredicted: u64,
     pub magnitude_checked: u64,
     pub magnitude_contradictions: u64,
+    /// The rule whose claims the readings contradicted most often (as `action: rule`), and how
+    /// often: a claim the plant does not keep (the designer's, too) is where to look first.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub most_contradicted: Option<(String, u64)>,
     pub compile_seconds: f64,
     pub run_seconds: f64,
 }
@@ -79,7 +83,7 @@ impl GateReport {
         }
         let n = |k: u64, one: &str, many: &str| format!("{k} {}", if k == 1 { one } else { many });
         format!(
-            "{} of {} held-out missions reached the goal ({:.1}%; {}, {} stuck, {}); {}, {} of {} magnitude claims contradicted; network: {}, {}{}",
+            "{} of {} held-out missions reached the goal ({:.1}%; {}, {} stuck, {}); {}, {} of {} magnitude claims contradicted{}; network: {}, {}{}",
             self.successes,
             self.missions,
             100.0 * self.success_rate,
@@ -89,6 +93,10 @@ impl GateReport {
             n(self.unpredicted, "unpredicted transition", "unpredicted transitions"),
             self.magnitude_contradictions,
             self.magnitude_checked,
+            match &self.most_contradicted {
+                Some((rule, k)) => format!(" (most often, {k} times: {rule})"),
+                None => String::new(),
+            },
             n(self.behaviours as u64, "behaviour", "behaviours"),
             self.verdict,
             if self.partial { " (partial)" } else { "" }
@@ -132,6 +140,20 @@ pub fn run_missions(model: &Model, ran: &Ran, plant: &dyn Explorable, g: &GateOp
         .collect();
     let count = |o: Outcome| runs.iter().filter(|r| r.outcome == o).count() as u64;
     let successes = count(Outcome::Success);
+    let mut per_rule: std::collections::BTreeMap<&str, u64> = Default::default();
+    for r in &runs {
+        for (rule, k) in &r.monitor.magnitude_per_rule {
+            *per_rule.entry(rule.as_str()).or_insert(0) += k;
+        }
+    }
+    // The first of the most contradicted, in the map's (text) order: deterministic.
+    let most_contradicted = per_rule
+        .iter()
+        .fold(None::<(&str, u64)>, |best, (&rule, &k)| match best {
+            Some((_, b)) if b >= k => best,
+            _ => Some((rule, k)),
+        })
+        .map(|(rule, k)| (rule.to_string(), k));
     GateReport {
         missions: g.missions,
         successes,
@@ -142,6 +164,7 @@ pub fn run_missions(model: &Model, ran: &Ran, plant: &dyn Explorable, g: &GateOp
         unpredicted: runs.iter().map(|r| r.monitor.unpredicted.len() as u64).sum(),
         magnitude_checked: runs.iter().map(|r| r.monitor.magnitude_checked).sum(),
         magnitude_contradictions: runs.iter().map(|r| r.monitor.magnitude_contradictions).sum(),
+        most_contradicted,
         run_seconds: started.elapsed().as_secs_f64(),
         ..Default::default()
     }
@@ -168,5 +191,32 @@ pub fn validate(model: &Model, plant: &dyn Explorable, g: &GateOptions) -> (Gate
             },
             None,
         ),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The gate's line names the rule whose claims the readings contradicted most often, so that a
+    /// designer's claim the plant does not keep is seen where the learned spec is read.
+    #[test]
+    fn the_gate_line_names_the_most_contradicted_rule() {
+        let mut r = GateReport {
+            verdict: "fair".into(),
+            behaviours: 3,
+            missions: 10,
+            livelocks: 10,
+            magnitude_checked: 40,
+            magnitude_contradictions: 7,
+            ..Default::default()
+        };
+        assert!(r
+            .line()
+            .contains("7 of 40 magnitude claims contradicted; network: 3 behaviours"));
+        r.most_contradicted = Some(("write: when !mapped then mapped, dec lessons".into(), 6));
+        assert!(r
+            .line()
+            .contains("7 of 40 magnitude claims contradicted (most often, 6 times: write: when !mapped then mapped, dec lessons); network"));
     }
 }

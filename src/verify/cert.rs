@@ -270,15 +270,7 @@ pub fn check_within(
     if !cert.forced.is_empty() {
         // The goal reachable from them (by any outcome): a way out of the forced states, whose
         // successors are ranked or forced (checked above).
-        let all_of = |s: u64| {
-            let mut d = Vec::new();
-            model.decode(s, &mut d);
-            match ran.firing(&d) {
-                Some(b) => model.action_successors(ran.behaviours[b].action, s, in_space),
-                None => Vec::new(),
-            }
-        };
-        if !escapes(&cert.forced, all_of) {
+        if !escapes(&cert.forced, |s| firing_successors(model, ran, s, false)) {
             return Err(whole("some forced state has no way out of the forced states".into()));
         }
         check_sieve(model, ran, cert.forced.clone(), &cert.forced_sieve, true)
@@ -396,15 +388,7 @@ fn check_sieve(model: &Model, ran: &Ran, nodes: Vec<u64>, steps: &[CertStep], fa
             parts.entry(comp[i]).or_default().push(nodes[i]);
         }
         for part in parts.values() {
-            let firm_of = |s: u64| {
-                let mut d = Vec::new();
-                model.decode(s, &mut d);
-                match ran.firing(&d) {
-                    Some(b) => model.action_firm_successors(ran.behaviours[b].action, s, in_space),
-                    None => Vec::new(),
-                }
-            };
-            if !escapes(part, firm_of) {
+            if !escapes(part, |s| firing_successors(model, ran, s, true)) {
                 return Err(format!(
                     "a cycle through state {} is left after the last step, and not every state of its component has a firm way out",
                     part[0]
@@ -419,6 +403,23 @@ fn check_sieve(model: &Model, ran: &Ran, nodes: Vec<u64>, steps: &[CertStep], fa
             nodes[i]
         )),
         None => Ok(()),
+    }
+}
+
+/// The successors of state `s` under the action of the behaviour firing there (the firm ones only,
+/// when `firm`); none where no behaviour fires.
+fn firing_successors(model: &Model, ran: &Ran, s: u64, firm: bool) -> Vec<u64> {
+    let in_space = |t: u64| {
+        let mut d = Vec::new();
+        model.decode(t, &mut d);
+        model.in_space(&d)
+    };
+    let mut d = Vec::new();
+    model.decode(s, &mut d);
+    match ran.firing(&d) {
+        Some(b) if firm => model.action_firm_successors(ran.behaviours[b].action, s, in_space),
+        Some(b) => model.action_successors(ran.behaviours[b].action, s, in_space),
+        None => Vec::new(),
     }
 }
 
