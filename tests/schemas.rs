@@ -100,13 +100,27 @@ fn every_json_output_matches_its_schema() {
     let (_, fair, _) = ranc(&["verify", spec, fair_ran.to_str().unwrap(), "--json"]);
     let fair: Value = serde_json::from_str(&fair).unwrap();
     assert!(fair["report"]["unbroken"].is_object(), "{fair}");
-    check("verify", &[serde_json::from_str(&pass).unwrap(), fail, fair]);
-    // compile: a network, and a spec with none.
+    // A network that passes by forced progress.
+    let forced_ran = std::env::temp_dir().join(format!("ranc-schema-forced-{}.ran.json", std::process::id()));
+    let forced_spec = "tests/specs/compile/forced_contact.bnet";
+    assert_eq!(ranc(&["compile", forced_spec, "-o", forced_ran.to_str().unwrap()]).0, 0);
+    let (_, forced, _) = ranc(&["verify", forced_spec, forced_ran.to_str().unwrap(), "--json"]);
+    let forced: Value = serde_json::from_str(&forced).unwrap();
+    assert_eq!(forced["report"]["n_forced"], 6, "{forced}");
+    check("verify", &[serde_json::from_str(&pass).unwrap(), fail, fair, forced]);
+    // compile: a network, a spec with none, and a network by forced progress.
     let (_, ok, _) = ranc(&["compile", "specs/warehouse.bnet", "--json"]);
     let (_, none, _) = ranc(&["compile", "specs/arm.bnet", "--json"]);
+    let (_, by_force, _) = ranc(&["compile", forced_spec, "--json"]);
+    let by_force: Value = serde_json::from_str(&by_force).unwrap();
+    assert!(by_force["forced"].is_object(), "{by_force}");
     check(
         "compile",
-        &[serde_json::from_str(&ok).unwrap(), serde_json::from_str(&none).unwrap()],
+        &[
+            serde_json::from_str(&ok).unwrap(),
+            serde_json::from_str(&none).unwrap(),
+            by_force,
+        ],
     );
     // simulate --runs: the rover simulator and the spec plant.
     let (_, rover, _) = ranc(&["simulate", "specs/rover.bnet", "--runs", "3", "--json"]);
