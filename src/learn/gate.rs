@@ -94,7 +94,7 @@ impl GateReport {
             self.magnitude_contradictions,
             self.magnitude_checked,
             match &self.most_contradicted {
-                Some((rule, k)) => format!(" (most often, {k} times: {rule})"),
+                Some((rule, k)) => format!(" (most often, {}: {rule})", n(*k, "time", "times")),
                 None => String::new(),
             },
             n(self.behaviours as u64, "behaviour", "behaviours"),
