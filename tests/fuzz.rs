@@ -151,6 +151,24 @@ proptest! {
         }
     }
 
+    /// A certificate with forced states (the small forced_contact spec, so the edits reach every
+    /// field): refused or checked without a panic.
+    #[test]
+    fn mutated_forced_certificates_never_panic(e in edits()) {
+        let path = "tests/specs/compile/forced_contact.bnet";
+        let text = std::fs::read_to_string(path).unwrap();
+        let model = ranc::spec::check_text(path, &text, &Default::default()).model.unwrap();
+        let c = ranc::compile::compile(&model, &Default::default()).unwrap();
+        let report = ranc::verify::verify(&model, &c.ran, &Default::default()).unwrap();
+        let cert = ranc::verify::cert::Certificate::from_report(&model, &c.ran, &report).unwrap();
+        assert!(!cert.forced.is_empty());
+        let base = serde_json::to_vec(&cert).unwrap();
+        let bytes = mutate(&base, &e);
+        if let Ok(c2) = serde_json::from_slice::<ranc::verify::cert::Certificate>(&bytes) {
+            let _ = ranc::verify::cert::check(&model, &c.ran, &c2);
+        }
+    }
+
     /// The world-file loader.
     #[test]
     fn mutated_worlds_get_errors_not_panics(pick in 0usize..2, e in edits()) {

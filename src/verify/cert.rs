@@ -157,6 +157,12 @@ pub fn check_within(
     if cert.forced.windows(2).any(|w| w[0] >= w[1]) {
         return Err(whole("the forced states are not in ascending order".into()));
     }
+    if let Some(&s) = cert.forced.iter().find(|&&s| s >= model.n_valuations) {
+        return Err(whole(format!(
+            "forced state {s} is not a valuation (the spec has {})",
+            model.n_valuations
+        )));
+    }
     if strong && !cert.forced.is_empty() {
         return Err(whole("a strong certificate has forced states".into()));
     }
