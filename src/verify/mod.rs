@@ -70,7 +70,8 @@ pub enum Verdict {
     /// increases nowhere in its component (SIEVE), and no state is a dead end: every run reaches
     /// the goal, given that no quantity decreases forever.
     Terminating,
-    /// From every state the goal stays reachable (strong-cyclic).
+    /// From every state the goal stays reachable (strong-cyclic), or the state is forced (no run
+    /// stays among the states with no firm way to the goal).
     Fair,
     /// A non-goal state where no behaviour is active.
     Uncovered,
@@ -188,8 +189,9 @@ pub struct Report {
     /// States from which the goal cannot be reached.
     pub n_unreachable: u64,
     /// States with no firm way to the goal that pass by **forced progress**: every run leaves them
-    /// (each has a firm outcome and SIEVE breaks every cycle among them), into states with one, so
-    /// an outcome that is only `possible` must come (docs/semantics.md).
+    /// (each has a firm outcome, the goal is reachable from each, and SIEVE breaks every cycle among
+    /// them but within components fairness carries a run out of), into states with one, so an
+    /// outcome that is only `possible` must come (docs/semantics.md).
     pub n_forced: u64,
     /// Of them, the states in cycles SIEVE cannot break, each with a firm way out of its cycles
     /// (where forced progress rests on fairness).
