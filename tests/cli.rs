@@ -531,6 +531,31 @@ fn learn_reports_the_validation_gate_and_writes_a_failure_as_a_failure() {
     let text = std::fs::read_to_string(&p).unwrap();
     assert!(text.contains("// Validation gate FAILED (below 95% success)"), "{text}");
     assert_eq!(ranc(&["check", p.to_str().unwrap()]).0, 0);
+    // Without forced progress the gate compiles as before it existed, and the header says so.
+    let q = tmp("learned-gate-unforced.bnet");
+    let _ = std::fs::remove_file(&q);
+    let (code, out, err) = ranc(&[
+        "learn",
+        "specs/learn/rover.bnet",
+        "--samples",
+        "3000",
+        "--rounds",
+        "0",
+        "--gate-missions",
+        "10",
+        "--no-forced-progress",
+        "-o",
+        q.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{out}{err}");
+    let text = std::fs::read_to_string(&q).unwrap();
+    assert!(
+        text.lines()
+            .next()
+            .unwrap()
+            .ends_with("--no-forced-progress`: 3000 transitions recorded in the rover simulator."),
+        "{text}"
+    );
     let (code, out, _) = ranc(&[
         "learn",
         "specs/learn/rover.bnet",

@@ -91,6 +91,10 @@ pub struct LearnArgs {
     /// (docs/learning.md, "Evidence from missions").
     #[arg(long)]
     no_mission_evidence: bool,
+    /// Compile the rounds' and the gate's networks without forced progress (docs/compiler.md): where
+    /// no firm way to the goal is left, the network is then partial.
+    #[arg(long)]
+    no_forced_progress: bool,
     /// A rule states a magnitude effect (`dec obj_dist`) only when at least this many of its
     /// samples showed it and none showed otherwise. 1 up.
     #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u64).range(1..))]
@@ -235,6 +239,11 @@ pub fn run(args: &LearnArgs) -> u8 {
                 " --no-mission-evidence"
             } else {
                 ""
+            }
+            + if args.no_forced_progress {
+                " --no-forced-progress"
+            } else {
+                ""
             },
         file_name: args.output.clone().unwrap_or("learned.bnet".into()),
         plant_name: match &args.plant_spec {
@@ -260,6 +269,7 @@ pub fn run(args: &LearnArgs) -> u8 {
         },
         gate: (!args.no_gate).then(|| ranc::learn::gate::GateOptions {
             missions: args.gate_missions,
+            forced_progress: !args.no_forced_progress,
             progress: Some(search_progress.clone()),
             ..Default::default()
         }),

@@ -27,6 +27,9 @@ pub struct GateOptions {
     /// The compile's search budgets (seconds in all, nodes per search). Defaults 20 s, 20 000 nodes.
     pub compile_seconds: f64,
     pub compile_nodes: u64,
+    /// Compile with forced progress (`compile::forced`). Default on (`ranc learn
+    /// --no-forced-progress`: off, the gate's networks then partial where no firm way is left).
+    pub forced_progress: bool,
     /// Where the gate's compiles report their search's progress (`ranc learn` on a terminal).
     /// Default none.
     pub progress: Option<std::sync::Arc<crate::compile::search::SearchProgress>>,
@@ -40,6 +43,7 @@ impl Default for GateOptions {
             max_ticks: 20_000,
             compile_seconds: 20.0,
             compile_nodes: 20_000,
+            forced_progress: true,
             progress: None,
         }
     }
@@ -109,6 +113,7 @@ impl GateReport {
 pub fn compile_options(g: &GateOptions) -> CompileOptions {
     let mut o = CompileOptions {
         partial: true,
+        forced_progress: g.forced_progress,
         ..Default::default()
     };
     o.search.max_nodes = g.compile_nodes;
