@@ -80,18 +80,7 @@ pub fn extend(
                 & takeable[s as usize]
         })
         .collect();
-    let firm_rows: Vec<Vec<u32>> = nodes
-        .iter()
-        .flat_map(|&s| {
-            (0..graph.n_actions).map(move |a| {
-                graph
-                    .firm(s as usize, a)
-                    .iter()
-                    .map(|&t| nodes.binary_search(&u64::from(t)).map_or(repair::GOAL, |j| j as u32))
-                    .collect()
-            })
-        })
-        .collect();
+    let firm_rows = repair::firm_rows(graph, nodes);
     // The layers prove that no run goes on for ever, not that one can end: a decision whose every
     // way on leads only to others that decrease something for ever (a model that claims a bearing
     // shrinks on every turn, and no turn ever reaching the band) goes nowhere. The fair region of

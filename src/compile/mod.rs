@@ -700,7 +700,12 @@ fn second_phase_lower_bound(p: &Problem<'_>) -> usize {
 /// Per candidate, where it is active and can make progress: the states it may decide in the
 /// second phase's space.
 fn progress_sets(p: &Problem<'_>) -> Vec<Bitset> {
-    p.cands
+    progress_sets_of(&p.cands)
+}
+
+/// [`progress_sets`] of a list of candidates.
+fn progress_sets_of(cands: &[Candidate]) -> Vec<Bitset> {
+    cands
         .iter()
         .map(|c| {
             let mut pr = c.active.clone();
@@ -797,18 +802,7 @@ fn terminating_search(
     // Only actions some candidate can take there (active, and able to make progress to its
     // `until`): a policy using another could not be realised by any network of the space.
     let takeable = takeable(p);
-    let firm_rows: Vec<Vec<u32>> = nodes
-        .iter()
-        .flat_map(|&st| {
-            (0..p.graph.n_actions).map(move |a| {
-                p.graph
-                    .firm(st as usize, a)
-                    .iter()
-                    .map(|&t| nodes.binary_search(&u64::from(t)).map_or(repair::GOAL, |j| j as u32))
-                    .collect()
-            })
-        })
-        .collect();
+    let firm_rows = repair::firm_rows(&p.graph, nodes);
     let base_allowed: Vec<u64> = nodes
         .iter()
         .zip(&allowed)
@@ -911,9 +905,7 @@ fn takeable(p: &Problem<'_>) -> Vec<u64> {
 /// [`takeable`] before there is a problem.
 fn takeable_of(model: &Model, cands: &[Candidate]) -> Vec<u64> {
     let mut takeable = vec![0u64; model.n_valuations as usize];
-    for c in cands {
-        let mut set = c.active.clone();
-        set.and_with(&c.progress);
+    for (c, set) in cands.iter().zip(progress_sets_of(cands)) {
         for st in set.ones() {
             takeable[st as usize] |= 1 << c.variant.action.idx();
         }

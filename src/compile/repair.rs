@@ -333,6 +333,24 @@ fn prune_to_firm_ways(mut fitting: Vec<u64>, firm: &[Vec<u32>], n: usize) -> (Ve
     (fitting, stranded)
 }
 
+/// The firm outcomes of every (node, action), per `node * n_actions + action`, as local nodes of
+/// `nodes` (ascending), [`GOAL`] for a state outside them: the `firm` argument of [`layered`] and
+/// [`attracted`].
+pub fn firm_rows(graph: &super::policy::ActionGraph, nodes: &[u64]) -> Vec<Vec<u32>> {
+    nodes
+        .iter()
+        .flat_map(|&s| {
+            (0..graph.n_actions).map(move |a| {
+                graph
+                    .firm(s as usize, a)
+                    .iter()
+                    .map(|&t| nodes.binary_search(&u64::from(t)).map_or(GOAL, |j| j as u32))
+                    .collect()
+            })
+        })
+        .collect()
+}
+
 /// In [`layered`]'s firm outcomes: a goal state.
 pub const GOAL: u32 = u32::MAX;
 
