@@ -86,6 +86,8 @@ pub const MAGNITUDE_TOLERANCE: f64 = 1e-6;
 pub const LIVELOCK_REPEATS: u32 = 3;
 /// Earlier entries of each (state, behaviour) remembered for the comparison.
 const LIVELOCK_MEMORY: usize = 8;
+/// The last entries of a run kept to report the loop of a livelock ([`Run::livelock_loop`]).
+const LIVELOCK_PATH: usize = 256;
 
 /// A source of exploration episodes: a plant placed in a start state that
 /// the plant itself draws (for the rover, a generated world and a pose), so
@@ -273,6 +275,11 @@ pub struct Run {
     pub stopped: Option<String>,
     #[serde(skip)]
     pub trace: Vec<Tick>,
+    /// With [`Outcome::Livelock`]: the loop the plant came back on, as the (state, behaviour)
+    /// entries from the earlier entry with the same readings up to the one that raised the alarm
+    /// (excluded), in order. Failure as data: where the network goes round.
+    #[serde(skip)]
+    pub livelock_loop: Vec<(u64, usize)>,
 }
 
 /// What the executor tells a supervisor: an action's run ended in a new
@@ -407,13 +414,18 @@ pub fn run_supervised(
         interventions: Vec::new(),
         stopped: None,
         trace: Vec::new(),
+        livelock_loop: Vec::new(),
     };
     let mut last_behaviour: Option<usize> = None;
     // The running action, the state where it started, and the tick; and the readings then.
     let mut started: Option<(u64, ActionId, u64)> = None;
     let mut start_readings: Option<Readings> = None;
-    // The livelock alarm's memory: per (state, behaviour), the repeats seen and recent entries.
-    let mut entries: BTreeMap<(u64, usize), (u32, std::collections::VecDeque<Readings>)> = BTreeMap::new();
+    // The livelock alarm's memory: per (state, behaviour), the repeats seen and recent entries
+    // (with their place in `path`); and the entries in order, the last `LIVELOCK_PATH` of them.
+    type Remembered = std::collections::VecDeque<(Readings, u64)>;
+    let mut entries: BTreeMap<(u64, usize), (u32, Remembered)> = BTreeMap::new();
+    let mut path: std::collections::VecDeque<(u64, usize)> = std::collections::VecDeque::new();
+    let mut n_entries = 0u64;
     let mut last_entry: Option<(u64, usize)> = None;
     let mut tick = 0u64;
     while tick < max_ticks {
@@ -479,6 +491,7 @@ pub fn run_supervised(
                     }
                     started = None;
                     entries.clear();
+                    path.clear();
                     last_entry = None;
                     tick = after;
                     continue;
@@ -511,19 +524,30 @@ pub fn run_supervised(
             last_entry = Some((state, b));
             if let Some(now) = Readings::of(&*plant, &model) {
                 let (repeats, seen) = entries.entry((state, b)).or_default();
-                if seen.iter().any(|r| r.same(&now, MAGNITUDE_TOLERANCE)) {
+                if let Some(&(_, at)) = seen.iter().rev().find(|(r, _)| r.same(&now, MAGNITUDE_TOLERANCE)) {
                     *repeats += 1;
                     if *repeats >= LIVELOCK_REPEATS {
                         run.outcome = Outcome::Livelock;
                         run.ticks = tick;
+                        // The entries since the last one with these readings: the loop. (Longer
+                        // than the path kept, it is left out.)
+                        let first = n_entries - path.len() as u64;
+                        if at >= first {
+                            run.livelock_loop = path.iter().skip((at - first) as usize).copied().collect();
+                        }
                         return Supervised { run, model, ran };
                     }
                 }
                 if seen.len() == LIVELOCK_MEMORY {
                     seen.pop_front();
                 }
-                seen.push_back(now);
+                seen.push_back((now, n_entries));
             }
+            if path.len() == LIVELOCK_PATH {
+                path.pop_front();
+            }
+            path.push_back((state, b));
+            n_entries += 1;
         }
         let action = ran.behaviours[b].action;
         if !matches!(started, Some((_, a, _)) if a == action) {
@@ -732,6 +756,9 @@ mod tests {
         assert!(r.ticks < 20, "{}", r.ticks);
         // The drive's `dec d` is contradicted by the readings every time.
         assert!(r.monitor.magnitude_contradictions > 0);
+        // The loop it came back on: drive while aligned, then align, and no more.
+        let state = |d: u32, aligned: u32| model.encode(&[d, aligned]);
+        assert_eq!(r.livelock_loop, vec![(state(1, 1), 0), (state(1, 0), 1)]);
         let mut moving = Toggle {
             dist: 5.0,
             aligned: true,
@@ -739,6 +766,7 @@ mod tests {
         };
         let r = run(&model, &ran, &mut moving, 10_000, false);
         assert_eq!(r.outcome, Outcome::Success);
+        assert!(r.livelock_loop.is_empty());
         assert_eq!(r.monitor.magnitude_contradictions, 0);
         assert!(r.monitor.magnitude_checked > 0);
     }

@@ -1012,3 +1012,39 @@ fn compile_and_verify_forced_progress() {
     let (code, _, _) = ranc(&["check-cert", spec, ran.to_str().unwrap(), forged.to_str().unwrap()]);
     assert_ne!(code, 0);
 }
+
+/// A livelocked run says on which loop the plant came back, one row per step with the state's
+/// values, so that a user sees where the network goes round.
+#[test]
+fn simulate_prints_the_loop_of_a_livelock() {
+    let net = tmp("rover.noplan.json");
+    assert_eq!(ranc(&["compile", "specs/rover.bnet", "-o", net.to_str().unwrap()]).0, 0);
+    // The network without its planning and mapping behaviours drives into the corridor's rock
+    // again and again.
+    let mut ran: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&net).unwrap()).unwrap();
+    ran["behaviours"]
+        .as_array_mut()
+        .unwrap()
+        .retain(|b| b["action"] != "plan_path" && b["action"] != "write_obstacle");
+    std::fs::write(&net, serde_json::to_string_pretty(&ran).unwrap()).unwrap();
+    let (code, out, err) = ranc(&[
+        "simulate",
+        "specs/rover.bnet",
+        "--ran",
+        net.to_str().unwrap(),
+        "--world",
+        "specs/worlds/corridor.toml",
+    ]);
+    assert_eq!(code, 1, "{out}{err}");
+    assert!(out.contains("outcome: livelock"), "{out}");
+    assert!(
+        out.contains("livelock: the plant came back to the same readings on this loop of "),
+        "{out}"
+    );
+    // The table's head: the behaviour, then every sensor.
+    assert!(
+        out.lines()
+            .any(|l| l.starts_with("  behaviour ") && l.contains(" goal_heading ") && l.ends_with(" map_updated")),
+        "{out}"
+    );
+}

@@ -180,6 +180,18 @@ fn the_compiled_network_fetches_and_carries_on_a_fixed_world() {
         .retain(|b| !ranc::sim::DESIGNER_ACTIONS.contains(&model.action(b.action).name.as_str()));
     let b = ranc::sim::simulate(&model, &baseline, &w, 5_000, false).unwrap();
     assert_ne!(b.summary.outcome, ranc::exec::Outcome::Success);
+    // It drives into the rock, backs off and drives into it again: the livelock alarm stops it,
+    // and the run says on which loop.
+    assert_eq!(b.summary.outcome, ranc::exec::Outcome::Livelock);
+    let touch = model.sensor_by_name("touch").unwrap();
+    let name = |&(_, k): &(u64, usize)| model.action(baseline.behaviours[k].action).name.clone();
+    let steps: Vec<String> = b.run.livelock_loop.iter().map(name).collect();
+    assert!(steps.contains(&"move_forward".to_string()), "{steps:?}");
+    assert!(
+        b.run.livelock_loop.iter().any(|&(s, _)| model.digit(s, touch) != 0),
+        "the loop touches the rock: {steps:?}"
+    );
+    assert!(r.run.livelock_loop.is_empty());
 }
 
 /// A run of the rover in `world` with adaptation as `ranc simulate --adapt`

@@ -400,6 +400,9 @@ pub fn run(args: &LearnArgs) -> u8 {
                 if k == s.kept_round { "  <- kept" } else { "" }
             ));
         }
+        if let Some(l) = s.gate().and_then(|g| g.most_frequent_loop.as_ref()) {
+            lines.push(format!("the kept network at the gate: {}", l.line()));
+        }
         report["rounds"] = serde_json::json!(s.rounds);
         report["kept_round"] = s.kept_round.into();
         if let Some(g) = s.gate() {

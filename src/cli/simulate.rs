@@ -182,7 +182,7 @@ pub fn run(args: &SimArgs) -> u8 {
         }
     };
     let adaptations = adapter.map(|a| a.log).unwrap_or_default();
-    print_run(&model, &r, &adaptations, args);
+    print_run(&model, &ran, &r, &adaptations, args);
     if let Some(p) = &args.svg {
         let title = format!(
             "{} on {}",
@@ -214,7 +214,7 @@ fn print_magnitudes(checked: u64, contradicted: u64, per_rule: &std::collections
     }
 }
 
-fn print_run(model: &Model, r: &sim::SimRun, adaptations: &[ranc::adapt::Adaptation], args: &SimArgs) {
+fn print_run(model: &Model, ran: &Ran, r: &sim::SimRun, adaptations: &[ranc::adapt::Adaptation], args: &SimArgs) {
     let s = &r.summary;
     if args.json {
         println!(
@@ -232,10 +232,37 @@ fn print_run(model: &Model, r: &sim::SimRun, adaptations: &[ranc::adapt::Adaptat
     );
     print_magnitudes(s.magnitude_checked, s.magnitude_contradictions, &s.magnitude_per_rule);
     print_unpredicted(model, &r.run.monitor);
+    print_livelock(model, ran, &r.run, adaptations);
     print_adaptations(adaptations, args);
     if let Some(why) = &r.run.stopped {
         println!("stopped: {why}");
     }
+}
+
+/// The loop a livelocked run came back on, step by step (the network's behaviours: not after an
+/// adaptation replaced the network, whose behaviours the loop then names).
+fn print_livelock(model: &Model, ran: &Ran, run: &ranc::exec::Run, adaptations: &[ranc::adapt::Adaptation]) {
+    if run.livelock_loop.is_empty() || !adaptations.is_empty() {
+        return;
+    }
+    println!(
+        "livelock: the plant came back to the same readings on this loop of {}, and would go round it for ever:",
+        ranc::text::count(run.livelock_loop.len() as u64, "step", "steps")
+    );
+    // One column per sensor, as the verifier's counterexamples.
+    let mut rows: Vec<Vec<String>> = vec![std::iter::once("behaviour".to_string())
+        .chain(model.sensors.iter().map(|s| s.name.clone()))
+        .collect()];
+    let mut digits = Vec::new();
+    for &(state, b) in &run.livelock_loop {
+        model.decode(state, &mut digits);
+        rows.push(
+            std::iter::once(ran.behaviours[b].name.clone())
+                .chain(model.sensors.iter().zip(&digits).map(|(s, &v)| s.domain.label(v)))
+                .collect(),
+        );
+    }
+    print!("{}", ranc::text::table(&rows));
 }
 
 /// The first unpredicted transitions of a run (at most 5).
@@ -472,6 +499,7 @@ fn simulate_spec_plant(model: &Model, args: &SimArgs) -> u8 {
             run.monitor.unpredicted.len()
         );
         print_unpredicted(model, &run.monitor);
+        print_livelock(model, &ran, &run, &adaptations);
         print_adaptations(&adaptations, args);
         if let Some(why) = &run.stopped {
             println!("stopped: {why}");

@@ -70,8 +70,63 @@ pub struct GateReport {
     /// often: a claim the plant does not keep (the designer's, too) is where to look first.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub most_contradicted: Option<(String, u64)>,
+    /// The loop most livelocked missions came back on ([`exec::Run::livelock_loop`]), and how
+    /// many did: where the network goes round, to read beside the rules it relies on there.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub most_frequent_loop: Option<LivelockLoop>,
     pub compile_seconds: f64,
     pub run_seconds: f64,
+}
+
+/// A loop livelocked missions came back on: its steps in order (from the least state), and the
+/// missions.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct LivelockLoop {
+    /// (behaviour, the state it fired in, as `name=value` pairs).
+    pub steps: Vec<(String, String)>,
+    pub missions: u64,
+    /// The livelocked missions whose loop was recorded, on this loop or another.
+    pub livelocked: u64,
+}
+
+impl LivelockLoop {
+    /// The loop most of `runs` came back on (the first in order among equals), rendered.
+    pub fn most_frequent(model: &Model, ran: &Ran, runs: &[exec::Run]) -> Option<LivelockLoop> {
+        let mut counts: std::collections::BTreeMap<Vec<(u64, usize)>, u64> = Default::default();
+        for r in runs.iter().filter(|r| !r.livelock_loop.is_empty()) {
+            // The same loop entered at another step is the same loop: start at its least entry.
+            let l = &r.livelock_loop;
+            let start = (0..l.len()).min_by_key(|&k| l[k]).unwrap_or(0);
+            let canonical: Vec<(u64, usize)> = l[start..].iter().chain(&l[..start]).copied().collect();
+            *counts.entry(canonical).or_insert(0) += 1;
+        }
+        let (steps, missions) = counts
+            .iter()
+            .fold(None::<(&Vec<(u64, usize)>, u64)>, |best, (l, &k)| match best {
+                Some((_, b)) if b >= k => best,
+                _ => Some((l, k)),
+            })?;
+        Some(LivelockLoop {
+            steps: steps
+                .iter()
+                .map(|&(state, b)| (ran.behaviours[b].name.clone(), model.state_text(state)))
+                .collect(),
+            missions,
+            livelocked: counts.values().sum(),
+        })
+    }
+
+    /// One line: the missions and the steps.
+    pub fn line(&self) -> String {
+        let steps: Vec<String> = self.steps.iter().map(|(b, s)| format!("{b} at {s}")).collect();
+        format!(
+            "{} of the {} came back on this loop of {}: {}",
+            self.missions,
+            crate::text::count(self.livelocked, "livelocked mission", "livelocked missions"),
+            crate::text::count(self.steps.len() as u64, "step", "steps"),
+            steps.join("; then ")
+        )
+    }
 }
 
 impl GateReport {
@@ -170,6 +225,7 @@ pub fn run_missions(model: &Model, ran: &Ran, plant: &dyn Explorable, g: &GateOp
         magnitude_checked: runs.iter().map(|r| r.monitor.magnitude_checked).sum(),
         magnitude_contradictions: runs.iter().map(|r| r.monitor.magnitude_contradictions).sum(),
         most_contradicted,
+        most_frequent_loop: LivelockLoop::most_frequent(model, ran, &runs),
         run_seconds: started.elapsed().as_secs_f64(),
         ..Default::default()
     }
@@ -202,6 +258,51 @@ pub fn validate(model: &Model, plant: &dyn Explorable, g: &GateOptions) -> (Gate
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The loop most livelocked missions came back on, the same loop entered at another step
+    /// counted as one, with its steps as behaviours and states.
+    #[test]
+    fn the_most_frequent_livelock_loop_is_found_whatever_step_it_was_entered_at() {
+        let text = "spec t\nsensor a: bool\nsensor b: bool\ngoal a & b\n\
+            action x {\n  when !a then a\n}\naction y {\n  when a then !a\n}\n";
+        let model = crate::spec::check_text("t.bnet", text, &crate::spec::CheckOptions::default())
+            .model
+            .expect("checks");
+        let behaviour = |name: &str, action: u32| crate::ran::Behaviour {
+            name: name.into(),
+            action: crate::model::ActionId(action),
+            until: crate::model::Formula::Const(false),
+            stimulus: crate::model::Formula::Const(true),
+        };
+        let ran = Ran {
+            behaviours: vec![behaviour("x(a)", 0), behaviour("y(!a)", 1)],
+            domain: None,
+        };
+        let (s0, s1) = (model.encode(&[0, 0]), model.encode(&[1, 0]));
+        let run = |l: Vec<(u64, usize)>| exec::Run {
+            outcome: Outcome::Livelock,
+            ticks: 0,
+            switches: 0,
+            monitor: Default::default(),
+            interventions: Vec::new(),
+            stopped: None,
+            trace: Vec::new(),
+            livelock_loop: l,
+        };
+        let runs = vec![
+            run(vec![(s1, 1), (s0, 0)]),
+            run(vec![(s0, 0), (s1, 1)]),
+            run(vec![(s1, 1)]),
+            run(Vec::new()),
+        ];
+        let l = LivelockLoop::most_frequent(&model, &ran, &runs).expect("a loop");
+        assert_eq!((l.missions, l.livelocked), (2, 3));
+        assert_eq!(
+            l.line(),
+            "2 of the 3 livelocked missions came back on this loop of 2 steps: x(a) at a=false b=false; then y(!a) at a=true b=false"
+        );
+        assert_eq!(LivelockLoop::most_frequent(&model, &ran, &runs[3..]), None);
+    }
 
     /// The gate's line names the rule whose claims the readings contradicted most often, so that a
     /// designer's claim the plant does not keep is seen where the learned spec is read.

@@ -277,6 +277,9 @@ fn header_text(opts: &LearnOptions, n_samples: usize, gate: Option<(&GateReport,
             "\nKept: {which}, the best at the validation gate ({ran}; the gate runs held-out missions no round explored).\nValidation gate {verdict}: {}.",
             g.line()
         ));
+        if let (false, Some(l)) = (passed, &g.most_frequent_loop) {
+            h.push_str(&format!("\nAt the gate, {}.", l.line()));
+        }
     }
     h
 }
