@@ -513,12 +513,19 @@ impl<'a> RoverPlant<'a> {
         self.log.distance += (clamped - self.pos).norm();
         self.pos = clamped;
         if touch_before == 0 && self.touch_sensed() != 0 {
-            // A new contact: the plan no longer holds and the map is stale.
+            // A new contact: the plan no longer holds, and the map is stale if the contact can
+            // teach it something (a rock not on it, or one whose clearance can still widen). A
+            // wall, or a rock whose clearance is used up, is on the map as well as it can be: the
+            // last contact is written already, and writing it again would teach nothing
+            // (`map_lessons_left` would not shrink).
             self.log.collisions += 1;
             self.log.contacts.push(self.pos + dir * ROVER_RADIUS);
-            self.map_updated = false;
+            let rock = self.contact_rock();
+            if rock.is_some_and(|r| !self.known[r] || self.extra[r] < MAX_EXTRA_CLEARANCE - 1e-9) {
+                self.map_updated = false;
+                self.unwritten = rock;
+            }
             self.path_valid = false;
-            self.unwritten = self.contact_rock();
             return true;
         }
         if hit.is_some() {
