@@ -1048,3 +1048,34 @@ fn simulate_prints_the_loop_of_a_livelock() {
         "{out}"
     );
 }
+
+/// The acceptance of learning all five motor actions, as far as one seed shows it: with the
+/// defaults (seed 1) the learned rover-all spec's network passes the validation gate (95% of 200
+/// held-out missions), and `ranc compile` of the written spec gives the gate's network back.
+#[test]
+fn learning_all_five_motor_actions_passes_the_gate() {
+    let spec = tmp("rover-all.learned.bnet");
+    let net = tmp("rover-all.gate.ran.json");
+    let again = tmp("rover-all.compiled.ran.json");
+    for p in [&spec, &net, &again] {
+        let _ = std::fs::remove_file(p);
+    }
+    let (code, out, err) = ranc(&[
+        "learn",
+        "specs/learn/rover-all.bnet",
+        "--json",
+        "-o",
+        spec.to_str().unwrap(),
+        "--network",
+        net.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{out}{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).expect("json");
+    assert_eq!(v["gate_passed"], true, "{out}");
+    let kept = &v["rounds"][v["kept_round"].as_u64().unwrap() as usize]["gate"];
+    assert!(kept["success_rate"].as_f64().unwrap() >= 0.95, "{kept}");
+    assert_eq!(kept["magnitude_contradictions"], 0, "{kept}");
+    let (code, out, err) = ranc(&["compile", spec.to_str().unwrap(), "-o", again.to_str().unwrap()]);
+    assert_eq!(code, 0, "{out}{err}");
+    assert_eq!(std::fs::read(&net).unwrap(), std::fs::read(&again).unwrap());
+}

@@ -388,3 +388,58 @@ fn swapped_drive_directions_are_repaired_after_a_probe() {
         .count();
     assert!(probed >= 90, "{probed} probed swaps in 100 runs");
 }
+
+/// A contact makes the map stale only when it can teach the map something: a rock not on it, or
+/// one whose clearance can still widen. Hitting the same rock again and again, `write_obstacle`
+/// shrinks `map_lessons_left` each time until the clearance is used up; the next contact leaves
+/// `map_updated` as it was, and so does running into a wall. (The designer's `dec
+/// map_lessons_left` then holds wherever `write_obstacle` applies.)
+#[test]
+fn a_contact_that_teaches_the_map_nothing_leaves_it_written() {
+    let model = rover_model();
+    let act = |n: &str| model.action_by_name(n).unwrap();
+    let sensor = |plant: &mut RoverPlant, n: &str| plant.observe()[model.sensor_by_name(n).unwrap().idx()];
+    let rock = Rock {
+        center: Point2::new(11.5, 10.0),
+        radius: 0.5,
+        known: false,
+    };
+    let w = open_world(vec![rock], 0.0);
+    let mut plant = RoverPlant::new(&w, &model).unwrap();
+    let mut stale = Vec::new();
+    let mut lessons = vec![plant.measure("map_lessons_left").unwrap()];
+    for _ in 0..8 {
+        for _ in 0..60 {
+            if sensor(&mut plant, "touch") != 0 {
+                break;
+            }
+            plant.apply(act("move_forward"));
+        }
+        assert!((1..=4).contains(&sensor(&mut plant, "touch")));
+        stale.push(sensor(&mut plant, "map_updated") == 0);
+        for _ in 0..60 {
+            if sensor(&mut plant, "touch") == 0 {
+                break;
+            }
+            plant.apply(act("move_backward"));
+        }
+        plant.apply(act("write_obstacle"));
+        assert_eq!(sensor(&mut plant, "map_updated"), 1);
+        lessons.push(plant.measure("map_lessons_left").unwrap());
+    }
+    // Unknown, then five widenings of its clearance: six lessons, then none.
+    assert_eq!(stale, [true, true, true, true, true, true, false, false]);
+    assert_eq!(lessons, [6.0, 5.0, 4.0, 3.0, 2.0, 1.0, 0.0, 0.0, 0.0]);
+    // A wall teaches the map nothing either.
+    let walls_only = open_world(Vec::new(), 0.0);
+    let mut plant = RoverPlant::new(&walls_only, &model).unwrap();
+    for _ in 0..2000 {
+        if sensor(&mut plant, "touch") != 0 {
+            break;
+        }
+        plant.apply(act("move_forward"));
+    }
+    assert_ne!(sensor(&mut plant, "touch"), 0);
+    assert_eq!(sensor(&mut plant, "map_updated"), 1);
+    assert_eq!(sensor(&mut plant, "path_clear"), 0);
+}
