@@ -27,6 +27,16 @@ fn open_world(rocks: Vec<Rock>, heading: f64) -> World {
     }
 }
 
+/// An open world with one rock the map does not know, 1.5 m ahead of the start (facing +x).
+fn rock_ahead() -> World {
+    let rock = Rock {
+        center: Point2::new(11.5, 10.0),
+        radius: 0.5,
+        known: false,
+    };
+    open_world(vec![rock], 0.0)
+}
+
 #[test]
 fn bearings_are_positive_to_the_right() {
     let p = Point2::new(0.0, 0.0);
@@ -89,12 +99,7 @@ fn the_tolerance_band_reads_small_bearings_as_zero() {
 #[test]
 fn moving_into_a_rock_stops_at_contact_and_invalidates_the_plan() {
     let model = rover_model();
-    let rock = Rock {
-        center: Point2::new(11.5, 10.0),
-        radius: 0.5,
-        known: false,
-    };
-    let w = open_world(vec![rock], 0.0);
+    let w = rock_ahead();
     let mut plant = RoverPlant::new(&w, &model).unwrap();
     let mf = model.action_by_name("move_forward").unwrap();
     for _ in 0..30 {
@@ -399,12 +404,7 @@ fn a_contact_that_teaches_the_map_nothing_leaves_it_written() {
     let model = rover_model();
     let act = |n: &str| model.action_by_name(n).unwrap();
     let sensor = |plant: &mut RoverPlant, n: &str| plant.observe()[model.sensor_by_name(n).unwrap().idx()];
-    let rock = Rock {
-        center: Point2::new(11.5, 10.0),
-        radius: 0.5,
-        known: false,
-    };
-    let w = open_world(vec![rock], 0.0);
+    let w = rock_ahead();
     let mut plant = RoverPlant::new(&w, &model).unwrap();
     let mut stale = Vec::new();
     let mut lessons = vec![plant.measure("map_lessons_left").unwrap()];
