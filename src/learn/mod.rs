@@ -211,7 +211,8 @@ pub struct Tuning {
     /// A rule is firm (a network may rely on its outcomes) only when the lower 95% confidence
     /// bound (Wilson) of its rate, counted over distinct (episode, state) pairs from states reached
     /// by acting (not drawn starts), is at least this; otherwise it is written `possible`.
-    /// Default 0.05; range 0 (every rule with evidence from a reached state is firm) to 1.
+    /// Default 0.02 (0.05 until session 14: docs/learning.md); range 0 (every rule with evidence
+    /// from a reached state is firm) to 1.
     pub min_firm_rate: f64,
     /// A rule is `possible`, not firm, when in more than this share of the (episode, state) pairs
     /// that could tell (and at least 3) it was tried again and again without its outcome
@@ -264,7 +265,7 @@ impl Default for Tuning {
 pub const DEFAULT_MAX_UNFAIR_SHARE: f64 = 0.25;
 
 /// The default of [`Tuning::min_firm_rate`].
-pub const DEFAULT_MIN_FIRM_RATE: f64 = 0.05;
+pub const DEFAULT_MIN_FIRM_RATE: f64 = 0.02;
 
 /// The lower bound of the Wilson score interval at 95% for `hits` successes in `n` trials (0 when
 /// `n` is 0): the rate the data makes likely at the least.
