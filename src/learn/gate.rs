@@ -100,12 +100,7 @@ impl LivelockLoop {
             let canonical: Vec<(u64, usize)> = l[start..].iter().chain(&l[..start]).copied().collect();
             *counts.entry(canonical).or_insert(0) += 1;
         }
-        let (steps, missions) = counts
-            .iter()
-            .fold(None::<(&Vec<(u64, usize)>, u64)>, |best, (l, &k)| match best {
-                Some((_, b)) if b >= k => best,
-                _ => Some((l, k)),
-            })?;
+        let (steps, missions) = most_often(counts.iter().map(|(l, &k)| (l, k)))?;
         Some(LivelockLoop {
             steps: steps
                 .iter()
@@ -127,6 +122,14 @@ impl LivelockLoop {
             steps.join("; then ")
         )
     }
+}
+
+/// The first of the items counted most often, in the order given (a map's: deterministic).
+fn most_often<K>(counted: impl Iterator<Item = (K, u64)>) -> Option<(K, u64)> {
+    counted.fold(None, |best, (item, k)| match best {
+        Some((_, b)) if b >= k => best,
+        _ => Some((item, k)),
+    })
 }
 
 impl GateReport {
@@ -207,13 +210,8 @@ pub fn run_missions(model: &Model, ran: &Ran, plant: &dyn Explorable, g: &GateOp
         }
     }
     // The first of the most contradicted, in the map's (text) order: deterministic.
-    let most_contradicted = per_rule
-        .iter()
-        .fold(None::<(&str, u64)>, |best, (&rule, &k)| match best {
-            Some((_, b)) if b >= k => best,
-            _ => Some((rule, k)),
-        })
-        .map(|(rule, k)| (rule.to_string(), k));
+    let most_contradicted =
+        most_often(per_rule.iter().map(|(&rule, &k)| (rule, k))).map(|(rule, k)| (rule.to_string(), k));
     GateReport {
         missions: g.missions,
         successes,
