@@ -407,6 +407,12 @@ impl<'a> RoverPlant<'a> {
         self.heading = super::world::normalize(start + hi);
     }
 
+    /// Whether writing a contact with rock `r` to the map teaches it something: the rock is not on
+    /// it, or its clearance can still widen (`map_lessons_left` would shrink).
+    fn teaches(&self, r: usize) -> bool {
+        !self.known[r] || self.extra[r] < MAX_EXTRA_CLEARANCE - 1e-9
+    }
+
     /// The rock in contact (the nearest within the sensing gap), if any.
     fn contact_rock(&self) -> Option<usize> {
         self.world
@@ -521,7 +527,7 @@ impl<'a> RoverPlant<'a> {
             self.log.collisions += 1;
             self.log.contacts.push(self.pos + dir * ROVER_RADIUS);
             let rock = self.contact_rock();
-            if rock.is_some_and(|r| !self.known[r] || self.extra[r] < MAX_EXTRA_CLEARANCE - 1e-9) {
+            if rock.is_some_and(|r| self.teaches(r)) {
                 self.map_updated = false;
                 self.unwritten = rock;
             }
@@ -908,7 +914,7 @@ impl Plant for RoverPlant<'_> {
             }
             Act::WriteObstacle => {
                 if let Some(r) = self.unwritten.take() {
-                    if self.known[r] && self.extra[r] < MAX_EXTRA_CLEARANCE - 1e-9 {
+                    if self.known[r] && self.teaches(r) {
                         // Touched although on the map: keep further away
                         // from it next time (up to a limit, so that what the
                         // map can still learn is finite: the spec's measure).
