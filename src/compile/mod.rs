@@ -997,6 +997,8 @@ fn race_free(p: &Problem<'_>, opt: &Optimum, list: &[usize]) -> Result<Option<(V
         let mut choices: Vec<u64> = local.iter().map(|&a| 1u64 << a).collect();
         let mut changed = 0;
         let mut left = 0;
+        // The decisions changed on the other side of a race, and the bans that added.
+        let mut undone: Vec<(usize, u64)> = Vec::new();
         for &i in &races {
             let s = nodes[i] as usize;
             if banned[i] >> local[i] & 1 == 1 {
@@ -1015,7 +1017,17 @@ fn race_free(p: &Problem<'_>, opt: &Optimum, list: &[usize]) -> Result<Option<(V
                     choices[i] = 1 << a;
                     changed += 1;
                 }
-                None => left += 1,
+                // No action here is free of races: change the decision that undoes the losing
+                // outcome instead, to one that leaves a race neither there nor here.
+                None => match undo_side(p, opt, &policy, &takeable, &qa, (i, local[i]), &banned) {
+                    Some((j, b)) => {
+                        undone.push((j, (1 << local[j]) & !banned[j]));
+                        banned[j] |= 1 << local[j];
+                        choices[j] = 1 << b;
+                        changed += 1;
+                    }
+                    None => left += 1,
+                },
             }
         }
         found.left = left;
@@ -1031,12 +1043,72 @@ fn race_free(p: &Problem<'_>, opt: &Optimum, list: &[usize]) -> Result<Option<(V
         }
         found.changes += changed;
         found.rounds = round + 1;
-        current = realise_choices(p, opt, &nodes, &choices, RACE_MAX_NODES).map_err(|why| RaceRepair {
+        let not_taken = |why: String, found: &RaceRepair| RaceRepair {
             not_taken: Some(format!("for the policy with the races' decisions changed, {why}")),
             ..found.clone()
-        })?;
+        };
+        current = match realise_choices(p, opt, &nodes, &choices, RACE_MAX_NODES) {
+            Ok(list) => list,
+            // No list realises the policy with the other sides changed (within the budget): the
+            // repair goes on without those changes, as it would have without `undo_side`.
+            Err(_) if !undone.is_empty() => {
+                for &(j, bit) in &undone {
+                    choices[j] = 1 << local[j];
+                    banned[j] &= !bit;
+                }
+                changed -= undone.len();
+                found.changes -= undone.len();
+                found.left += undone.len();
+                if changed == 0 {
+                    found.rounds = round;
+                    return match round {
+                        0 => Err(RaceRepair {
+                            not_taken: Some("no other action there is free of races".to_string()),
+                            ..found
+                        }),
+                        _ => Ok(Some((current, found))),
+                    };
+                }
+                realise_choices(p, opt, &nodes, &choices, RACE_MAX_NODES).map_err(|why| not_taken(why, &found))?
+            }
+            Err(why) => return Err(not_taken(why, &found)),
+        };
     }
     Ok(Some((current, found)))
+}
+
+/// Where no action of race `i` (taking `a`) is free of races: the state its losing outcome leads
+/// to, as a local node `j`, and the best action for `j` by the fair lookahead that a firm rule of
+/// its own moves on from, that is no race at `j`, and with which `i` is no race either.
+fn undo_side(
+    p: &Problem<'_>,
+    opt: &Optimum,
+    policy: &race::Policy<'_>,
+    takeable: &[u64],
+    qa: &[Vec<f64>],
+    (i, a): (usize, usize),
+    banned: &[u64],
+) -> Option<(usize, usize)> {
+    let j = policy.race(i, a)?;
+    let nodes = policy.labels.nodes();
+    let t = nodes[j] as usize;
+    let allowed = opt.safe[t] & takeable[t] & !banned[j] & !(1u64 << policy.action[j]);
+    let mut alternatives: Vec<usize> = (0..p.graph.n_actions)
+        .filter(|&b| allowed >> b & 1 == 1 && own_firm(p, t as u64, b))
+        .collect();
+    alternatives.sort_by(|&x, &y| qa[x][t].total_cmp(&qa[y][t]).then(x.cmp(&y)));
+    alternatives
+        .into_iter()
+        .find(|&b| {
+            let mut action = policy.action.to_vec();
+            action[j] = b;
+            let changed = race::Policy {
+                action: &action,
+                ..*policy
+            };
+            changed.race(j, b).is_none() && changed.race(i, a).is_none()
+        })
+        .map(|b| (j, b))
 }
 
 /// Rounds of the race repair at most (each a search that realises the changed policy). Default 8;

@@ -22,7 +22,9 @@
 //!
 //! The repair (`compile::race_free`) changes each race's decision to the best other action by the
 //! fair lookahead that is no race and that a firm rule of the action itself (not only an event
-//! during it, such as a bump) moves on from there, and realises the changed policy.
+//! during it, such as a bump) moves on from there, and realises the changed policy. Where no such
+//! action exists, it changes the decision that undoes the losing outcome instead (`undo_side`), to
+//! one with which neither state is a race.
 
 use super::policy::ActionGraph;
 use crate::model::{Domain, Model};
