@@ -443,3 +443,63 @@ fn a_contact_that_teaches_the_map_nothing_leaves_it_written() {
     assert_eq!(sensor(&mut plant, "map_updated"), 1);
     assert_eq!(sensor(&mut plant, "path_clear"), 0);
 }
+
+/// The race repair on the other side, on the spec `ranc learn specs/learn/rover-all.bnet --seed 4
+/// --min-firm-rate 0.02` wrote before it existed: the network turned left toward the goal with the
+/// object dead ahead and back right when the object's bearing left the band first, and no action
+/// where it turns back is free of races. The repair changes the turn left instead (to a drive),
+/// and the rover reaches the goal from the validation gate's first worlds; with the races kept it
+/// goes round the two turns.
+#[test]
+fn a_race_with_no_way_out_on_its_own_side_is_repaired_on_the_other() {
+    let text = std::fs::read_to_string("tests/specs/learned/rover-all-seed4.bnet").unwrap();
+    let model = check_text("rover-all-seed4.bnet", &text, &CheckOptions::default())
+        .model
+        .unwrap();
+    let compiled = |repair_races: bool| {
+        let opts = ranc::compile::CompileOptions {
+            repair_races,
+            ..Default::default()
+        };
+        ranc::compile::compile(&model, &opts).ok().unwrap()
+    };
+    let repaired = compiled(true);
+    let races = repaired.races.clone().expect("races found");
+    assert!(
+        races.changes >= 1 && races.left == 0 && races.not_taken.is_none(),
+        "{races:?}"
+    );
+    // The goal to the left, the object dead ahead and away, no contact, a valid plan (digits index
+    // each sensor's domain: a real's `-`, `0`, `+`; false, true).
+    let mut digits = vec![0u32; model.sensors.len()];
+    for (name, v) in [
+        ("goal_heading", 0),
+        ("goal_dist", 1),
+        ("obj_heading", 1),
+        ("obj_dist", 1),
+        ("path_clear", 1),
+        ("map_updated", 1),
+    ] {
+        digits[model.sensor_by_name(name).unwrap().idx()] = v;
+    }
+    let fires = |ran: &ranc::ran::Ran| {
+        model
+            .action(ran.behaviours[ran.firing(&digits).unwrap()].action)
+            .name
+            .clone()
+    };
+    let kept = compiled(false);
+    assert_eq!(fires(&kept.ran), "turn_left");
+    assert_ne!(fires(&repaired.ran), "turn_left");
+    let reached = |ran: &ranc::ran::Ran| {
+        (0..10)
+            .filter(|k| {
+                let w = World::generate(1_000_001 + k, &Default::default());
+                let r = ranc::sim::simulate(&model, ran, &w, 20_000, false).unwrap();
+                r.summary.outcome == ranc::exec::Outcome::Success
+            })
+            .count()
+    };
+    assert!(reached(&repaired.ran) >= 9);
+    assert!(reached(&kept.ran) <= 5);
+}
