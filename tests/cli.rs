@@ -265,6 +265,21 @@ fn a_node_limit_labels_the_result() {
 }
 
 #[test]
+fn a_stall_limit_labels_the_result_and_the_default_still_proves_the_rover() {
+    // The rover's search finds its last better list early and needs more nodes to prove it; a
+    // stall budget shorter than that stops it, and says so.
+    let (code, text, _) = ranc(&["compile", "specs/rover.bnet", "--max-stall-nodes", "10", "--stats"]);
+    assert_eq!(code, 0, "{text}");
+    assert!(
+        text.contains("NOT PROVEN OPTIMAL: stopped by the stall limit (nodes in a row without a better network)"),
+        "{text}"
+    );
+    let (code, text, _) = ranc(&["compile", "specs/rover.bnet"]);
+    assert_eq!(code, 0, "{text}");
+    assert!(!text.contains("NOT PROVEN"), "{text}");
+}
+
+#[test]
 fn partial_compiles_for_the_solvable_states() {
     let out = tmp("arm.partial.json");
     let cert = tmp("arm.partial.cert.json");

@@ -38,6 +38,10 @@ pub struct CompileArgs {
     /// Stop the search after this many nodes (1 to 10^9).
     #[arg(long, default_value_t = ranc::compile::search::DEFAULT_MAX_NODES, value_parser = clap::value_parser!(u64).range(1..=1_000_000_000))]
     max_nodes: u64,
+    /// Stop the search after this many nodes in a row without a better network (1 to 10^9): the
+    /// network found is then labelled NOT PROVEN, as at the node limit.
+    #[arg(long, default_value_t = ranc::compile::search::DEFAULT_MAX_STALL_NODES, value_parser = clap::value_parser!(u64).range(1..=1_000_000_000))]
+    max_stall_nodes: u64,
     /// Node budget of the second phase (the search for the best network
     /// with more steps than the optimum, when no optimal one exists).
     /// 1 to 10^9.
@@ -100,6 +104,7 @@ pub fn run(args: &CompileArgs) -> u8 {
         search: compile::search::SearchOptions {
             use_bound: !args.no_bound,
             max_nodes: args.max_nodes.max(1),
+            max_stall_nodes: args.max_stall_nodes.max(1),
             max_second_phase_nodes: args.max_second_phase_nodes.max(1),
             time_limit,
             progress: Some(progress.clone()),
@@ -355,8 +360,8 @@ fn print_network(model: &Model, c: &Compiled, stats: bool) {
     print!("{}", render::summary(model, &c.report));
     if stats {
         let s = &c.stats;
-        println!("stats: {} variants, {} candidates ({} distinct); {} nodes, {} pruned by bound, {} pruned by dominance, {} LP solves, {} incumbents; root lower bound {}; second phase: {} nodes",
-            s.n_variants, s.n_candidates, s.search.distinct_candidates, s.search.nodes, s.search.pruned_by_bound, s.search.pruned_by_dominance, s.search.lp_solves, s.search.incumbents, s.root_lower_bound, s.search.second_phase_nodes);
+        println!("stats: {} variants, {} candidates ({} distinct); {} nodes, {} pruned by bound, {} pruned by dominance, {} LP solves, {} incumbents (the last at node {}); root lower bound {}; second phase: {} nodes",
+            s.n_variants, s.n_candidates, s.search.distinct_candidates, s.search.nodes, s.search.pruned_by_bound, s.search.pruned_by_dominance, s.search.lp_solves, s.search.incumbents, s.search.last_incumbent_node, s.root_lower_bound, s.search.second_phase_nodes);
         for (phase, ms) in &s.timings_ms {
             println!("  {phase}: {ms:.1} ms");
         }

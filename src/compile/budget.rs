@@ -7,6 +7,8 @@ use std::time::Instant;
 #[serde(rename_all = "snake_case")]
 pub enum SearchStop {
     NodeLimit,
+    /// The first phase went `SearchOptions::max_stall_nodes` nodes in a row without a better list.
+    StallLimit,
     TimeLimit,
     /// The memory estimate of a phase passed `CompileOptions::max_memory`.
     MemoryLimit,
@@ -16,6 +18,7 @@ impl std::fmt::Display for SearchStop {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(match self {
             SearchStop::NodeLimit => "node limit",
+            SearchStop::StallLimit => "stall limit (nodes in a row without a better network)",
             SearchStop::TimeLimit => "time limit",
             SearchStop::MemoryLimit => "memory limit",
         })

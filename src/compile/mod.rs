@@ -301,6 +301,7 @@ impl Failure {
                 .collect(),
             Failure::Stopped { reason, .. } => vec![match reason {
                 search::SearchStop::NodeLimit => "  help: raise --max-nodes (or --max-second-phase-nodes)",
+                search::SearchStop::StallLimit => "  help: raise --max-stall-nodes",
                 search::SearchStop::TimeLimit => "  help: raise --timeout",
                 search::SearchStop::MemoryLimit => "  help: raise --max-memory, or shrink the state space",
             }

@@ -38,6 +38,8 @@ pub struct SearchProgress {
 
 /// The default node budget of the first phase: 200 000.
 pub const DEFAULT_MAX_NODES: u64 = 200_000;
+/// The default stall budget of the first phase: 20 000 nodes in a row without a better list.
+pub const DEFAULT_MAX_STALL_NODES: u64 = 20_000;
 /// The default node budget of the second phase: 20 000.
 pub const DEFAULT_MAX_SECOND_PHASE_NODES: u64 = 20_000;
 
@@ -50,6 +52,13 @@ pub struct SearchOptions {
     /// Stop after this many nodes ([`SearchStop`] says so). Default
     /// [`DEFAULT_MAX_NODES`] (200 000); range 1 to any.
     pub max_nodes: u64,
+    /// Stop after this many nodes in a row that found no better list, counted from the last list
+    /// found ([`SearchStop::StallLimit`]; before the first list only `max_nodes` counts, since
+    /// a class search that stops without a list fails).
+    /// A search whose bound cannot close the gap to its incumbent (a learned spec: 12 behaviours
+    /// proven at the root, 48 found) otherwise spends its whole node budget after its last
+    /// improvement. Default [`DEFAULT_MAX_STALL_NODES`] (20 000); range 1 to any.
+    pub max_stall_nodes: u64,
     /// Stop after this long. Default: none.
     pub time_limit: Option<Duration>,
     /// The longest network considered. Default 64; range 1 to 64.
@@ -68,6 +77,7 @@ impl Default for SearchOptions {
         SearchOptions {
             use_bound: true,
             max_nodes: DEFAULT_MAX_NODES,
+            max_stall_nodes: DEFAULT_MAX_STALL_NODES,
             time_limit: None,
             max_behaviours: 64,
             max_second_phase_nodes: DEFAULT_MAX_SECOND_PHASE_NODES,
@@ -83,6 +93,8 @@ pub struct SearchStats {
     pub pruned_by_dominance: u64,
     pub lp_solves: u64,
     pub incumbents: u64,
+    /// The first phase's node count when it found its last incumbent (0: none found).
+    pub last_incumbent_node: u64,
     /// Nodes of the second phase (zero when the first found a network).
     pub second_phase_nodes: u64,
     /// Candidates the first phase searched: correct somewhere, one of each group that acts alike.
@@ -453,6 +465,9 @@ impl<'a> Search<'a> {
         }
         if self.stats.nodes >= self.opts.max_nodes {
             self.stopped = Some(SearchStop::NodeLimit);
+        } else if self.best.is_some() && self.stats.nodes - self.stats.last_incumbent_node >= self.opts.max_stall_nodes
+        {
+            self.stopped = Some(SearchStop::StallLimit);
         } else if self.opts.time_limit.is_some_and(|l| self.start.elapsed() > l) {
             self.stopped = Some(SearchStop::TimeLimit);
         }
@@ -467,6 +482,7 @@ impl<'a> Search<'a> {
             let c = (prefix.len(), lits);
             if self.best.as_ref().is_none_or(|(b, _)| c < *b) {
                 self.stats.incumbents += 1;
+                self.stats.last_incumbent_node = self.stats.nodes;
                 self.best = Some((c, prefix.clone()));
                 if let Some(p) = &self.opts.progress {
                     p.best_behaviours.store(prefix.len() as u64, Ordering::Relaxed);
