@@ -117,6 +117,16 @@ fn bench(c: &mut Criterion) {
     g.bench_function("learned-rover-all-keep-races", |b| {
         b.iter(|| compile(&all, &keep_races).expect("compiles"))
     });
+    // Seed 1's spec of session 14 (the defaults of then): its first phase's bound proves 12 behaviours
+    // and the lists found have 48, so the search ends by the stall limit (`--max-stall-nodes`);
+    // without it the search ran its whole 200 000 nodes (about 30 s) for the same network.
+    let stalled = model_of(
+        "rover-all.seed1-2026-12-18.bnet",
+        &std::fs::read_to_string("benches/rover-all.seed1-2026-12-18.bnet").expect("learned spec"),
+    );
+    g.bench_function("learned-rover-all-seed1-stall", |b| {
+        b.iter(|| compile(&stalled, &CompileOptions::default()).expect("compiles"))
+    });
     // The spec `ranc learn specs/learn/rover-all.bnet --seed 3` writes after its first round: no state
     // away from the object has a firm way to it, and the network exists by forced progress alone.
     let forced = model_of(

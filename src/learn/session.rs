@@ -277,6 +277,13 @@ fn header_text(opts: &LearnOptions, n_samples: usize, gate: Option<(&GateReport,
             "\nKept: {which}, the best at the validation gate ({ran}; the gate runs held-out missions no round explored).\nValidation gate {verdict}: {}.",
             g.line()
         ));
+        if g.partial {
+            // `ranc compile` without `--partial` refuses such a spec (it says from which states
+            // no policy works); the header says how to get the gate's network back.
+            h.push_str(
+                "\nThe gate's network is partial (some states have no policy in these rules): `ranc compile --partial` gives it.",
+            );
+        }
         if let (false, Some(l)) = (passed, &g.most_frequent_loop) {
             h.push_str(&format!("\nAt the gate, {}.", l.line()));
         }
@@ -370,5 +377,32 @@ pub fn same_sensors(a: &Model, b: &Model) -> Result<(), LearnError> {
         Ok(())
     } else {
         Err(LearnError::DifferentSensors)
+    }
+}
+
+#[cfg(test)]
+mod header_tests {
+    use super::*;
+
+    #[test]
+    fn a_partial_gate_network_says_how_to_compile_it_again() {
+        let opts = LearnOptions::default();
+        let mut g = GateReport {
+            verdict: "fair".into(),
+            behaviours: 12,
+            missions: 200,
+            successes: 198,
+            success_rate: 0.99,
+            ..Default::default()
+        };
+        let whole = header_text(&opts, 10, Some((&g, true, 0.95, 0, 4)));
+        assert!(!whole.contains("partial"), "{whole}");
+        g.partial = true;
+        let partial = header_text(&opts, 10, Some((&g, true, 0.95, 0, 4)));
+        assert!(partial.contains("network: 12 behaviours, fair (partial)."), "{partial}");
+        assert!(
+            partial.contains("The gate's network is partial (some states have no policy in these rules): `ranc compile --partial` gives it."),
+            "{partial}"
+        );
     }
 }
