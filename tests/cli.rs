@@ -1090,7 +1090,18 @@ fn learning_all_five_motor_actions_passes_the_gate() {
     let kept = &v["rounds"][v["kept_round"].as_u64().unwrap() as usize]["gate"];
     assert!(kept["success_rate"].as_f64().unwrap() >= 0.95, "{kept}");
     assert_eq!(kept["magnitude_contradictions"], 0, "{kept}");
-    let (code, out, err) = ranc(&["compile", spec.to_str().unwrap(), "-o", again.to_str().unwrap()]);
+    // The gate compiles without repairing races through `possible` outcomes: so does this.
+    let (code, out, err) = ranc(&[
+        "compile",
+        spec.to_str().unwrap(),
+        "--keep-possible-races",
+        "-o",
+        again.to_str().unwrap(),
+    ]);
     assert_eq!(code, 0, "{out}{err}");
     assert_eq!(std::fs::read(&net).unwrap(), std::fs::read(&again).unwrap());
+    // By default they are repaired: seed 1's lander loop (docs/compiler.md, "Races").
+    let (code, out, err) = ranc(&["compile", spec.to_str().unwrap()]);
+    assert_eq!(code, 0, "{out}{err}");
+    assert!(out.contains("on a race through a `possible` outcome"), "{out}");
 }

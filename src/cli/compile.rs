@@ -70,6 +70,11 @@ pub struct CompileArgs {
     /// miss for ever (docs/compiler.md, "Races"). By default they are changed.
     #[arg(long)]
     keep_races: bool,
+    /// Repair only the races on firm outcomes, and keep those through a `possible` outcome (the
+    /// drive that seldom enters the lander's reach, and the decision that backs out of it; docs/compiler.md,
+    /// "Races"). The learner's validation gate compiles so.
+    #[arg(long)]
+    keep_possible_races: bool,
     /// Compile only what has a firm way to the goal: no forced progress (states where SIEVE, with
     /// fairness where a firm way out is at hand, proves no run can stay; docs/compiler.md).
     #[arg(long)]
@@ -113,6 +118,7 @@ pub fn run(args: &CompileArgs) -> u8 {
         partial: args.partial,
         repair_terminating: args.repair_terminating,
         repair_races: !args.keep_races,
+        repair_possible_races: !args.keep_possible_races,
         forced_progress: !args.no_forced_progress,
         max_memory: (args.max_memory_mib << 20).min(super::common::memory_ceiling().unwrap_or(u64::MAX)),
         ..Default::default()
@@ -371,10 +377,14 @@ fn print_network(model: &Model, c: &Compiled, stats: bool) {
 /// The race repair's lines: how many races, what was changed, where they were.
 fn print_races(model: &ranc::Model, r: &compile::RaceRepair, steps: f64) {
     let states = |n: usize| ranc::text::count(n as u64, "state", "states");
-    let waited = format!(
-        "races: the fair network waited in {} on a race a deterministic plant can lose for ever (an outcome no nearer the goal that the next decision undoes at once, changing nothing for good)",
-        states(r.races)
-    );
+    let mut kinds = Vec::new();
+    if r.races > 0 || r.on_possible == 0 {
+        kinds.push(format!("{} on a race a deterministic plant can lose for ever (an outcome no nearer the goal that the next decision undoes at once, changing nothing for good)", states(r.races)));
+    }
+    if r.on_possible > 0 {
+        kinds.push(format!("{} on a race through a `possible` outcome (where the plant gives it, it gives it every time; the decision that undoes it is what changes)", states(r.on_possible)));
+    }
+    let waited = format!("races: the fair network waited in {}", kinds.join(", and in "));
     match &r.not_taken {
         None => println!(
             "{waited}; {} changed in {}, to an action whose own firm rules move on from there; {} left; this network takes {steps:.3} expected steps summed over all states, the fair network {:.3}",

@@ -58,6 +58,11 @@ pub struct CompileOptions {
     /// deterministic plant can lose for ever (`compile::race`) and realise the changed policy.
     /// Default on (`--keep-races`: off).
     pub repair_races: bool,
+    /// With `repair_races`, repair the races through a `possible` outcome too (the undoing
+    /// decision changes: docs/compiler.md, "Races"); when that repair is not taken, the firm races
+    /// are repaired alone. Default on (`--keep-possible-races`: off). The learner's gate compiles
+    /// without it (`learn::gate::compile_options`).
+    pub repair_possible_races: bool,
     /// Where some states have no firm way to the goal, decide them so that every run must leave
     /// them (forced progress, `compile::forced`). Default on (`--no-forced-progress`: off).
     pub forced_progress: bool,
@@ -76,6 +81,7 @@ impl Default for CompileOptions {
             search_terminating: true,
             repair_terminating: false,
             repair_races: true,
+            repair_possible_races: true,
             forced_progress: true,
             max_memory: crate::verify::DEFAULT_MAX_MEMORY,
         }
@@ -582,36 +588,57 @@ fn compile_with(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failur
             }
             // A fair network that still relies on fairness: take out the races it waits on.
             if opts.repair_races && report.verdict == verify::Verdict::Fair {
-                let repaired = race_free(&p, opt, &list);
-                lap(&mut stats, "races");
-                match repaired {
-                    Ok(None) => {}
-                    Ok(Some((better, found))) => {
-                        let (better_ran, better_report) = emit(&better)?;
-                        lap(&mut stats, "verify");
-                        // The verifier has the last word, as for the terminating network.
-                        if matches!(
-                            better_report.verdict,
-                            verify::Verdict::Fair | verify::Verdict::Terminating | verify::Verdict::Strong
-                        ) {
-                            (list, ran, report) = (better, better_ran, better_report);
-                            optimality = Optimality::RaceFree {
-                                changes: found.changes,
-                                fair_steps,
-                            };
-                            races = Some(RaceRepair { fair_steps, ..found });
-                        } else {
-                            races = Some(RaceRepair {
-                                fair_steps,
-                                not_taken: Some(format!(
-                                    "the verifier finds the repaired network {}",
-                                    better_report.verdict.as_str()
-                                )),
-                                ..found
-                            });
+                // With the races on `possible` outcomes first; when that repair is not taken (none
+                // realises it, or the verifier rejects it), the firm races alone, as before them.
+                let mut outcome = None;
+                let kinds: &[bool] = if opts.repair_possible_races {
+                    &[true, false]
+                } else {
+                    &[false]
+                };
+                for &with_possible in kinds {
+                    let repaired = race_free(&p, opt, &list, with_possible);
+                    lap(&mut stats, "races");
+                    let tried = match repaired {
+                        Ok(None) => None,
+                        Ok(Some((better, found))) => {
+                            let (better_ran, better_report) = emit(&better)?;
+                            lap(&mut stats, "verify");
+                            // The verifier has the last word, as for the terminating network.
+                            if matches!(
+                                better_report.verdict,
+                                verify::Verdict::Fair | verify::Verdict::Terminating | verify::Verdict::Strong
+                            ) {
+                                Some(Ok((better, better_ran, better_report, found)))
+                            } else {
+                                Some(Err(RaceRepair {
+                                    not_taken: Some(format!(
+                                        "the verifier finds the repaired network {}",
+                                        better_report.verdict.as_str()
+                                    )),
+                                    ..found
+                                }))
+                            }
                         }
+                        Err(found) => Some(Err(found)),
+                    };
+                    let retry = with_possible && matches!(&tried, Some(Err(f)) if f.on_possible > 0);
+                    outcome = tried;
+                    if !retry {
+                        break;
                     }
-                    Err(found) => races = Some(RaceRepair { fair_steps, ..found }),
+                }
+                match outcome {
+                    None => {}
+                    Some(Ok((better, better_ran, better_report, found))) => {
+                        (list, ran, report) = (better, better_ran, better_report);
+                        optimality = Optimality::RaceFree {
+                            changes: found.changes,
+                            fair_steps,
+                        };
+                        races = Some(RaceRepair { fair_steps, ..found });
+                    }
+                    Some(Err(found)) => races = Some(RaceRepair { fair_steps, ..found }),
                 }
             }
         }
@@ -961,7 +988,12 @@ fn own_firm(p: &Problem<'_>, s: u64, a: usize) -> bool {
 /// lookahead that is no race there and that a firm rule of the action itself moves on from there
 /// ([`own_firm`]), and the changed policy is realised by the first phase's search. `Ok(None)`: the
 /// network has no race. `Err`: the races found, and why no network was taken (`not_taken`).
-fn race_free(p: &Problem<'_>, opt: &Optimum, list: &[usize]) -> Result<Option<(Vec<usize>, RaceRepair)>, RaceRepair> {
+fn race_free(
+    p: &Problem<'_>,
+    opt: &Optimum,
+    list: &[usize],
+    with_possible: bool,
+) -> Result<Option<(Vec<usize>, RaceRepair)>, RaceRepair> {
     let Some(qi) = crate::model::QuantityIndex::new(p.model) else {
         return Ok(None);
     };
@@ -1031,9 +1063,57 @@ fn race_free(p: &Problem<'_>, opt: &Optimum, list: &[usize]) -> Result<Option<(V
                 },
             }
         }
+        // Races on a `possible` outcome: only the decision that undoes it changes, to one with
+        // which neither state is a race of either kind (`race::Policy::possible_races`).
+        let on_possible = if with_possible {
+            policy.possible_races()
+        } else {
+            Vec::new()
+        };
+        if round == 0 {
+            found.on_possible = on_possible.len();
+            found.race_states.extend(on_possible.iter().map(|&i| nodes[i]));
+            found.race_states.sort_unstable();
+        }
+        for &i in &on_possible {
+            let Some(j) = policy.possible_race(i, local[i]) else {
+                continue;
+            };
+            if choices[j] != 1 << local[j] || banned[j] >> local[j] & 1 == 1 {
+                // Changed already this round, or taken away before and taken again: leave it.
+                left += 1;
+                continue;
+            }
+            let t = nodes[j] as usize;
+            let allowed = opt.safe[t] & takeable[t] & !banned[j] & !(1u64 << local[j]);
+            let mut alternatives: Vec<usize> = (0..p.graph.n_actions)
+                .filter(|&b| allowed >> b & 1 == 1 && own_firm(p, t as u64, b))
+                .collect();
+            alternatives.sort_by(|&x, &y| qa[x][t].total_cmp(&qa[y][t]).then(x.cmp(&y)));
+            let free = alternatives.into_iter().find(|&b| {
+                let mut action = local.clone();
+                action[j] = b;
+                let changed = race::Policy {
+                    action: &action,
+                    ..policy
+                };
+                [(j, b), (i, local[i])]
+                    .iter()
+                    .all(|&(k, c)| changed.race(k, c).is_none() && changed.possible_race(k, c).is_none())
+            });
+            match free {
+                Some(b) => {
+                    undone.push((j, (1 << local[j]) & !banned[j]));
+                    banned[j] |= 1 << local[j];
+                    choices[j] = 1 << b;
+                    changed += 1;
+                }
+                None => left += 1,
+            }
+        }
         found.left = left;
         if changed == 0 {
-            return match (round, races.is_empty()) {
+            return match (round, races.is_empty() && on_possible.is_empty()) {
                 (0, true) => Ok(None),
                 (0, false) => Err(RaceRepair {
                     not_taken: Some("no other action there is free of races".to_string()),
@@ -1129,6 +1209,8 @@ pub struct RaceRepair {
     pub races: usize,
     #[serde(skip)]
     pub race_states: Vec<u64>,
+    /// Of those, the races on a `possible` outcome (their undoing decision is what changes).
+    pub on_possible: usize,
     /// Decisions changed, over `rounds` rounds; races left in the last round's network (no action
     /// without a race there, or the search took the same decision again).
     pub changes: usize,

@@ -44,13 +44,30 @@ impl Policy<'_> {
     /// Whether node `i`, taking action `a` (the others as the policy says), is a race; the state
     /// its losing outcome leads to, as a local node.
     pub fn race(&self, i: usize, a: usize) -> Option<usize> {
+        self.race_through(i, a, true)
+    }
+
+    /// Whether node `i`, taking `a`, is a race whose losing outcome is only `possible` (see
+    /// [`Policy::possible_races`]); the state that outcome leads to, as a local node.
+    pub fn possible_race(&self, i: usize, a: usize) -> Option<usize> {
+        self.race(i, a)
+            .is_none()
+            .then(|| self.race_through(i, a, false))
+            .flatten()
+    }
+
+    fn race_through(&self, i: usize, a: usize, firm_only: bool) -> Option<usize> {
         let nodes = self.labels.nodes();
         let here = self.steps[nodes[i] as usize];
         let firm = self.graph.firm(nodes[i] as usize, a);
         self.labels.row(i, a).find_map(|(j, out)| {
             let j = j as usize;
             let t = nodes[j];
-            if j == i || !firm.contains(&(t as u32)) || self.steps[t as usize] < here || !self.crosses(nodes[i], t) {
+            if j == i
+                || (firm_only && !firm.contains(&(t as u32)))
+                || self.steps[t as usize] < here
+                || !self.crosses(nodes[i], t)
+            {
                 return None;
             }
             let b = self.action[j];
@@ -83,6 +100,18 @@ impl Policy<'_> {
             .filter(|&i| self.race(i, self.action[i]).is_some())
             .collect()
     }
+
+    /// The races on a `possible` outcome: the losing outcome is one the data showed too rarely to
+    /// count on, so the fair objective waits for the firm ones; but where the plant's geometry
+    /// gives it, it gives it every time, and the next decision undoes it (the learned rover drives
+    /// into the lander's reach on its way to the object, and backs out of it). Only the undoing
+    /// decision is changed for these (`compile::race_free`): changing the waiting one, as for a
+    /// firm race, takes away decisions the fair objective does rely on.
+    pub fn possible_races(&self) -> Vec<usize> {
+        (0..self.labels.nodes().len())
+            .filter(|&i| self.possible_race(i, self.action[i]).is_some())
+            .collect()
+    }
 }
 
 #[cfg(test)]
@@ -113,6 +142,41 @@ mod tests {
         let digits = [1, 1, 1, 0, 0];
         let b = c.ran.firing(&digits).expect("a behaviour fires");
         (m.actions[c.ran.behaviours[b].action.idx()].name.clone(), c.optimality)
+    }
+
+    /// The lander's reach on the way to the object (docs/compiler.md, "Races through a `possible`
+    /// outcome"): the corpus spec, so that the corpus and this test read one text.
+    const LANDER: &str = include_str!("../../tests/specs/compile/race_possible_lander.bnet");
+
+    #[test]
+    fn a_race_through_a_possible_outcome_changes_the_decision_that_undoes_it() {
+        let m = crate::spec::check_text("lander.bnet", LANDER, &crate::spec::CheckOptions::default())
+            .model
+            .expect("checks");
+        // Inside the lander's reach, the object away, no dust (digits: lander = 0, od > 0, !dust).
+        let inside = [0, 1, 0];
+        let action_inside = |repair_races: bool| {
+            let opts = CompileOptions {
+                repair_races,
+                ..Default::default()
+            };
+            let c = compile(&m, &opts).expect("compiles");
+            assert_eq!(c.report.verdict, crate::verify::Verdict::Fair);
+            let b = c.ran.firing(&inside).expect("a behaviour fires");
+            (m.actions[c.ran.behaviours[b].action.idx()].name.clone(), c.races)
+        };
+        // The fair objective backs out (driving on may raise dust): with the drive into the reach
+        // that is a loop a deterministic plant repeats for ever.
+        let (kept, _) = action_inside(false);
+        assert_eq!(kept, "back");
+        // The repair drives on instead, and says why.
+        let (repaired, races) = action_inside(true);
+        assert_eq!(repaired, "drive");
+        let races = races.expect("a race report");
+        assert_eq!(
+            (races.races, races.on_possible, races.changes, races.left),
+            (0, 1, 1, 0)
+        );
     }
 
     #[test]

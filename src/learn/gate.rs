@@ -172,6 +172,12 @@ pub fn compile_options(g: &GateOptions) -> CompileOptions {
     let mut o = CompileOptions {
         partial: true,
         forced_progress: g.forced_progress,
+        // The rounds learn from the missions the gate's networks run, and they are sensitive to
+        // which network that is: with races through `possible` outcomes repaired too, seed 20's
+        // rounds never recovered from its exploration's 7.5% (best gate 92 of 200, where they
+        // reached 199 without), and seeds 10 and 14 kept worse rounds (docs/learning.md, session
+        // 15). `ranc compile` of the written spec repairs them.
+        repair_possible_races: false,
         ..Default::default()
     };
     o.search.max_nodes = g.compile_nodes;
