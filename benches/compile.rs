@@ -119,7 +119,8 @@ fn bench(c: &mut Criterion) {
     });
     // Seed 1's spec of session 14 (the defaults of then): its first phase's bound proves 12 behaviours
     // and the lists found have 48, so the search ends by the stall limit (`--max-stall-nodes`);
-    // without it the search ran its whole 200 000 nodes (about 30 s) for the same network.
+    // without it the search ran its whole 200 000 nodes (about 30 s). Then the race repair, with
+    // the races through `possible` outcomes.
     let stalled = model_of(
         "rover-all.seed1-2026-12-18.bnet",
         &std::fs::read_to_string("benches/rover-all.seed1-2026-12-18.bnet").expect("learned spec"),

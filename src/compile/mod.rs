@@ -588,19 +588,30 @@ fn compile_with(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failur
             }
             // A fair network that still relies on fairness: take out the races it waits on.
             if opts.repair_races && report.verdict == verify::Verdict::Fair {
-                // With the races on `possible` outcomes first; when that repair is not taken (none
-                // realises it, or the verifier rejects it), the firm races alone, as before them.
-                let mut outcome = None;
-                let kinds: &[bool] = if opts.repair_possible_races {
-                    &[true, false]
+                // The least change first: both kinds of race, the undoing decisions changed only
+                // where that leaves no race there; then where it may leave a firm one for the next
+                // round; when neither is taken (none realises it, or the verifier rejects it), the
+                // firm races alone, as before the other kind; then the races through `possible`
+                // outcomes alone, strict, then not. The first taken is kept; when none is, the firm
+                // races' failure is the one reported.
+                let kinds: &[(bool, bool, bool)] = if opts.repair_possible_races {
+                    &[
+                        (true, true, true),
+                        (true, true, false),
+                        (true, false, true),
+                        (false, true, true),
+                        (false, true, false),
+                    ]
                 } else {
-                    &[false]
+                    &[(true, false, true)]
                 };
-                for &with_possible in kinds {
-                    let repaired = race_free(&p, opt, &list, with_possible);
+                let mut taken = None;
+                let mut failure: Option<RaceRepair> = None;
+                for &(firm, possible, strict) in kinds {
+                    let repaired = race_free(&p, opt, &list, RaceKinds { firm, possible, strict });
                     lap(&mut stats, "races");
-                    let tried = match repaired {
-                        Ok(None) => None,
+                    match repaired {
+                        Ok(None) => {}
                         Ok(Some((better, found))) => {
                             let (better_ran, better_report) = emit(&better)?;
                             lap(&mut stats, "verify");
@@ -609,25 +620,31 @@ fn compile_with(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failur
                                 better_report.verdict,
                                 verify::Verdict::Fair | verify::Verdict::Terminating | verify::Verdict::Strong
                             ) {
-                                Some(Ok((better, better_ran, better_report, found)))
-                            } else {
-                                Some(Err(RaceRepair {
-                                    not_taken: Some(format!(
-                                        "the verifier finds the repaired network {}",
-                                        better_report.verdict.as_str()
-                                    )),
-                                    ..found
-                                }))
+                                taken = Some((better, better_ran, better_report, found));
+                                break;
+                            }
+                            let found = RaceRepair {
+                                not_taken: Some(format!(
+                                    "the verifier finds the repaired network {}",
+                                    better_report.verdict.as_str()
+                                )),
+                                ..found
+                            };
+                            if failure.is_none() || (firm && !possible) {
+                                failure = Some(found);
                             }
                         }
-                        Err(found) => Some(Err(found)),
-                    };
-                    let retry = with_possible && matches!(&tried, Some(Err(f)) if f.on_possible > 0);
-                    outcome = tried;
-                    if !retry {
-                        break;
+                        Err(found) => {
+                            if failure.is_none() || (firm && !possible) {
+                                failure = Some(found);
+                            }
+                        }
                     }
                 }
+                let outcome = match taken {
+                    Some(t) => Some(Ok(t)),
+                    None => failure.map(Err),
+                };
                 match outcome {
                     None => {}
                     Some(Ok((better, better_ran, better_report, found))) => {
@@ -983,6 +1000,16 @@ fn own_firm(p: &Problem<'_>, s: u64, a: usize) -> bool {
     })
 }
 
+/// Which races one attempt of the race repair takes out: the firm ones, those through a `possible`
+/// outcome, and whether the latter's undoing decision must leave no firm race where it changes
+/// (`strict`) or may leave one for the next round.
+#[derive(Clone, Copy, Debug)]
+struct RaceKinds {
+    firm: bool,
+    possible: bool,
+    strict: bool,
+}
+
 /// The fair network with its races taken out ([`race`]): round by round (at most
 /// [`MAX_RACE_ROUNDS`]), each race's decision is changed to the best other action by the fair
 /// lookahead that is no race there and that a firm rule of the action itself moves on from there
@@ -992,7 +1019,7 @@ fn race_free(
     p: &Problem<'_>,
     opt: &Optimum,
     list: &[usize],
-    with_possible: bool,
+    RaceKinds { firm, possible, strict }: RaceKinds,
 ) -> Result<Option<(Vec<usize>, RaceRepair)>, RaceRepair> {
     let Some(qi) = crate::model::QuantityIndex::new(p.model) else {
         return Ok(None);
@@ -1022,7 +1049,7 @@ fn race_free(
             action: &local,
             steps: &steps,
         };
-        let races = policy.races();
+        let races = if firm { policy.races() } else { Vec::new() };
         if round == 0 {
             found.races = races.len();
             found.race_states = races.iter().map(|&i| nodes[i]).collect();
@@ -1065,11 +1092,7 @@ fn race_free(
         }
         // Races on a `possible` outcome: only the decision that undoes it changes, to one with
         // which neither state is a race of either kind (`race::Policy::possible_races`).
-        let on_possible = if with_possible {
-            policy.possible_races()
-        } else {
-            Vec::new()
-        };
+        let on_possible = if possible { policy.possible_races() } else { Vec::new() };
         if round == 0 {
             found.on_possible = on_possible.len();
             found.race_states.extend(on_possible.iter().map(|&i| nodes[i]));
@@ -1090,17 +1113,26 @@ fn race_free(
                 .filter(|&b| allowed >> b & 1 == 1 && own_firm(p, t as u64, b))
                 .collect();
             alternatives.sort_by(|&x, &y| qa[x][t].total_cmp(&qa[y][t]).then(x.cmp(&y)));
-            let free = alternatives.into_iter().find(|&b| {
+            // The best action with which neither state is a race of either kind; else the best
+            // with which the waiting state is none and the undoing one no race through a
+            // `possible` outcome: a firm race it makes there is the next round's to repair.
+            let clean = |b: usize, firm_too: bool| {
                 let mut action = local.clone();
                 action[j] = b;
                 let changed = race::Policy {
                     action: &action,
                     ..policy
                 };
-                [(j, b), (i, local[i])]
-                    .iter()
-                    .all(|&(k, c)| changed.race(k, c).is_none() && changed.possible_race(k, c).is_none())
-            });
+                changed.race(i, local[i]).is_none()
+                    && changed.possible_race(i, local[i]).is_none()
+                    && changed.possible_race(j, b).is_none()
+                    && (!firm_too || changed.race(j, b).is_none())
+            };
+            let free = alternatives
+                .iter()
+                .copied()
+                .find(|&b| clean(b, true))
+                .or_else(|| alternatives.iter().copied().find(|&b| !strict && clean(b, false)));
             match free {
                 Some(b) => {
                     undone.push((j, (1 << local[j]) & !banned[j]));
