@@ -974,6 +974,49 @@ fn compile_takes_out_a_race_and_keep_races_keeps_it() {
     assert_eq!(v["report"]["unbroken"]["n_races"], 2);
 }
 
+/// A race through a `possible` outcome (the lander's reach on the way to the object): the compiler
+/// changes the decision that undoes it and says so; `--keep-possible-races` keeps it; the verifier
+/// finds it by itself in the kept network and not in the repaired one.
+#[test]
+fn compile_repairs_a_race_through_a_possible_outcome_and_verify_names_it() {
+    let spec = "tests/specs/compile/race_possible_lander.bnet";
+    let ran = tmp("race_possible_lander.ran.json");
+    let kept_ran = tmp("race_possible_lander.kept.ran.json");
+    let (code, out, _) = ranc(&["compile", spec, "-o", ran.to_str().unwrap()]);
+    assert_eq!(code, 0, "{out}");
+    assert!(
+        out.contains("races: the fair network waited in 1 state on a race through a `possible` outcome"),
+        "{out}"
+    );
+    assert!(out.contains("1 decision changed in 1 round"), "{out}");
+    assert!(out.contains("  races at: lander > 0 & od > 0 & !dust\n"), "{out}");
+    let (code, kept, _) = ranc(&[
+        "compile",
+        spec,
+        "--keep-possible-races",
+        "-o",
+        kept_ran.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{kept}");
+    assert!(!kept.contains("races:"), "{kept}");
+    assert!(kept.contains("back(lander > 0)"), "{kept}");
+    let (_, v, _) = ranc(&["verify", spec, kept_ran.to_str().unwrap()]);
+    assert!(
+        v.contains("1 state waits on a race through a `possible` outcome"),
+        "{v}"
+    );
+    assert!(
+        v.contains("  races through a possible outcome at: lander > 0 & od > 0 & !dust\n"),
+        "{v}"
+    );
+    let (_, v, _) = ranc(&["verify", spec, ran.to_str().unwrap()]);
+    assert!(v.contains("verdict: fair") && !v.contains("on a race"), "{v}");
+    let (_, json, _) = ranc(&["verify", spec, kept_ran.to_str().unwrap(), "--json"]);
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(v["report"]["unbroken"]["n_possible_races"], 1);
+    assert_eq!(v["report"]["unbroken"]["n_races"], 0);
+}
+
 /// Forced progress: the arrival is only `possible`, so no state away from the goal has a firm way
 /// to it; the compiler decides them so that no run can stay there (`--no-forced-progress`: no
 /// network), the verifier finds the same states by itself, and its certificate is checked.

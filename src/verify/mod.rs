@@ -445,6 +445,11 @@ pub fn verify(model: &Model, ran: &Ran, opts: &VerifyOptions) -> Result<Report, 
                             set.set(s);
                         }
                         u.races_where = describe(model, &set, &space, IDLE_DESCRIBE_CUBES);
+                        let mut set = Bitset::new(model.n_valuations);
+                        for &s in &u.possible_races {
+                            set.set(s);
+                        }
+                        u.possible_races_where = describe(model, &set, &space, IDLE_DESCRIBE_CUBES);
                         u
                     });
                     report.counterexamples = vec![livelock_counterexample(model, &walk, &firing)];

@@ -76,6 +76,13 @@ pub fn summary(model: &Model, report: &Report) -> String {
                                     u.races_where.join("; ")
                                 ));
                             }
+                            if u.n_possible_races > 0 {
+                                out.push_str(&format!(
+                                    "{} on a race through a `possible` outcome (an outcome the rules do not count on, which the next behaviour undoes at once, changing nothing for good: where the plant gives it, it gives it every time); `ranc compile` repairs those where it can (docs/compiler.md)\n  races through a possible outcome at: {}\n",
+                                    crate::text::count(u.n_possible_races, "state waits", "states wait"),
+                                    u.possible_races_where.join("; ")
+                                ));
+                            }
                         }
                         None => out.push('\n'),
                     }

@@ -657,8 +657,14 @@ pub fn check(
     match sieve(&g) {
         Termination::Livelock(l) => {
             let mut u = unbroken(&g);
-            u.races = race_states(model, &qi, ran, space, unsolved, firing);
+            u.races = race_states(model, &qi, ran, space, unsolved, firing, false);
             u.n_races = u.races.len() as u64;
+            let through_any = race_states(model, &qi, ran, space, unsolved, firing, true);
+            u.possible_races = through_any
+                .into_iter()
+                .filter(|s| u.races.binary_search(s).is_err())
+                .collect();
+            u.n_possible_races = u.possible_races.len() as u64;
             (Termination::Livelock(l), Some(u))
         }
         t => (t, None),
@@ -734,6 +740,9 @@ pub fn way_out(part: &[u64], succ_of: impl Fn(u64) -> Vec<u64>) -> bool {
 /// idle cycle. The motion back stops as soon as the threshold is crossed again, so a deterministic
 /// plant is where it was and loses the same way again. Derived here from the network and the spec
 /// alone; the compiler has its own test for the networks it chooses (`compile::race`).
+/// With `through_possible`, the losing outcome is one of a `possible` rule instead, whether or not it
+/// meets the `until` (the race through a `possible` outcome: where the plant's geometry gives it, it
+/// gives it every time; the learned rover's drive "until in the lander's reach" is one).
 pub fn race_states(
     model: &Model,
     qi: &QuantityIndex,
@@ -741,6 +750,7 @@ pub fn race_states(
     space: &Bitset,
     unsolved: &Bitset,
     firing: &[u16],
+    through_possible: bool,
 ) -> Vec<u64> {
     let kernels = rule_kernels(model, qi);
     let behaviour = |s: u64| ran.behaviours.get(firing[s as usize] as usize);
@@ -758,7 +768,7 @@ pub fn race_states(
         // The firm outcomes, with their labels.
         let mut out: Vec<(u64, EdgeLabel)> = Vec::new();
         for (r, (cond, k, rl)) in kernels[a].iter().enumerate() {
-            if model.actions[a].rules[r].possible || !cond.get(s) {
+            if model.actions[a].rules[r].possible != through_possible || !cond.get(s) {
                 continue;
             }
             k.successors(s, |t| space.get(t), &mut scratch, &mut |t| {
@@ -768,7 +778,9 @@ pub fn race_states(
         let race = out.iter().any(|&(t, l)| {
             model.decode(t, &mut to_digits);
             let crosses = (0..digits.len()).any(|k| real[k] && digits[k] != to_digits[k]);
-            if !crosses || b.until.eval(&to_digits) || !unsolved.get(t) {
+            // A firm outcome that meets the `until` is what the behaviour is for; an outcome the
+            // rules do not count on is no purpose, even where it meets it.
+            if !crosses || (!through_possible && b.until.eval(&to_digits)) || !unsolved.get(t) {
                 return false;
             }
             let Some(next) = behaviour(t) else { return false };
@@ -839,6 +851,11 @@ pub struct Unbroken {
     pub races: Vec<u64>,
     pub n_races: u64,
     pub races_where: Vec<String>,
+    /// The states that wait on a race only through a `possible` outcome, how many, and where.
+    #[serde(skip)]
+    pub possible_races: Vec<u64>,
+    pub n_possible_races: u64,
+    pub possible_races_where: Vec<String>,
 }
 
 /// How many states of a network's labelled loop lie in cycles SIEVE cannot break (0: the loop
@@ -856,6 +873,9 @@ pub fn unbroken(g: &LabelledGraph) -> Unbroken {
         races: Vec::new(),
         n_races: 0,
         races_where: Vec::new(),
+        possible_races: Vec::new(),
+        n_possible_races: 0,
+        possible_races_where: Vec::new(),
     }
 }
 
