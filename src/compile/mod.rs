@@ -1010,11 +1010,13 @@ struct RaceKinds {
     strict: bool,
 }
 
-/// The fair network with its races taken out ([`race`]): round by round (at most
-/// [`MAX_RACE_ROUNDS`]), each race's decision is changed to the best other action by the fair
+/// The fair network with the races `kinds` names taken out ([`race`]): round by round (at most
+/// [`MAX_RACE_ROUNDS`]), each firm race's decision is changed to the best other action by the fair
 /// lookahead that is no race there and that a firm rule of the action itself moves on from there
-/// ([`own_firm`]), and the changed policy is realised by the first phase's search. `Ok(None)`: the
-/// network has no race. `Err`: the races found, and why no network was taken (`not_taken`).
+/// ([`own_firm`]; else the decision on the other side, [`undo_side`]), each race through a
+/// `possible` outcome has its undoing decision changed, and the changed policy is realised by the
+/// first phase's search. `Ok(None)`: the network has no race of those kinds. `Err`: the races
+/// found, and why no network was taken (`not_taken`).
 fn race_free(
     p: &Problem<'_>,
     opt: &Optimum,
@@ -1237,11 +1239,12 @@ pub const RACE_MAX_NODES: u64 = 2_000;
 /// What the race repair found and did (`Compiled::races`).
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
 pub struct RaceRepair {
-    /// The races of the fair network (states), and those states.
+    /// The firm races of the fair network, and the states of both kinds (ascending).
     pub races: usize,
     #[serde(skip)]
     pub race_states: Vec<u64>,
-    /// Of those, the races on a `possible` outcome (their undoing decision is what changes).
+    /// The races through a `possible` outcome (their undoing decision is what changes): in
+    /// `race_states` too, not in `races`.
     pub on_possible: usize,
     /// Decisions changed, over `rounds` rounds; races left in the last round's network (no action
     /// without a race there, or the search took the same decision again).

@@ -25,6 +25,10 @@
 //! during it, such as a bump) moves on from there, and realises the changed policy. Where no such
 //! action exists, it changes the decision that undoes the losing outcome instead (`undo_side`), to
 //! one with which neither state is a race.
+//!
+//! The same two steps through an outcome of a `possible` rule are a **race through a `possible`
+//! outcome** ([`Policy::possible_races`]): the data showed it too rarely to count on, but where the
+//! geometry gives it, it gives it every time. For these only the undoing decision changes.
 
 use super::policy::ActionGraph;
 use crate::model::{Domain, Model};
