@@ -1109,26 +1109,17 @@ fn race_free(
                 left += 1;
                 continue;
             }
-            let t = nodes[j] as usize;
-            let allowed = opt.safe[t] & takeable[t] & !banned[j] & !(1u64 << local[j]);
-            let mut alternatives: Vec<usize> = (0..p.graph.n_actions)
-                .filter(|&b| allowed >> b & 1 == 1 && own_firm(p, t as u64, b))
-                .collect();
-            alternatives.sort_by(|&x, &y| qa[x][t].total_cmp(&qa[y][t]).then(x.cmp(&y)));
+            let alternatives = undo_alternatives(p, opt, &policy, &takeable, &qa, j, &banned);
             // The best action with which neither state is a race of either kind; else the best
             // with which the waiting state is none and the undoing one no race through a
             // `possible` outcome: a firm race it makes there is the next round's to repair.
             let clean = |b: usize, firm_too: bool| {
-                let mut action = local.clone();
-                action[j] = b;
-                let changed = race::Policy {
-                    action: &action,
-                    ..policy
-                };
-                changed.race(i, local[i]).is_none()
-                    && changed.possible_race(i, local[i]).is_none()
-                    && changed.possible_race(j, b).is_none()
-                    && (!firm_too || changed.race(j, b).is_none())
+                policy.with_decision(j, b, |changed| {
+                    changed.race(i, local[i]).is_none()
+                        && changed.possible_race(i, local[i]).is_none()
+                        && changed.possible_race(j, b).is_none()
+                        && (!firm_too || changed.race(j, b).is_none())
+                })
             };
             let free = alternatives
                 .iter()
@@ -1205,25 +1196,35 @@ fn undo_side(
     banned: &[u64],
 ) -> Option<(usize, usize)> {
     let j = policy.race(i, a)?;
-    let nodes = policy.labels.nodes();
-    let t = nodes[j] as usize;
+    undo_alternatives(p, opt, policy, takeable, qa, j, banned)
+        .into_iter()
+        .find(|&b| {
+            policy.with_decision(j, b, |changed| {
+                changed.race(j, b).is_none() && changed.race(i, a).is_none()
+            })
+        })
+        .map(|b| (j, b))
+}
+
+/// The actions node `j` may change to on the undoing side of a race, best first by the fair
+/// lookahead: safe, takeable, not taken away before, not its present one, and moved on from by a
+/// firm rule of its own.
+fn undo_alternatives(
+    p: &Problem<'_>,
+    opt: &Optimum,
+    policy: &race::Policy<'_>,
+    takeable: &[u64],
+    qa: &[Vec<f64>],
+    j: usize,
+    banned: &[u64],
+) -> Vec<usize> {
+    let t = policy.labels.nodes()[j] as usize;
     let allowed = opt.safe[t] & takeable[t] & !banned[j] & !(1u64 << policy.action[j]);
     let mut alternatives: Vec<usize> = (0..p.graph.n_actions)
         .filter(|&b| allowed >> b & 1 == 1 && own_firm(p, t as u64, b))
         .collect();
     alternatives.sort_by(|&x, &y| qa[x][t].total_cmp(&qa[y][t]).then(x.cmp(&y)));
     alternatives
-        .into_iter()
-        .find(|&b| {
-            let mut action = policy.action.to_vec();
-            action[j] = b;
-            let changed = race::Policy {
-                action: &action,
-                ..*policy
-            };
-            changed.race(j, b).is_none() && changed.race(i, a).is_none()
-        })
-        .map(|b| (j, b))
 }
 
 /// Rounds of the race repair at most (each a search that realises the changed policy). Default 8;

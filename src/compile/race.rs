@@ -98,6 +98,16 @@ impl Policy<'_> {
         })
     }
 
+    /// What `test` says of this policy with node `j`'s decision changed to `b`.
+    pub fn with_decision(&self, j: usize, b: usize, test: impl FnOnce(&Policy<'_>) -> bool) -> bool {
+        let mut action = self.action.to_vec();
+        action[j] = b;
+        test(&Policy {
+            action: &action,
+            ..*self
+        })
+    }
+
     /// The races of the policy, as local nodes in order.
     pub fn races(&self) -> Vec<usize> {
         (0..self.labels.nodes().len())
