@@ -434,22 +434,18 @@ pub fn verify(model: &Model, ran: &Ran, opts: &VerifyOptions) -> Result<Report, 
                 }
                 sieve::Termination::Livelock(walk) => {
                     report.verdict = Verdict::Fair;
+                    // The idle cycles' and the races' states, each described as a few cubes.
+                    let cubes = |states: &[u64]| {
+                        let mut set = Bitset::new(model.n_valuations);
+                        for &s in states {
+                            set.set(s);
+                        }
+                        describe(model, &set, &space, IDLE_DESCRIBE_CUBES)
+                    };
                     report.unbroken = unbroken.map(|mut u| {
-                        let mut set = Bitset::new(model.n_valuations);
-                        for &s in &u.idle {
-                            set.set(s);
-                        }
-                        u.idle_where = describe(model, &set, &space, IDLE_DESCRIBE_CUBES);
-                        let mut set = Bitset::new(model.n_valuations);
-                        for &s in &u.races {
-                            set.set(s);
-                        }
-                        u.races_where = describe(model, &set, &space, IDLE_DESCRIBE_CUBES);
-                        let mut set = Bitset::new(model.n_valuations);
-                        for &s in &u.possible_races {
-                            set.set(s);
-                        }
-                        u.possible_races_where = describe(model, &set, &space, IDLE_DESCRIBE_CUBES);
+                        u.idle_where = cubes(&u.idle);
+                        u.races_where = cubes(&u.races);
+                        u.possible_races_where = cubes(&u.possible_races);
                         u
                     });
                     report.counterexamples = vec![livelock_counterexample(model, &walk, &firing)];
