@@ -197,6 +197,14 @@ pub struct Tuning {
     /// rules split where the readings differ) rather than being read off each finished rule.
     /// Default off.
     pub claims_in_generalisation: bool,
+    /// The measures' directions take part in generalisation (the sensors' do not, unless
+    /// `claims_in_generalisation`): a rule seeded by a transition that shrank `contact_overlap` is not
+    /// widened into states where the same change kept it, since a rule that names no measure says
+    /// the measure stays (docs/semantics.md), and a rule over both would claim that of transitions
+    /// that shrank it or, worse, grew it. Default on (off: session 15's learner).
+    pub measure_claims_in_generalisation: bool,
+    /// Transitions the designer's rules (events) predict are no evidence for a learned rule. Default on.
+    pub designer_outcomes_apart: bool,
     /// A magnitude claim is dropped in generalisation only when the samples it leaves out reach this
     /// share of the rule's samples (and `min_evidence`). Default 0.1; range 0 (drop at the first
     /// exception) to 1.
@@ -249,6 +257,8 @@ impl Default for Tuning {
             min_magnitude_support: 5,
             evidence_per_value: true,
             claims_in_generalisation: false,
+            measure_claims_in_generalisation: true,
+            designer_outcomes_apart: true,
             claim_refutation: 1.0,
             min_rate: 0.0,
             min_firm_rate: DEFAULT_MIN_FIRM_RATE,
@@ -845,6 +855,11 @@ fn generalise(model: &Model, space: &Bitset, data: &Data, mut h: Hypothesis, t: 
         let mut best: Option<(u64, Hypothesis, Eval)> = None;
         let mut unjudged: Option<(Hypothesis, Eval)> = None;
         for (cand, step) in steps(&h, &data.sizes) {
+            // The measures' claims alone (`measure_claims_in_generalisation`) are never dropped: a
+            // rule over transitions that grew a measure and ones that kept it would say neither.
+            if step == Step::Claim && !t.claims_in_generalisation {
+                continue;
+            }
             let e = evaluate(model, space, data, &cand);
             let Some(hits) = judge(data, (&h, &cur), (&cand, &e), step, t) else {
                 continue;
@@ -977,6 +992,32 @@ fn stated(
         }
     }
     out
+}
+
+/// `inc` for each measure the rule's samples grew where `stated` names nothing of it: a rule that
+/// names no measure says it stays, so a growth its samples showed must be said, however few
+/// showed it (`inc` only labels the transition: it narrows no successor, and it is what SIEVE must
+/// not miss). A stated `dec` stays with its tolerance (`Tuning::claim_confidence`).
+fn unstated_increases(index: &QuantityIndex, data: &Data, h: &Hypothesis, stated: &[StatedClaim]) -> Vec<StatedClaim> {
+    let n_q = index.quantities.len();
+    let shares = direction_shares(data, h, n_q);
+    (0..n_q)
+        .filter(|&p| matches!(index.quantities[p], Quantity::Measure(_)))
+        .filter(|&p| stated.iter().all(|(m, _, _)| index.pos(m.quantity) != p))
+        .filter_map(|p| {
+            let grew = shares[p].get(&Direction::Inc).copied().unwrap_or(0);
+            let shown: u64 = shares[p].values().sum();
+            let quantity = index.quantities[p];
+            (grew > 0).then_some((
+                Magnitude {
+                    quantity,
+                    dir: Direction::Inc,
+                },
+                grew,
+                shown,
+            ))
+        })
+        .collect()
 }
 
 /// A stated magnitude effect: the samples that showed it, of the rule's samples.
@@ -1240,22 +1281,40 @@ pub fn learn_action(
     for s in &own {
         *counts.entry((s.from, s.to, s.progress)).or_insert(0) += 1;
     }
-    let data = Data::new(model, &counts);
+    let mut data = Data::new(model, &counts);
     let index = QuantityIndex::new(model);
     let total: u64 = counts.values().sum();
     let no_change: u64 = counts.iter().filter(|((f, t, _), _)| f == t).map(|(_, n)| n).sum();
     // Changes the designer's rules already predict.
-    let by_designer_rule = |s: &StateData, to: u64| {
+    let designer_predicts = |state: u64, digits: &[u32], to: u64| {
         designer.iter().any(|r| {
-            r.cond.eval(&s.digits) && {
+            r.cond.eval(digits) && {
                 let mut out = Vec::new();
-                model.rule_successors(r, s.state, |x| space.get(x), &mut out);
+                model.rule_successors(r, state, |x| space.get(x), &mut out);
                 out.contains(&to)
             }
         })
     };
-    let mut seeds: Vec<(u64, usize, usize)> = Vec::new();
     let mut by_designer = 0;
+    if t.designer_outcomes_apart {
+        // The designer's outcomes are no evidence for a learned rule: an event is an outcome of its
+        // own (docs/semantics.md, "Events"), and a rule widened on a bump's transitions would claim
+        // the bump's change without the event's other effects (a contact behind with the plan
+        // still valid). They stay among the state's tries (`n`), as tries without the rule's outcome.
+        for st in data.states.iter_mut() {
+            let (state, digits) = (st.state, st.digits.clone());
+            st.outcomes.retain(|(to, _, _, n)| {
+                let theirs = *to != state && designer_predicts(state, &digits, *to);
+                if theirs {
+                    by_designer += n;
+                }
+                !theirs
+            });
+        }
+    }
+    let data = data;
+    let by_designer_rule = |s: &StateData, to: u64| designer_predicts(s.state, &s.digits, to);
+    let mut seeds: Vec<(u64, usize, usize)> = Vec::new();
     for (k, s) in data.states.iter().enumerate() {
         for (j, (to, _, _, n)) in s.outcomes.iter().enumerate() {
             if *to == s.state {
@@ -1285,14 +1344,28 @@ pub fn learn_action(
             continue;
         }
         let (_, to, progress, _) = &s.outcomes[j];
+        // The quantities' positions: the sensors' first, then the measures' (`QuantityIndex`).
+        let n_sensor_q = index.as_ref().map_or(0, |i| {
+            i.quantities.iter().filter(|q| matches!(q, Quantity::Sensor(_))).count()
+        });
         let seed = if t.claims_in_generalisation {
             Hypothesis::exact_with(&s.digits, to, progress, n_quantities, &data.sizes)
+        } else if t.measure_claims_in_generalisation && n_quantities > n_sensor_q {
+            let mut h = Hypothesis::exact_with(&s.digits, to, progress, n_quantities, &data.sizes);
+            h.mags[..n_sensor_q].iter_mut().for_each(|m| *m = None);
+            h
         } else {
             Hypothesis::exact(&s.digits, to, &data.sizes)
         };
         let mut h = generalise(model, &space, &data, seed, t);
         if !t.claims_in_generalisation {
+            let kept = h.mags.clone();
             h.mags = shared_directions(&data, &h, n_quantities);
+            for (p, m) in kept.into_iter().enumerate().skip(n_sensor_q) {
+                if m.is_some() && p < h.mags.len() {
+                    h.mags[p] = m;
+                }
+            }
         }
         let parts: Vec<(Hypothesis, Vec<StatedClaim>)> = match &index {
             Some(index) if !t.claims_in_generalisation => {
@@ -1321,6 +1394,9 @@ pub fn learn_action(
                     };
                     let mut out = stated(model, index, &h, &claims, e.total_hits, t);
                     out.extend(from_action.iter().copied());
+                    if t.measure_claims_in_generalisation {
+                        out.extend(unstated_increases(index, &data, &h, &out));
+                    }
                     out.sort_by_key(|(m, _, _)| index.pos(m.quantity));
                     out
                 })

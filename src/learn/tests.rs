@@ -704,3 +704,119 @@ event bump during go {
     assert!(covers(one, &mut digits), "{:?}", rules_of(&m, &las[0]));
     assert!(!covers(none, &mut digits), "{:?}", rules_of(&m, &las[0]));
 }
+
+/// The learner's spec for the measure tests: a distance, a contact sensor and a measure.
+const OVERLAP: &str = "spec t
+sensor d: real >= 0
+sensor touch: 0..2
+measure overlap
+goal d = 0
+action go
+";
+
+#[test]
+fn a_rule_never_spans_transitions_that_moved_a_measure_differently() {
+    // Driving reaches the target with or without a contact; with one (touch = 1), the three
+    // samples grew the overlap, without one (touch = 0) it stayed. A rule that names no measure
+    // says it stays (docs/semantics.md), so one rule over both would claim that of the growth:
+    // SIEVE could then break a cycle on which the overlap grows.
+    let m = model(OVERLAP);
+    let a = m.action_by_name("go").unwrap();
+    let index = QuantityIndex::new(&m).unwrap();
+    let overlap = index.pos(Quantity::Measure(0));
+    let (free, contact) = (st(&m, &[("d", 1), ("touch", 0)]), st(&m, &[("d", 1), ("touch", 1)]));
+    let mut samples = Vec::new();
+    for k in 0..43 {
+        let from = if k < 3 { contact } else { free };
+        let mut s = Sample::new(a, from, st(&m, &[("d", 0), ("touch", if k < 3 { 1 } else { 0 })]));
+        if k < 3 {
+            s.progress.inc |= 1 << overlap;
+        } else {
+            s.progress.keep |= 1 << overlap;
+        }
+        samples.push(s);
+    }
+    let (_, las) = learn(&m, &samples, None, &Tuning::default());
+    let mut digits = Vec::new();
+    m.decode(contact, &mut digits);
+    let at_contact: Vec<&LearnedRule> = las[0].rules.iter().filter(|r| r.hyp.covers(&digits)).collect();
+    assert!(!at_contact.is_empty(), "{:?}", rules_of(&m, &las[0]));
+    for r in &at_contact {
+        let mut other = Vec::new();
+        m.decode(free, &mut other);
+        assert!(!r.hyp.covers(&other), "{:?}", rules_of(&m, &las[0]));
+        // Three samples are fewer than a `dec` needs, but a growth is always said.
+        assert!(
+            r.magnitudes
+                .iter()
+                .any(|(mg, _, _)| mg.quantity == Quantity::Measure(0) && mg.dir == Direction::Inc),
+            "{:?}",
+            r.magnitudes
+        );
+    }
+    // Session 15's learner, for contrast: one rule over both, silent on the overlap.
+    let old = Tuning {
+        measure_claims_in_generalisation: false,
+        ..Tuning::default()
+    };
+    let (_, las) = learn(&m, &samples, None, &old);
+    let spans = las[0].rules.iter().any(|r| {
+        let mut other = Vec::new();
+        m.decode(free, &mut other);
+        r.hyp.covers(&digits) && r.hyp.covers(&other) && r.magnitudes.is_empty()
+    });
+    assert!(spans, "{:?}", rules_of(&m, &las[0]));
+}
+
+#[test]
+fn transitions_a_designers_event_predicts_are_no_evidence_for_a_learned_rule() {
+    // Going with a contact on sensor 1 moves it to sensor 2 (learned); the designer's `bump` makes
+    // a contact on sensor 2 from none and clears `plan`. Recorded bumps start where `plan` is
+    // already clear, so their successor is the same as the learned rule's would be there. Were
+    // they evidence, `touch = 1` would widen to `touch <= 1` and claim, with `plan` set, a contact
+    // on sensor 2 that keeps the plan: a change the plant never makes.
+    let m = model(
+        "spec t
+sensor d: real >= 0
+sensor touch: 0..2
+sensor plan: bool
+goal d = 0
+action go
+event bump during go {
+  when touch = 0 then touch = 2, !plan
+}
+",
+    );
+    let a = m.action_by_name("go").unwrap();
+    let mut samples = Vec::new();
+    for plan in 0..2 {
+        for _ in 0..10 {
+            let from = st(&m, &[("d", 1), ("touch", 1), ("plan", plan)]);
+            samples.push(Sample::new(a, from, st(&m, &[("d", 1), ("touch", 2), ("plan", plan)])));
+        }
+    }
+    for _ in 0..20 {
+        let from = st(&m, &[("d", 1), ("touch", 0), ("plan", 0)]);
+        samples.push(Sample::new(a, from, st(&m, &[("d", 1), ("touch", 2), ("plan", 0)])));
+    }
+    let (_, las) = learn(&m, &samples, None, &Tuning::default());
+    assert_eq!(las[0].by_designer, 20);
+    let mut digits = Vec::new();
+    m.decode(st(&m, &[("d", 1), ("touch", 0), ("plan", 1)]), &mut digits);
+    assert!(
+        las[0].rules.iter().all(|r| !r.hyp.covers(&digits)),
+        "{:?}",
+        rules_of(&m, &las[0])
+    );
+    assert_eq!(rules_of(&m, &las[0]), vec!["d > 0 & touch = 1 -> touch = 2"]);
+    let old = Tuning {
+        designer_outcomes_apart: false,
+        ..Tuning::default()
+    };
+    let (_, las) = learn(&m, &samples, None, &old);
+    assert!(
+        las[0].rules.iter().any(|r| r.hyp.covers(&digits)),
+        "{:?}",
+        rules_of(&m, &las[0])
+    );
+}
