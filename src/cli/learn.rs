@@ -403,6 +403,9 @@ pub fn run(args: &LearnArgs) -> u8 {
         if let Some(l) = s.gate().and_then(|g| g.most_frequent_loop.as_ref()) {
             lines.push(format!("the kept network at the gate: {}", l.line()));
         }
+        if let Some(l) = s.gate().and_then(|g| g.unbroken_loop.as_ref()) {
+            lines.push(format!("the kept network is {}", l.line()));
+        }
         report["rounds"] = serde_json::json!(s.rounds);
         report["kept_round"] = s.kept_round.into();
         if let Some(g) = s.gate() {

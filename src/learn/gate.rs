@@ -74,6 +74,10 @@ pub struct GateReport {
     /// many did: where the network goes round, to read beside the rules it relies on there.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub most_frequent_loop: Option<LivelockLoop>,
+    /// For a network that is not `terminating`: the verifier's loop that no decreasing quantity
+    /// breaks (SIEVE's counterexample), what keeps the verdict at `fair`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub unbroken_loop: Option<UnbrokenLoop>,
     pub compile_seconds: f64,
     pub run_seconds: f64,
 }
@@ -119,6 +123,58 @@ impl LivelockLoop {
             self.missions,
             crate::text::count(self.livelocked, "livelocked mission", "livelocked missions"),
             crate::text::count(self.steps.len() as u64, "step", "steps"),
+            steps.join("; then ")
+        )
+    }
+}
+
+/// The verifier's loop that keeps a network from `terminating`: its steps, each with what its edge
+/// to the next decreases and may increase.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct UnbrokenLoop {
+    /// (behaviour, the state it fires in, as `name=value` pairs, the edge's `dec` / `may inc`).
+    pub steps: Vec<(String, String, String)>,
+    /// The states of the component SIEVE could not break.
+    pub component_states: u64,
+}
+
+impl UnbrokenLoop {
+    /// The loop of a verifier's report, when it has one (a `fair` verdict whose termination check ran).
+    pub fn of_report(model: &Model, ran: &Ran, report: &crate::verify::Report) -> Option<UnbrokenLoop> {
+        let cex = report
+            .counterexamples
+            .iter()
+            .find(|c| c.kind == crate::verify::CexKind::Cycle && !c.labels.is_empty())?;
+        let names = |v: &[String]| if v.is_empty() { "-".to_string() } else { v.join(" ") };
+        // The walk repeats its first state at the end: each edge goes from step i to step i + 1.
+        let steps = cex
+            .steps
+            .iter()
+            .zip(&cex.labels)
+            .map(|(st, l)| {
+                let b = st
+                    .behaviour
+                    .map_or("(none)".to_string(), |b| ran.behaviours[b].name.clone());
+                (
+                    b,
+                    model.state_text(st.state),
+                    format!("dec {} / may inc {}", names(&l.dec), names(&l.inc)),
+                )
+            })
+            .collect();
+        Some(UnbrokenLoop {
+            steps,
+            component_states: cex.region_states,
+        })
+    }
+
+    /// One line: why the verdict is not `terminating`.
+    pub fn line(&self) -> String {
+        let steps: Vec<String> = self.steps.iter().map(|(b, s, l)| format!("{b} at {s} ({l})")).collect();
+        format!(
+            "not terminating: no decreasing quantity breaks this loop of {} (in a component of {}): {}",
+            crate::text::count(self.steps.len() as u64, "step", "steps"),
+            crate::text::count(self.component_states, "state", "states"),
             steps.join("; then ")
         )
     }
@@ -243,6 +299,7 @@ pub fn validate(model: &Model, plant: &dyn Explorable, g: &GateOptions) -> (Gate
             let compile_seconds = started.elapsed().as_secs_f64();
             let mut r = run_missions(model, &c.ran, plant, g);
             r.verdict = c.report.verdict.as_str().to_string();
+            r.unbroken_loop = UnbrokenLoop::of_report(model, &c.ran, &c.report);
             r.behaviours = c.n_behaviours;
             r.partial = c.ran.domain.is_some();
             r.compile_seconds = compile_seconds;

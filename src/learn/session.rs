@@ -287,6 +287,10 @@ fn header_text(opts: &LearnOptions, n_samples: usize, gate: Option<(&GateReport,
         if let (false, Some(l)) = (passed, &g.most_frequent_loop) {
             h.push_str(&format!("\nAt the gate, {}.", l.line()));
         }
+        if let Some(l) = &g.unbroken_loop {
+            // The acceptance asks `terminating`: say what stops it, not only that it is `fair`.
+            h.push_str(&format!("\nThe gate's network is {}.", l.line()));
+        }
     }
     h
 }
