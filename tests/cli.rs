@@ -1133,11 +1133,24 @@ fn learning_all_five_motor_actions_passes_the_gate() {
     let kept = &v["rounds"][v["kept_round"].as_u64().unwrap() as usize]["gate"];
     assert!(kept["success_rate"].as_f64().unwrap() >= 0.95, "{kept}");
     assert_eq!(kept["magnitude_contradictions"], 0, "{kept}");
-    // The gate compiles without repairing races through `possible` outcomes: so does this.
+    // Its network is `fair`: the report and the header name the loop that keeps it from `terminating`.
+    assert_eq!(kept["verdict"], "fair", "{kept}");
+    assert!(!kept["unbroken_loop"]["steps"].as_array().unwrap().is_empty(), "{kept}");
+    let text = std::fs::read_to_string(&spec).unwrap();
+    assert!(
+        text.lines()
+            .any(|l| l
+                .starts_with("// The gate's network is not terminating: no decreasing quantity breaks this loop of ")),
+        "{text}"
+    );
+    // The gate compiles without repairing races through `possible` outcomes, within its budget of
+    // 20 000 nodes: so does this (with the default 200 000 the search may find a list it did not).
     let (code, out, err) = ranc(&[
         "compile",
         spec.to_str().unwrap(),
         "--keep-possible-races",
+        "--max-nodes",
+        "20000",
         "-o",
         again.to_str().unwrap(),
     ]);

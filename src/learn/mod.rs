@@ -205,6 +205,9 @@ pub struct Tuning {
     pub measure_claims_in_generalisation: bool,
     /// Transitions the designer's rules (events) predict are no evidence for a learned rule. Default on.
     pub designer_outcomes_apart: bool,
+    /// A rule is split by the values of one sensor where the missions refute it at some values and
+    /// not at others ([`split_unmet_values`]); needs `mission_evidence`. Default on.
+    pub split_unmet_values: bool,
     /// A magnitude claim is dropped in generalisation only when the samples it leaves out reach this
     /// share of the rule's samples (and `min_evidence`). Default 0.1; range 0 (drop at the first
     /// exception) to 1.
@@ -259,6 +262,7 @@ impl Default for Tuning {
             claims_in_generalisation: false,
             measure_claims_in_generalisation: true,
             designer_outcomes_apart: true,
+            split_unmet_values: true,
             claim_refutation: 1.0,
             min_rate: 0.0,
             min_firm_rate: DEFAULT_MIN_FIRM_RATE,
@@ -355,6 +359,75 @@ impl Evidence {
     pub fn mean_ticks(&self) -> Option<u64> {
         (self.timed_hits > 0).then(|| ((self.hit_ticks as f64 / self.timed_hits as f64).round() as u64).max(1))
     }
+}
+
+/// Splits a rule by the values of one sensor where the rounds' missions met it at some values
+/// often enough to judge ([`MIN_MISSION_PAIRS`] (mission, state) pairs) and saw its outcome too
+/// seldom to rely on there ([`Evidence::unmet_on_missions`], value by value), while other values
+/// are not so refuted: the part at those values is then judged alone (and written `possible`),
+/// the rest as before. A rule of a contact clearing as the rover drives on, widened from the rear
+/// sensors to a front one (where, pushing into the rock, it clears only if the rock lies at the
+/// side), is refuted by the missions pushing there, and only there; judged whole, its rear
+/// contacts' pairs hid that. The first sensor in order whose values split so is taken.
+fn split_unmet_values(
+    model: &Model,
+    space: &Bitset,
+    h: Hypothesis,
+    samples: &[&Sample],
+    sizes: &[u64],
+    t: &Tuning,
+) -> Vec<Hypothesis> {
+    let rule = h.to_rule(Origin::Action);
+    let kernel = RuleKernel::new(model, &rule);
+    let mut scratch = Vec::new();
+    let (mut digits, mut to_digits) = (Vec::new(), Vec::new());
+    let mut predicts_any: BTreeMap<u64, bool> = BTreeMap::new();
+    // Per (mission, state): whether the rule's outcome was seen there.
+    let mut pairs: BTreeMap<(u64, u64), bool> = BTreeMap::new();
+    for smp in samples.iter().filter(|s| s.mission && !s.drawn) {
+        model.decode(smp.from, &mut digits);
+        if !h.covers(&digits) {
+            continue;
+        }
+        let any = *predicts_any.entry(smp.from).or_insert_with(|| {
+            let mut n = 0;
+            kernel.successors(smp.from, |x| space.get(x), &mut scratch, &mut |_| n += 1);
+            n > 0
+        });
+        if !any {
+            continue;
+        }
+        model.decode(smp.to, &mut to_digits);
+        let hit = h.predicts(&digits, &to_digits) && h.fits(&smp.progress);
+        *pairs.entry((smp.episode, smp.from)).or_insert(false) |= hit;
+    }
+    if (pairs.len() as u64) < MIN_MISSION_PAIRS {
+        return vec![h];
+    }
+    for i in 0..h.cond.len() {
+        if h.cond[i].len() < 2 {
+            continue;
+        }
+        let mut by_value: BTreeMap<u32, (u64, u64)> = BTreeMap::new();
+        for (&(_, state), &hit) in &pairs {
+            model.decode(state, &mut digits);
+            let c = by_value.entry(digits[i]).or_insert((0, 0));
+            c.0 += 1;
+            c.1 += u64::from(hit);
+        }
+        let unmet = |&(n, k): &(u64, u64)| n >= MIN_MISSION_PAIRS && wilson_lower(k, n) < t.min_firm_rate;
+        let bad: Vec<u32> = by_value.iter().filter(|(_, c)| unmet(c)).map(|(&v, _)| v).collect();
+        if bad.is_empty() || bad.len() == h.cond[i].len() as usize {
+            continue;
+        }
+        let narrowed = |at_bad: bool| {
+            let mut part = h.clone();
+            part.cond[i] = ValueSet::from_fn(sizes[i], |v| h.cond[i].contains(v) && bad.contains(&v) == at_bad);
+            part
+        };
+        return vec![narrowed(false), narrowed(true)];
+    }
+    vec![h]
 }
 
 /// The evidence for rule `h` in the samples of one action.
@@ -994,28 +1067,49 @@ fn stated(
     out
 }
 
-/// `inc` for each measure the rule's samples grew where `stated` names nothing of it: a rule that
-/// names no measure says it stays, so a growth its samples showed must be said, however few
-/// showed it (`inc` only labels the transition: it narrows no successor, and it is what SIEVE must
-/// not miss). A stated `dec` stays with its tolerance (`Tuning::claim_confidence`).
-fn unstated_increases(index: &QuantityIndex, data: &Data, h: &Hypothesis, stated: &[StatedClaim]) -> Vec<StatedClaim> {
+/// The measures' claims `stated` leaves out, from the rule's samples: `inc` for each measure they
+/// grew, however few (a rule that names no measure says it stays, so a growth must be said: `inc`
+/// narrows no successor, and it is what SIEVE must not miss), and `dec` where every one of them
+/// shrank it (with `measure_claims_in_generalisation` they all moved it alike: the rule was
+/// never widened over another direction, so `min_magnitude_support` is not asked of it; the
+/// rule's own `min_support` is). A stated `dec` keeps its tolerance (`Tuning::claim_confidence`).
+fn unstated_measure_claims(
+    index: &QuantityIndex,
+    data: &Data,
+    h: &Hypothesis,
+    stated: &[StatedClaim],
+) -> Vec<StatedClaim> {
     let n_q = index.quantities.len();
     let shares = direction_shares(data, h, n_q);
     (0..n_q)
         .filter(|&p| matches!(index.quantities[p], Quantity::Measure(_)))
         .filter(|&p| stated.iter().all(|(m, _, _)| index.pos(m.quantity) != p))
         .filter_map(|p| {
-            let grew = shares[p].get(&Direction::Inc).copied().unwrap_or(0);
+            let count = |d: Direction| shares[p].get(&d).copied().unwrap_or(0);
             let shown: u64 = shares[p].values().sum();
             let quantity = index.quantities[p];
-            (grew > 0).then_some((
-                Magnitude {
-                    quantity,
-                    dir: Direction::Inc,
-                },
-                grew,
-                shown,
-            ))
+            let (grew, shrank) = (count(Direction::Inc), count(Direction::Dec));
+            if grew > 0 {
+                Some((
+                    Magnitude {
+                        quantity,
+                        dir: Direction::Inc,
+                    },
+                    grew,
+                    shown,
+                ))
+            } else if shrank > 0 && shrank == shown {
+                Some((
+                    Magnitude {
+                        quantity,
+                        dir: Direction::Dec,
+                    },
+                    shrank,
+                    shown,
+                ))
+            } else {
+                None
+            }
         })
         .collect()
 }
@@ -1379,6 +1473,18 @@ pub fn learn_action(
             }
             _ => vec![(h, Vec::new())],
         };
+        let parts: Vec<(Hypothesis, Vec<StatedClaim>)> = if t.mission_evidence && t.split_unmet_values {
+            parts
+                .into_iter()
+                .flat_map(|(h, c)| {
+                    split_unmet_values(model, &space, h, &own, &data.sizes, t)
+                        .into_iter()
+                        .map(move |p| (p, c.clone()))
+                })
+                .collect()
+        } else {
+            parts
+        };
         for (h, from_action) in parts {
             let e = evaluate(model, &space, &data, &h);
             let magnitudes = index
@@ -1393,9 +1499,15 @@ pub fn learn_action(
                         tolerant_directions(&data, &h, n_quantities, t)
                     };
                     let mut out = stated(model, index, &h, &claims, e.total_hits, t);
-                    out.extend(from_action.iter().copied());
+                    // A part split off later (`split_unmet_values`) may state on its own what it
+                    // took from the action: each quantity once.
+                    for c in from_action.iter().copied() {
+                        if out.iter().all(|(m, _, _)| m.quantity != c.0.quantity) {
+                            out.push(c);
+                        }
+                    }
                     if t.measure_claims_in_generalisation {
-                        out.extend(unstated_increases(index, &data, &h, &out));
+                        out.extend(unstated_measure_claims(index, &data, &h, &out));
                     }
                     out.sort_by_key(|(m, _, _)| index.pos(m.quantity));
                     out

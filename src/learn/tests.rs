@@ -820,3 +820,52 @@ event bump during go {
         rules_of(&m, &las[0])
     );
 }
+
+#[test]
+fn a_rule_the_missions_refute_at_one_value_is_split_there() {
+    // Going reaches the target half the time, with a contact on sensor 1 or 2 alike in
+    // exploration; but the missions that met the contact on sensor 2 never saw it (pushing into
+    // the rock there goes nowhere). Judged whole, the rule is firm (half of its mission pairs bear
+    // it out); value by value, `touch = 2` is refuted, so that part is judged alone: `possible`.
+    let m = model("spec t\nsensor d: real >= 0\nsensor touch: 0..2\ngoal d = 0\naction go\n");
+    let a = m.action_by_name("go").unwrap();
+    let at = |touch: u32, d: u32| st(&m, &[("d", d), ("touch", touch)]);
+    let mut samples = Vec::new();
+    let mut push = |from: u64, to: u64, episode: u64, mission: bool| {
+        let mut s = Sample::new(a, from, to);
+        s.episode = episode;
+        s.mission = mission;
+        samples.push(s);
+    };
+    for k in 0..20 {
+        for touch in 1..3 {
+            push(at(touch, 1), at(touch, 0), k, false);
+            push(at(touch, 1), at(touch, 1), k, false);
+        }
+    }
+    for k in 0..12 {
+        push(at(1, 1), at(1, 0), 100 + k, true);
+        push(at(1, 1), at(1, 1), 100 + k, true);
+        push(at(2, 1), at(2, 1), 200 + k, true);
+        push(at(2, 1), at(2, 1), 200 + k, true);
+    }
+    let firm_at = |las: &[LearnedAction], touch: u32| {
+        let mut digits = Vec::new();
+        m.decode(at(touch, 1), &mut digits);
+        las[0]
+            .rules
+            .iter()
+            .filter(|r| r.hyp.covers(&digits))
+            .map(|r| r.firm)
+            .collect::<Vec<bool>>()
+    };
+    let (_, las) = learn(&m, &samples, None, &Tuning::default());
+    assert_eq!(firm_at(&las, 1), vec![true], "{:?}", rules_of(&m, &las[0]));
+    assert_eq!(firm_at(&las, 2), vec![false], "{:?}", rules_of(&m, &las[0]));
+    let whole = Tuning {
+        split_unmet_values: false,
+        ..Tuning::default()
+    };
+    let (_, las) = learn(&m, &samples, None, &whole);
+    assert_eq!(firm_at(&las, 2), vec![true], "{:?}", rules_of(&m, &las[0]));
+}
