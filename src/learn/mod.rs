@@ -377,30 +377,13 @@ fn split_unmet_values(
     sizes: &[u64],
     t: &Tuning,
 ) -> Vec<Hypothesis> {
-    let rule = h.to_rule(Origin::Action);
-    let kernel = RuleKernel::new(model, &rule);
-    let mut scratch = Vec::new();
-    let (mut digits, mut to_digits) = (Vec::new(), Vec::new());
-    let mut predicts_any: BTreeMap<u64, bool> = BTreeMap::new();
     // Per (mission, state): whether the rule's outcome was seen there.
     let mut pairs: BTreeMap<(u64, u64), bool> = BTreeMap::new();
-    for smp in samples.iter().filter(|s| s.mission && !s.drawn) {
-        model.decode(smp.from, &mut digits);
-        if !h.covers(&digits) {
-            continue;
-        }
-        let any = *predicts_any.entry(smp.from).or_insert_with(|| {
-            let mut n = 0;
-            kernel.successors(smp.from, |x| space.get(x), &mut scratch, &mut |_| n += 1);
-            n > 0
-        });
-        if !any {
-            continue;
-        }
-        model.decode(smp.to, &mut to_digits);
-        let hit = h.predicts(&digits, &to_digits) && h.fits(&smp.progress);
+    for (k, hit) in tries_of(model, space, &h, samples, |s| s.mission && !s.drawn) {
+        let smp = samples[k];
         *pairs.entry((smp.episode, smp.from)).or_insert(false) |= hit;
     }
+    let mut digits = Vec::new();
     if (pairs.len() as u64) < MIN_MISSION_PAIRS {
         return vec![h];
     }
@@ -431,19 +414,22 @@ fn split_unmet_values(
 }
 
 /// The evidence for rule `h` in the samples of one action.
-fn evidence(model: &Model, space: &Bitset, h: &Hypothesis, samples: &[&Sample]) -> Evidence {
+/// The tries of rule `h` among the `samples` that `counted` keeps: the samples from a state it covers
+/// and predicts some successor in, each by its index with whether its outcome was one of the rule's.
+fn tries_of(
+    model: &Model,
+    space: &Bitset,
+    h: &Hypothesis,
+    samples: &[&Sample],
+    counted: impl Fn(&Sample) -> bool,
+) -> Vec<(usize, bool)> {
     let rule = h.to_rule(Origin::Action);
     let kernel = RuleKernel::new(model, &rule);
     let mut scratch = Vec::new();
-    let mut digits = Vec::new();
-    let mut to_digits = Vec::new();
-    // Per (episode, state): the tries, the hits, and whether the episode is a mission of the rounds
-    // (their numbers never meet exploration's). An unknown episode is its own.
-    let mut pairs: BTreeMap<(u64, u64, usize), (u64, u64, bool)> = BTreeMap::new();
-    let mut drawn_hits = 0;
-    let (mut hit_ticks, mut timed_hits) = (0u64, 0u64);
+    let (mut digits, mut to_digits) = (Vec::new(), Vec::new());
     let mut predicts_any: BTreeMap<u64, bool> = BTreeMap::new();
-    for (k, smp) in samples.iter().enumerate() {
+    let mut out = Vec::new();
+    for (k, smp) in samples.iter().enumerate().filter(|(_, smp)| counted(smp)) {
         model.decode(smp.from, &mut digits);
         if !h.covers(&digits) {
             continue;
@@ -453,11 +439,22 @@ fn evidence(model: &Model, space: &Bitset, h: &Hypothesis, samples: &[&Sample]) 
             kernel.successors(smp.from, |t| space.get(t), &mut scratch, &mut |_| n += 1);
             n > 0
         });
-        if !any {
-            continue;
+        if any {
+            model.decode(smp.to, &mut to_digits);
+            out.push((k, h.predicts(&digits, &to_digits) && h.fits(&smp.progress)));
         }
-        model.decode(smp.to, &mut to_digits);
-        let hit = h.predicts(&digits, &to_digits) && h.fits(&smp.progress);
+    }
+    out
+}
+
+fn evidence(model: &Model, space: &Bitset, h: &Hypothesis, samples: &[&Sample]) -> Evidence {
+    // Per (episode, state): the tries, the hits, and whether the episode is a mission of the rounds
+    // (their numbers never meet exploration's). An unknown episode is its own.
+    let mut pairs: BTreeMap<(u64, u64, usize), (u64, u64, bool)> = BTreeMap::new();
+    let mut drawn_hits = 0;
+    let (mut hit_ticks, mut timed_hits) = (0u64, 0u64);
+    for (k, hit) in tries_of(model, space, h, samples, |_| true) {
+        let smp = samples[k];
         if hit && smp.ticks > 0 {
             hit_ticks += u64::from(smp.ticks);
             timed_hits += 1;
