@@ -383,10 +383,10 @@ fn split_unmet_values(
         let smp = samples[k];
         *pairs.entry((smp.episode, smp.from)).or_insert(false) |= hit;
     }
-    let mut digits = Vec::new();
     if (pairs.len() as u64) < MIN_MISSION_PAIRS {
         return vec![h];
     }
+    let mut digits = Vec::new();
     for i in 0..h.cond.len() {
         if h.cond[i].len() < 2 {
             continue;
@@ -413,7 +413,6 @@ fn split_unmet_values(
     vec![h]
 }
 
-/// The evidence for rule `h` in the samples of one action.
 /// The tries of rule `h` among the `samples` that `counted` keeps: the samples from a state it covers
 /// and predicts some successor in, each by its index with whether its outcome was one of the rule's.
 fn tries_of(
@@ -447,6 +446,7 @@ fn tries_of(
     out
 }
 
+/// The evidence for rule `h` in the samples of one action.
 fn evidence(model: &Model, space: &Bitset, h: &Hypothesis, samples: &[&Sample]) -> Evidence {
     // Per (episode, state): the tries, the hits, and whether the episode is a mission of the rounds
     // (their numbers never meet exploration's). An unknown episode is its own.
