@@ -1086,27 +1086,14 @@ fn unstated_measure_claims(
             let shown: u64 = shares[p].values().sum();
             let quantity = index.quantities[p];
             let (grew, shrank) = (count(Direction::Inc), count(Direction::Dec));
-            if grew > 0 {
-                Some((
-                    Magnitude {
-                        quantity,
-                        dir: Direction::Inc,
-                    },
-                    grew,
-                    shown,
-                ))
+            let (dir, n) = if grew > 0 {
+                (Direction::Inc, grew)
             } else if shrank > 0 && shrank == shown {
-                Some((
-                    Magnitude {
-                        quantity,
-                        dir: Direction::Dec,
-                    },
-                    shrank,
-                    shown,
-                ))
+                (Direction::Dec, shrank)
             } else {
-                None
-            }
+                return None;
+            };
+            Some((Magnitude { quantity, dir }, n, shown))
         })
         .collect()
 }
@@ -1428,6 +1415,10 @@ pub fn learn_action(
             .any(|r| r.hyp.covers(&s.digits) && r.hyp.predicts(&s.digits, to) && r.hyp.fits(progress))
     };
     let n_quantities = index.as_ref().map_or(0, |i| i.quantities.len());
+    // The quantities' positions: the sensors' first, then the measures' (`QuantityIndex`).
+    let n_sensor_q = index.as_ref().map_or(0, |i| {
+        i.quantities.iter().filter(|q| matches!(q, Quantity::Sensor(_))).count()
+    });
     let by_value = (t.claim_split_depth > 0 && index.is_some()).then(|| action_claims(&data, n_quantities, t));
     for &(_, k, j) in &seeds {
         let s = &data.states[k];
@@ -1435,10 +1426,6 @@ pub fn learn_action(
             continue;
         }
         let (_, to, progress, _) = &s.outcomes[j];
-        // The quantities' positions: the sensors' first, then the measures' (`QuantityIndex`).
-        let n_sensor_q = index.as_ref().map_or(0, |i| {
-            i.quantities.iter().filter(|q| matches!(q, Quantity::Sensor(_))).count()
-        });
         let seed = if t.claims_in_generalisation {
             Hypothesis::exact_with(&s.digits, to, progress, n_quantities, &data.sizes)
         } else if t.measure_claims_in_generalisation && n_quantities > n_sensor_q {
