@@ -934,6 +934,33 @@ fn verify_counts_the_states_that_rely_on_fairness_and_names_the_idle_cycles() {
     );
 }
 
+/// Where no terminating network exists, `compile` names the rules in the way: the drive that may
+/// not shorten the distance and the align after it, each where the layers left a state undecided.
+#[test]
+fn compile_names_the_rules_in_the_way_of_termination() {
+    let spec = "tests/specs/compile/progress_fair.bnet";
+    let ran = tmp("progress_fair.blockers.ran.json");
+    let (code, out, _) = ranc(&["compile", spec, "-o", ran.to_str().unwrap()]);
+    assert_eq!(code, 0, "{out}");
+    let expected = "  in the way: of the 2 states the layers left undecided, the rules of each one's preferred action that lead to another of them (2 rules in all):
+    tests/specs/compile/progress_fair.bnet:14: drive in 1 state (may increase dist; decreases nothing in 1): when aligned & dist > 0 then !aligned
+    tests/specs/compile/progress_fair.bnet:18: align in 1 state (may increase dist; decreases nothing in 1): when !aligned then aligned
+";
+    assert!(out.contains(expected), "{out}");
+    let (_, json, _) = ranc(&["compile", spec, "--json"]);
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    let b = &v["termination_blockers"];
+    assert_eq!(b["undecided_states"], 2);
+    assert_eq!(b["rules"], 2);
+    assert_eq!(b["top"][0]["action"], "drive");
+    assert_eq!(b["top"][0]["line"], 14);
+    assert_eq!(b["top"][1]["may_increase"][0], "dist");
+    // A spec whose network terminates has nothing in the way.
+    let (_, json2, _) = ranc(&["compile", "tests/specs/compile/progress_dec.bnet", "--json"]);
+    let v2: serde_json::Value = serde_json::from_str(&json2).unwrap();
+    assert!(v2["termination_blockers"].is_null(), "{json2}");
+}
+
 #[test]
 fn compile_takes_out_a_race_and_keep_races_keeps_it() {
     let spec = "tests/specs/compile/race_dead_ahead.bnet";

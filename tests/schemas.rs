@@ -114,12 +114,16 @@ fn every_json_output_matches_its_schema() {
     let (_, by_force, _) = ranc(&["compile", forced_spec, "--json"]);
     let by_force: Value = serde_json::from_str(&by_force).unwrap();
     assert!(by_force["forced"].is_object(), "{by_force}");
+    let (_, blocked, _) = ranc(&["compile", spec, "--json"]);
+    let blocked: Value = serde_json::from_str(&blocked).unwrap();
+    assert!(blocked["termination_blockers"].is_object(), "{blocked}");
     check(
         "compile",
         &[
             serde_json::from_str(&ok).unwrap(),
             serde_json::from_str(&none).unwrap(),
             by_force,
+            blocked,
         ],
     );
     // simulate --runs: the rover simulator and the spec plant.

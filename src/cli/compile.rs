@@ -168,6 +168,25 @@ pub fn run(args: &CompileArgs) -> u8 {
             "literals": c.n_literals,
             "verdict": c.report.verdict,
             "termination_note": c.termination_note,
+            "termination_blockers": c.termination_blockers.as_ref().map(|b| {
+                let text = std::fs::read_to_string(&args.spec).unwrap_or_default();
+                let src = ranc::diag::Source::new(&args.spec, text);
+                serde_json::json!({
+                    "undecided_states": b.n_undecided,
+                    "rules": b.n_rules,
+                    "top": b.top.iter().map(|r| {
+                        let span = model.actions[r.action_idx].rules[r.rule_idx].span;
+                        serde_json::json!({
+                            "action": r.action,
+                            "line": src.line_col(span.start).0,
+                            "rule": model.rule_text(&model.actions[r.action_idx].rules[r.rule_idx]),
+                            "states": r.n_states,
+                            "idle_states": r.n_idle,
+                            "may_increase": r.may_increase,
+                        })
+                    }).collect::<Vec<_>>(),
+                })
+            }),
             "network": file,
             "stats": c.stats,
         });
@@ -181,6 +200,12 @@ pub fn run(args: &CompileArgs) -> u8 {
         println!("{}", serde_json::to_string_pretty(&j).expect("serializes"));
     } else {
         print_network(&model, &c, args.stats);
+        if let Some(b) = &c.termination_blockers {
+            let text = std::fs::read_to_string(&args.spec).unwrap_or_default();
+            for l in blocker_lines(&model, b, &text) {
+                println!("{l}");
+            }
+        }
         if verdict == Verdict::Fair {
             println!("WARNING: this network relies on fairness: a run can cycle forever unless every outcome eventually happens; this cycle is not broken by any decreasing quantity:");
             for (i, cex) in c.report.counterexamples.iter().enumerate() {
@@ -243,6 +268,49 @@ fn weighed(model: &Model) -> bool {
 
 /// The network table, what is proven of it, the verifier's summary and the
 /// statistics.
+/// The rules in the way of a terminating policy ([`compile::repair::blockers`]), as the text
+/// output's lines: each with its line in the spec (`text`, the spec's source).
+pub fn blocker_lines(model: &Model, b: &compile::repair::Blockers, text: &str) -> Vec<String> {
+    let src = ranc::diag::Source::new(&model.source, text);
+    let mut out = vec![format!(
+        "  in the way: of the {} the layers left undecided, the rules of each one's preferred action that lead to another of them ({} in all{}):",
+        ranc::text::count(b.n_undecided as u64, "state", "states"),
+        ranc::text::count(b.n_rules as u64, "rule", "rules"),
+        if b.n_rules > b.top.len() { format!(", the first {} here", b.top.len()) } else { String::new() }
+    )];
+    for r in &b.top {
+        let rule = &model.actions[r.action_idx].rules[r.rule_idx];
+        let mut what = Vec::new();
+        if !r.may_increase.is_empty() {
+            what.push(format!("may increase {}", r.may_increase.join(", ")));
+        }
+        if r.n_idle > 0 {
+            what.push(format!("decreases nothing in {}", r.n_idle));
+        }
+        let mut rule_text = model.rule_text(rule);
+        if rule_text.chars().count() > MAX_RULE_CHARS {
+            rule_text = rule_text.chars().take(MAX_RULE_CHARS).collect::<String>() + "...";
+        }
+        out.push(format!(
+            "    {}:{}: {} in {}{}: {rule_text}",
+            model.source,
+            src.line_col(rule.span.start).0,
+            r.action,
+            ranc::text::count(r.n_states as u64, "state", "states"),
+            if what.is_empty() {
+                String::new()
+            } else {
+                format!(" ({})", what.join("; "))
+            },
+        ));
+    }
+    out.push("  help: say what such an outcome does to a quantity the others decrease (`dec`, `keep`), or narrow its condition; the layers are built greedily, so this names where they stopped, not a proof that these rules alone are the cause".to_string());
+    out
+}
+
+/// A rule's text in [`blocker_lines`] is cut after this many characters.
+const MAX_RULE_CHARS: usize = 100;
+
 fn print_network(model: &Model, c: &Compiled, stats: bool) {
     println!(
         "network for spec `{}`: {}, {} (highest priority first)",

@@ -208,6 +208,8 @@ pub struct Compiled {
     pub strong_note: Option<String>,
     /// Why no terminating network replaced a fair one that relies on fairness, when none did.
     pub termination_note: Option<String>,
+    /// The rules in the way of a terminating policy, when the layers left states undecided.
+    pub termination_blockers: Option<repair::Blockers>,
     /// The race repair, when the network relied on fairness and had races (`compile::race`).
     pub races: Option<RaceRepair>,
     /// The states the fair class reaches only by forced progress, when there are any
@@ -535,6 +537,7 @@ fn compile_with(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failur
         // Class order strong > terminating > fair: a fair network that relies on fairness gives way
         // to the best terminating one, if the space has one.
         let (mut list, mut optimality, mut termination_note) = (list, optimality, None);
+        let mut termination_blockers = None;
         let mut races: Option<RaceRepair> = None;
         let relies_on_fairness = report.verdict == verify::Verdict::Fair && report.termination_unchecked.is_none();
         let has_quantities = crate::model::QuantityIndex::new(model).is_some_and(|q| !q.quantities.is_empty());
@@ -583,7 +586,10 @@ fn compile_with(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failur
                             ));
                         }
                     }
-                    Err(note) => termination_note = Some(note),
+                    Err(none) => {
+                        termination_note = Some(none.note);
+                        termination_blockers = none.blockers;
+                    }
                 }
             }
             // A fair network that still relies on fairness: take out the races it waits on.
@@ -694,6 +700,7 @@ fn compile_with(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failur
             stats,
             strong_note,
             termination_note,
+            termination_blockers,
             races,
             forced,
         });
@@ -760,6 +767,22 @@ fn progress_sets_of(cands: &[Candidate]) -> Vec<Bitset> {
         .collect()
 }
 
+/// Why [`terminating_search`] found no network: the note the output prints, and the rules in the
+/// way when the layers left states undecided.
+struct NoTerminating {
+    note: String,
+    blockers: Option<repair::Blockers>,
+}
+
+impl NoTerminating {
+    fn note(note: &str) -> NoTerminating {
+        NoTerminating {
+            note: note.to_string(),
+            blockers: None,
+        }
+    }
+}
+
 /// The best terminating network of the fair class: the second phase's search (decisions that
 /// respect progress, bounded by the Bellman optimum), with every complete network verified and
 /// kept only when it is `terminating` or `strong`. The list, whether the search finished, and the
@@ -770,14 +793,16 @@ fn terminating_search(
     fair_list: &[usize],
     stats: &mut Stats,
     lap: &mut dyn FnMut(&mut Stats, &str),
-) -> Result<(Vec<usize>, TerminatingFound), String> {
+) -> Result<(Vec<usize>, TerminatingFound), NoTerminating> {
     let memo = PolicyMemo::default();
     let evaluate = |list: &[usize]| memo.steps(p, Class::Fair, list);
     // The termination check runs only on a list that would be the best so far: SIEVE on the
     // labelled loop of its policy, the labelled successors of every state and action built once.
     // (The network returned goes through the independent verifier as always.)
     let Some(qi) = crate::model::QuantityIndex::new(p.model) else {
-        return Err("the spec has too many numeric sensors and measures for the termination check".to_string());
+        return Err(NoTerminating::note(
+            "the spec has too many numeric sensors and measures for the termination check",
+        ));
     };
     let labels = verify::sieve::ActionLabels::build(p.model, &qi, &p.live, |t| p.space.get(t));
     let terminates = |list: &[usize]| {
@@ -857,6 +882,7 @@ fn terminating_search(
     // layers cannot settle a state early on a poor action (turning in place where a plan is
     // needed) that later leaves it without a firm way to the goal; wider slacks come after.
     let mut layered_note = String::new();
+    let mut last_layered = Vec::new();
     for slack in repair::LAYER_SLACKS {
         let mut layer_allowed: Vec<u64> = nodes
             .iter()
@@ -896,6 +922,7 @@ fn terminating_search(
         }
         lap(stats, "layers (terminating)");
         let undecided = layered.iter().filter(|&&m| m == 0).count();
+        last_layered.clone_from(&layered);
         if undecided == 0 {
             match realise(stats, lap, &layered) {
                 Ok(list) => return Ok((list, TerminatingFound::Layered { searched })),
@@ -909,8 +936,20 @@ fn terminating_search(
         }
     }
     let searched = format!("{searched}; {layered_note}");
+    // What kept the layers from deciding the states they left (the widest slack's run), for the
+    // reporter.
+    let blockers = (!last_layered.is_empty() && last_layered.contains(&0)).then(|| {
+        let undecided: Vec<bool> = last_layered.iter().map(|&m| m == 0).collect();
+        let preferred: Vec<Option<usize>> = (0..nodes.len())
+            .map(|i| preference[i].iter().copied().find(|&a| base_allowed[i] >> a & 1 == 1))
+            .collect();
+        repair::blockers(p.model, &qi, nodes, &undecided, &preferred, |t| p.space.get(t))
+    });
     if !p.opts.repair_terminating {
-        return Err(searched);
+        return Err(NoTerminating {
+            note: searched,
+            blockers,
+        });
     }
     // Repair the fair network's policy until SIEVE accepts it, then look for a network that
     // realises the repaired policy.
@@ -918,7 +957,15 @@ fn terminating_search(
     let start: Vec<usize> = nodes.iter().map(|&s| usize::from(fair_actions[s as usize])).collect();
     let repaired = repair::repair(&labels, &start, &allowed, repair::MAX_REPAIR_CHANGES, p.deadline);
     lap(stats, "repair (terminating)");
-    let repaired = repaired.map_err(|e| format!("{searched}; {e}"))?;
+    let repaired = match repaired {
+        Ok(r) => r,
+        Err(e) => {
+            return Err(NoTerminating {
+                note: format!("{searched}; {e}"),
+                blockers,
+            })
+        }
+    };
     // The repaired policy exactly, else with each decision widened to the changes that alone keep
     // it terminating.
     let exact: Vec<u64> = repaired.actions.iter().map(|&a| 1u64 << a).collect();
@@ -934,10 +981,13 @@ fn terminating_search(
                 searched,
             },
         )),
-        Err(why) => Err(format!(
-            "{searched}; the repaired policy ({} decisions changed) terminates, but {why}",
-            repaired.changes
-        )),
+        Err(why) => Err(NoTerminating {
+            note: format!(
+                "{searched}; the repaired policy ({} decisions changed) terminates, but {why}",
+                repaired.changes
+            ),
+            blockers,
+        }),
     }
 }
 

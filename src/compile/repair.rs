@@ -599,6 +599,104 @@ impl Layering<'_> {
     }
 }
 
+/// A rule in the way of a terminating policy ([`blockers`]).
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize)]
+pub struct Blocker {
+    /// The action, by name and index, and the rule's index among its rules (events included).
+    pub action: String,
+    pub action_idx: usize,
+    pub rule_idx: usize,
+    /// The undecided states where it is a rule of the state's preferred action that leads to
+    /// another undecided state.
+    pub n_states: usize,
+    /// Of those, the states where every such outcome of it decreases no quantity at all.
+    pub n_idle: usize,
+    /// The quantities those outcomes may increase.
+    pub may_increase: Vec<String>,
+}
+
+/// What kept [`layered`] from deciding some states, as data for the reporter: the rules of their
+/// preferred actions that lead from one undecided state to another, most states first.
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize)]
+pub struct Blockers {
+    pub n_undecided: usize,
+    /// How many rules are in the way in all.
+    pub n_rules: usize,
+    /// The first [`MAX_BLOCKERS`] of them.
+    pub top: Vec<Blocker>,
+}
+
+/// At most this many rules are named in [`Blockers::top`].
+pub const MAX_BLOCKERS: usize = 5;
+
+/// The rules in the way of a terminating policy. A state the layers leave undecided has, under
+/// each action, an outcome that is neither decided nor leaves a layer by a decrease; its
+/// preferred action (`preferred`, per local node of `nodes`, ascending) is the one a network would
+/// take there, so the rules of that action that lead to another undecided state are the ones a
+/// spec's author (or the learner) would have to make say more: a `dec` or `keep` the outcome
+/// really has, or a narrower condition. Heuristic attribution, not a proof that changing them
+/// suffices: the layers are built greedily.
+pub fn blockers(
+    model: &crate::model::Model,
+    qi: &crate::model::QuantityIndex,
+    nodes: &[u64],
+    undecided: &[bool],
+    preferred: &[Option<usize>],
+    in_space: impl Fn(u64) -> bool + Copy,
+) -> Blockers {
+    // Per (action, rule): states, idle states, may-increase mask.
+    let mut tally: std::collections::BTreeMap<(usize, usize), (usize, usize, u64)> = Default::default();
+    let (mut digits, mut succ) = (Vec::new(), Vec::new());
+    for (i, &s) in nodes.iter().enumerate() {
+        let Some(a) = preferred[i].filter(|_| undecided[i]) else {
+            continue;
+        };
+        model.decode(s, &mut digits);
+        for (r, rule) in model.actions[a].rules.iter().enumerate() {
+            if !rule.cond.eval(&digits) {
+                continue;
+            }
+            succ.clear();
+            model.rule_successors(rule, s, in_space, &mut succ);
+            let label = qi.rule_label(rule);
+            let (mut any, mut idle, mut inc) = (false, true, 0u64);
+            for &t in &succ {
+                if nodes.binary_search(&t).is_ok_and(|j| undecided[j]) {
+                    let l = qi.label_states(model, &label, s, t);
+                    any = true;
+                    idle &= l.dec == 0;
+                    inc |= l.inc;
+                }
+            }
+            if any {
+                let e = tally.entry((a, r)).or_insert((0, 0, 0));
+                e.0 += 1;
+                e.1 += usize::from(idle);
+                e.2 |= inc;
+            }
+        }
+    }
+    let mut rows: Vec<_> = tally.into_iter().collect();
+    // Most states first; the spec's order among equals.
+    rows.sort_by(|x, y| y.1 .0.cmp(&x.1 .0).then(x.0.cmp(&y.0)));
+    Blockers {
+        n_undecided: undecided.iter().filter(|&&u| u).count(),
+        n_rules: rows.len(),
+        top: rows
+            .into_iter()
+            .take(MAX_BLOCKERS)
+            .map(|((a, r), (n_states, n_idle, inc))| Blocker {
+                action: model.actions[a].name.clone(),
+                action_idx: a,
+                rule_idx: r,
+                n_states,
+                n_idle,
+                may_increase: qi.names(model, inc),
+            })
+            .collect(),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -696,5 +794,32 @@ action step {
             layered(&labels, &both, &prefer_wait, &nowhere, qi.quantities.len()).0,
             vec![0; 2]
         );
+    }
+
+    /// With only `wait` both states stay undecided, and the rules in the way are the lamp's two
+    /// blinks (each in one state, decreasing nothing, `d` free to grow); the arrival leads to the
+    /// goal and is not named.
+    #[test]
+    fn blockers_name_the_rules_between_undecided_states() {
+        let (m, space, qi, labels) = blink();
+        let wait = m.action_by_name("wait").unwrap().idx();
+        let nodes = labels.nodes().to_vec();
+        let b = blockers(&m, &qi, &nodes, &[true, true], &[Some(wait); 2], |t| space.get(t));
+        assert_eq!(b.n_undecided, 2);
+        assert_eq!(b.n_rules, 2);
+        let named: Vec<_> = b
+            .top
+            .iter()
+            .map(|x| (x.action.as_str(), x.rule_idx, x.n_states, x.n_idle))
+            .collect();
+        assert_eq!(named, vec![("wait", 0, 1, 1), ("wait", 1, 1, 1)]);
+        assert!(b.top.iter().all(|x| x.may_increase == vec!["d".to_string()]));
+        // A decided state contributes nothing, and a state with no preferred action neither.
+        let one = blockers(&m, &qi, &nodes, &[true, false], &[Some(wait), Some(wait)], |t| {
+            space.get(t)
+        });
+        assert_eq!((one.n_undecided, one.n_rules), (1, 0));
+        let none = blockers(&m, &qi, &nodes, &[true, true], &[None, None], |t| space.get(t));
+        assert_eq!(none.n_rules, 0);
     }
 }
