@@ -961,6 +961,47 @@ fn compile_names_the_rules_in_the_way_of_termination() {
     assert!(v2["termination_blockers"].is_null(), "{json2}");
 }
 
+/// A terminating policy that no network of the allowed stimuli realises: the compile runs again
+/// with one literal more, says so, and the verifier finds the wider network terminating; with the
+/// widening off the network is `fair` and the note says why.
+#[test]
+fn compile_widens_the_stimuli_to_realise_a_terminating_policy() {
+    let spec = "tests/specs/compile/widen_literals.bnet";
+    let ran = tmp("widen_literals.ran.json");
+    let (code, out, _) = ranc(&["compile", spec, "--max-literals", "0", "-o", ran.to_str().unwrap()]);
+    assert_eq!(code, 0, "{out}");
+    assert!(
+        out.contains("stimuli of up to 1 literal: with 0 (--max-literals) no network realised the terminating policy"),
+        "{out}"
+    );
+    assert!(out.contains("verdict: terminating"), "{out}");
+    let (_, json, _) = ranc(&["compile", spec, "--max-literals", "0", "--json"]);
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(v["literals_widened"]["from"], 0);
+    assert_eq!(v["literals_widened"]["to"], 1);
+    let (code, off, _) = ranc(&[
+        "compile",
+        spec,
+        "--max-literals",
+        "0",
+        "--max-literals-for-termination",
+        "0",
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{off}");
+    let v: serde_json::Value = serde_json::from_str(&off).unwrap();
+    assert_eq!(v["verdict"], "fair");
+    assert!(v["literals_widened"].is_null());
+    assert!(
+        v["termination_note"].as_str().unwrap().contains(
+            "a terminating policy built layer by layer exists, but no network of the search space realises it"
+        ),
+        "{off}"
+    );
+    let (code, _, err) = ranc(&["compile", spec, "--max-literals-for-termination", "7"]);
+    assert_eq!(code, 2, "{err}");
+}
+
 #[test]
 fn compile_takes_out_a_race_and_keep_races_keeps_it() {
     let spec = "tests/specs/compile/race_dead_ahead.bnet";

@@ -35,6 +35,10 @@ pub struct CompileArgs {
     /// Literals in a stimulus at most (0 to 6).
     #[arg(long, default_value_t = 2)]
     max_literals: usize,
+    /// When a terminating policy exists that no network of --max-literals realises, compile again
+    /// with one literal more at a time up to this many (0 to 6; at most --max-literals: off).
+    #[arg(long, default_value_t = 3)]
+    max_literals_for_termination: usize,
     /// Stop the search after this many nodes (1 to 10^9).
     #[arg(long, default_value_t = ranc::compile::search::DEFAULT_MAX_NODES, value_parser = clap::value_parser!(u64).range(1..=1_000_000_000))]
     max_nodes: u64,
@@ -102,10 +106,15 @@ pub fn run(args: &CompileArgs) -> u8 {
         eprintln!("error: --max-literals takes 0 to 6");
         return EXIT_INPUT;
     }
+    if args.max_literals_for_termination > 6 {
+        eprintln!("error: --max-literals-for-termination takes 0 to 6");
+        return EXIT_INPUT;
+    }
     let time_limit = time_left(start, args.timeout);
     let progress = std::sync::Arc::new(compile::search::SearchProgress::default());
     let opts = CompileOptions {
         max_literals: args.max_literals,
+        max_literals_for_termination: args.max_literals_for_termination,
         search: compile::search::SearchOptions {
             use_bound: !args.no_bound,
             max_nodes: args.max_nodes.max(1),
@@ -168,6 +177,7 @@ pub fn run(args: &CompileArgs) -> u8 {
             "literals": c.n_literals,
             "verdict": c.report.verdict,
             "termination_note": c.termination_note,
+            "literals_widened": c.literals_widened.map(|(from, to)| serde_json::json!({"from": from, "to": to})),
             "termination_blockers": c.termination_blockers.as_ref().map(|b| {
                 let text = std::fs::read_to_string(&args.spec).unwrap_or_default();
                 let src = ranc::diag::Source::new(&args.spec, text);
@@ -391,6 +401,12 @@ fn print_network(model: &Model, c: &Compiled, stats: bool) {
     }
     if let Some(n) = &c.strong_note {
         println!("{n}");
+    }
+    if let Some((from, to)) = c.literals_widened {
+        println!(
+            "stimuli of up to {}: with {from} (--max-literals) no network realised the terminating policy, so the compile ran again with more (--max-literals-for-termination)",
+            ranc::text::count(to as u64, "literal", "literals")
+        );
     }
     if let Some(n) = &c.termination_note {
         println!("no terminating network: {n}");

@@ -40,6 +40,13 @@ use std::time::Instant;
 pub struct CompileOptions {
     /// Literals in a stimulus at most. Default 2; range 0 to 6.
     pub max_literals: usize,
+    /// When the network relies on fairness and a terminating policy exists (built layer by layer)
+    /// that no network of stimuli of `max_literals` literals realises, compile again with one
+    /// literal more at a time, up to this many, and take the first network the verifier finds
+    /// `terminating`. Default 3; range 0 to 6 (at most `max_literals`: off). The learner's gate
+    /// compiles without it (`learn::gate::compile_options`): a widened compile takes several
+    /// times as long.
+    pub max_literals_for_termination: usize,
     /// Literals in a variant's pool at most. Default 16; range 1 to 64.
     pub max_pool: usize,
     pub search: SearchOptions,
@@ -75,6 +82,7 @@ impl Default for CompileOptions {
     fn default() -> Self {
         CompileOptions {
             max_literals: 2,
+            max_literals_for_termination: 3,
             max_pool: 16,
             search: SearchOptions::default(),
             partial: false,
@@ -210,6 +218,12 @@ pub struct Compiled {
     pub termination_note: Option<String>,
     /// The rules in the way of a terminating policy, when the layers left states undecided.
     pub termination_blockers: Option<repair::Blockers>,
+    /// A terminating policy was built layer by layer, but no network of the search space realised
+    /// it (the space may be too narrow: [`CompileOptions::max_literals_for_termination`]).
+    pub terminating_policy_unrealised: bool,
+    /// The stimuli's literal limit was raised from `.0` to `.1` to realise a terminating policy
+    /// ([`CompileOptions::max_literals_for_termination`]).
+    pub literals_widened: Option<(usize, usize)>,
     /// The race repair, when the network relied on fairness and had races (`compile::race`).
     pub races: Option<RaceRepair>,
     /// The states the fair class reaches only by forced progress, when there are any
@@ -381,6 +395,46 @@ struct ClassMiss {
 /// (strong before fair), then the independent verifier on the emitted
 /// network.
 pub fn compile(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failure> {
+    let mut result = compile_once(model, opts);
+    // A terminating policy that the space's networks cannot realise: more literals per stimulus
+    // give a finer partition of the states (a network of one behaviour per state realises any
+    // policy), at the price of a larger search.
+    let mut widened = opts.max_literals;
+    while widened < opts.max_literals_for_termination.min(6) {
+        let Ok(c) = &result else { break };
+        if !c.terminating_policy_unrealised {
+            break;
+        }
+        widened += 1;
+        let wider = compile_once(
+            model,
+            &CompileOptions {
+                max_literals: widened,
+                ..opts.clone()
+            },
+        );
+        match wider {
+            Ok(mut w) if matches!(w.report.verdict, verify::Verdict::Terminating | verify::Verdict::Strong) => {
+                w.literals_widened = Some((opts.max_literals, widened));
+                return Ok(w);
+            }
+            Ok(w) if w.terminating_policy_unrealised => {}
+            _ => break,
+        }
+    }
+    if widened > opts.max_literals {
+        if let Ok(c) = &mut result {
+            c.termination_note = c.termination_note.take().map(|n| {
+                format!("{n}; compiled again with stimuli of up to {widened} literals: no terminating network either")
+            });
+        }
+    }
+    result
+}
+
+/// [`compile`] with the options' literal limit, the verifier's last word on forced progress
+/// included.
+fn compile_once(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failure> {
     let result = compile_with(model, opts);
     // The verifier has the last word on forced progress too: a network it rejects is not emitted,
     // and the compile runs again without it (the construction is meant to make that never happen).
@@ -538,6 +592,7 @@ fn compile_with(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failur
         // to the best terminating one, if the space has one.
         let (mut list, mut optimality, mut termination_note) = (list, optimality, None);
         let mut termination_blockers = None;
+        let mut terminating_policy_unrealised = false;
         let mut races: Option<RaceRepair> = None;
         let relies_on_fairness = report.verdict == verify::Verdict::Fair && report.termination_unchecked.is_none();
         let has_quantities = crate::model::QuantityIndex::new(model).is_some_and(|q| !q.quantities.is_empty());
@@ -589,6 +644,7 @@ fn compile_with(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failur
                     Err(none) => {
                         termination_note = Some(none.note);
                         termination_blockers = none.blockers;
+                        terminating_policy_unrealised = none.unrealised;
                     }
                 }
             }
@@ -701,6 +757,8 @@ fn compile_with(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failur
             strong_note,
             termination_note,
             termination_blockers,
+            terminating_policy_unrealised,
+            literals_widened: None,
             races,
             forced,
         });
@@ -772,6 +830,8 @@ fn progress_sets_of(cands: &[Candidate]) -> Vec<Bitset> {
 struct NoTerminating {
     note: String,
     blockers: Option<repair::Blockers>,
+    /// A terminating policy exists (built layer by layer), but no network of the space realises it.
+    unrealised: bool,
 }
 
 impl NoTerminating {
@@ -779,6 +839,7 @@ impl NoTerminating {
         NoTerminating {
             note: note.to_string(),
             blockers: None,
+            unrealised: false,
         }
     }
 }
@@ -883,6 +944,7 @@ fn terminating_search(
     // needed) that later leaves it without a firm way to the goal; wider slacks come after.
     let mut layered_note = String::new();
     let mut last_layered = Vec::new();
+    let mut unrealised = false;
     for slack in repair::LAYER_SLACKS {
         let mut layer_allowed: Vec<u64> = nodes
             .iter()
@@ -926,7 +988,10 @@ fn terminating_search(
         if undecided == 0 {
             match realise(stats, lap, &layered) {
                 Ok(list) => return Ok((list, TerminatingFound::Layered { searched })),
-                Err(why) => layered_note = format!("a terminating policy built layer by layer exists, but {why}"),
+                Err(why) => {
+                    unrealised = true;
+                    layered_note = format!("a terminating policy built layer by layer exists, but {why}");
+                }
             }
         } else if layered_note.is_empty() || slack.is_infinite() {
             layered_note = format!(
@@ -949,6 +1014,7 @@ fn terminating_search(
         return Err(NoTerminating {
             note: searched,
             blockers,
+            unrealised,
         });
     }
     // Repair the fair network's policy until SIEVE accepts it, then look for a network that
@@ -963,6 +1029,7 @@ fn terminating_search(
             return Err(NoTerminating {
                 note: format!("{searched}; {e}"),
                 blockers,
+                unrealised,
             })
         }
     };
@@ -987,6 +1054,7 @@ fn terminating_search(
                 repaired.changes
             ),
             blockers,
+            unrealised,
         }),
     }
 }

@@ -234,6 +234,8 @@ pub fn compile_options(g: &GateOptions) -> CompileOptions {
         // reached 199 without), and seeds 10 and 14 kept worse rounds (docs/learning.md, session
         // 15). `ranc compile` of the written spec repairs them.
         repair_possible_races: false,
+        // A widened compile takes several times as long, once per round.
+        max_literals_for_termination: 0,
         ..Default::default()
     };
     o.search.max_nodes = g.compile_nodes;
