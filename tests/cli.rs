@@ -1002,6 +1002,67 @@ fn compile_widens_the_stimuli_to_realise_a_terminating_policy() {
     assert_eq!(code, 2, "{err}");
 }
 
+/// A network that is `fair` only through a `possible` outcome: `verify` says that over the firm
+/// outcomes alone every cycle is broken; where a firm cycle stays unbroken it says that instead,
+/// and a spec without `possible` rules gets neither line.
+#[test]
+fn verify_says_whether_only_possible_outcomes_keep_a_network_from_terminating() {
+    let spec = "tests/specs/compile/progress_possible.bnet";
+    let ran = tmp("progress_possible.ran.json");
+    assert_eq!(ranc(&["compile", spec, "-o", ran.to_str().unwrap()]).0, 0);
+    let (code, out, _) = ranc(&["verify", spec, ran.to_str().unwrap()]);
+    assert_eq!(code, 0, "{out}");
+    assert!(out.contains("verdict: fair"), "{out}");
+    assert!(
+        out.contains("over its firm outcomes alone every cycle is broken: each cycle no quantity breaks passes through a `possible` outcome"),
+        "{out}"
+    );
+    let (_, json, _) = ranc(&["verify", spec, ran.to_str().unwrap(), "--json"]);
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(v["report"]["unbroken"]["firm_terminating"], true, "{json}");
+    // The drive of progress_fair.bnet states no progress: the firm cycle stays, whatever a
+    // `possible` rule elsewhere adds.
+    let fair = std::fs::read_to_string("tests/specs/compile/progress_fair.bnet").unwrap();
+    let with_possible = tmp("progress_fair_possible.bnet");
+    std::fs::write(
+        &with_possible,
+        fair.replace(
+            "  when !aligned then aligned\n",
+            "  when !aligned then aligned\n  possible when !aligned then dist = 0\n",
+        ),
+    )
+    .unwrap();
+    let ran2 = tmp("progress_fair_possible.ran.json");
+    let spec2 = with_possible.to_str().unwrap();
+    assert_eq!(ranc(&["compile", spec2, "-o", ran2.to_str().unwrap()]).0, 0);
+    let (_, out2, _) = ranc(&["verify", spec2, ran2.to_str().unwrap()]);
+    assert!(
+        out2.contains("over its firm outcomes alone some cycle is still unbroken"),
+        "{out2}"
+    );
+    let (_, json2, _) = ranc(&["verify", spec2, ran2.to_str().unwrap(), "--json"]);
+    let v2: serde_json::Value = serde_json::from_str(&json2).unwrap();
+    assert_eq!(v2["report"]["unbroken"]["firm_terminating"], false, "{json2}");
+    // No `possible` rule: nothing said.
+    let ran3 = tmp("progress_fair.firm.ran.json");
+    assert_eq!(
+        ranc(&[
+            "compile",
+            "tests/specs/compile/progress_fair.bnet",
+            "-o",
+            ran3.to_str().unwrap()
+        ])
+        .0,
+        0
+    );
+    let (_, out3, _) = ranc(&[
+        "verify",
+        "tests/specs/compile/progress_fair.bnet",
+        ran3.to_str().unwrap(),
+    ]);
+    assert!(!out3.contains("firm outcomes alone"), "{out3}");
+}
+
 #[test]
 fn compile_takes_out_a_race_and_keep_races_keeps_it() {
     let spec = "tests/specs/compile/race_dead_ahead.bnet";

@@ -69,6 +69,15 @@ pub fn summary(model: &Model, report: &Report) -> String {
                             if !u.idle_where.is_empty() {
                                 out.push_str(&format!("  idle cycles pass through: {}\n", u.idle_where.join("; ")));
                             }
+                            match u.firm_terminating {
+                                Some(true) => out.push_str(
+                                    "over its firm outcomes alone every cycle is broken: each cycle no quantity breaks passes through a `possible` outcome, so every run in which `possible` outcomes happen only finitely often reaches the goal\n",
+                                ),
+                                Some(false) => out.push_str(
+                                    "over its firm outcomes alone some cycle is still unbroken: not only `possible` outcomes keep it from terminating\n",
+                                ),
+                                None => {}
+                            }
                             if u.n_races > 0 {
                                 out.push_str(&format!(
                                     "{} on a race (an outcome that misses the behaviour's `until` and that the next behaviour undoes at once, changing nothing for good): a deterministic plant can lose it for ever; `ranc compile` takes races out (docs/compiler.md)\n  races at: {}\n",

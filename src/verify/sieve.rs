@@ -657,6 +657,7 @@ pub fn check(
     match sieve(&g) {
         Termination::Livelock(l) => {
             let mut u = unbroken(&g);
+            u.firm_terminating = firm_terminating(model, &qi, ran, space, unsolved, firing);
             u.races = race_states(model, &qi, ran, space, unsolved, firing, false);
             u.n_races = u.races.len() as u64;
             let through_any = race_states(model, &qi, ran, space, unsolved, firing, true);
@@ -830,6 +831,31 @@ fn loop_graph(
     )
 }
 
+/// Whether SIEVE breaks every cycle of the network's loop over its *firm* outcomes alone (`None`
+/// when the spec has no `possible` rule). Then every run in which `possible` outcomes happen only
+/// finitely often reaches the goal: after the last one the run follows firm outcomes, every state
+/// of the loop has one (a state without is stuck, which the verdict rules out), and SIEVE proves
+/// that no run of them avoids the goal for ever. `Some(false)` says that the cycles SIEVE cannot
+/// break are not all owed to `possible` outcomes.
+fn firm_terminating(
+    model: &Model,
+    qi: &QuantityIndex,
+    ran: &Ran,
+    space: &Bitset,
+    unsolved: &Bitset,
+    firing: &[u16],
+) -> Option<bool> {
+    if !model.actions.iter().any(|a| a.rules.iter().any(|r| r.possible)) {
+        return None;
+    }
+    let mut firm = model.clone();
+    for a in &mut firm.actions {
+        a.rules.retain(|r| !r.possible);
+    }
+    let g = loop_graph(&firm, qi, ran, space, unsolved, firing);
+    Some(matches!(sieve(&g), Termination::Terminates(_)))
+}
+
 /// What [`unbroken`] counts.
 #[derive(Clone, Debug, PartialEq, Eq, serde::Serialize)]
 pub struct Unbroken {
@@ -856,6 +882,10 @@ pub struct Unbroken {
     pub possible_races: Vec<u64>,
     pub n_possible_races: u64,
     pub possible_races_where: Vec<String>,
+    /// Whether SIEVE breaks every cycle over the firm outcomes alone ([`firm_terminating`]); `None`
+    /// when the spec has no `possible` rule.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub firm_terminating: Option<bool>,
 }
 
 /// How many states of a network's labelled loop lie in cycles SIEVE cannot break (0: the loop
@@ -876,6 +906,7 @@ pub fn unbroken(g: &LabelledGraph) -> Unbroken {
         possible_races: Vec::new(),
         n_possible_races: 0,
         possible_races_where: Vec::new(),
+        firm_terminating: None,
     }
 }
 
