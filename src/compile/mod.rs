@@ -395,37 +395,49 @@ struct ClassMiss {
 /// (strong before fair), then the independent verifier on the emitted
 /// network.
 pub fn compile(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failure> {
+    let started = Instant::now();
     let mut result = compile_once(model, opts);
     // A terminating policy that the space's networks cannot realise: more literals per stimulus
     // give a finer partition of the states (a network of one behaviour per state realises any
     // policy), at the price of a larger search.
     let mut widened = opts.max_literals;
+    let mut stopped = None;
     while widened < opts.max_literals_for_termination.min(6) {
         let Ok(c) = &result else { break };
         if !c.terminating_policy_unrealised {
             break;
         }
+        // The time limit is the whole compile's: a wider compile gets what is left of it.
+        let mut wider_opts = CompileOptions {
+            max_literals: widened + 1,
+            ..opts.clone()
+        };
+        if let Some(limit) = opts.search.time_limit {
+            match limit.checked_sub(started.elapsed()) {
+                Some(left) if !left.is_zero() => wider_opts.search.time_limit = Some(left),
+                _ => break,
+            }
+        }
         widened += 1;
-        let wider = compile_once(
-            model,
-            &CompileOptions {
-                max_literals: widened,
-                ..opts.clone()
-            },
-        );
+        let wider = compile_once(model, &wider_opts);
         match wider {
             Ok(mut w) if matches!(w.report.verdict, verify::Verdict::Terminating | verify::Verdict::Strong) => {
                 w.literals_widened = Some((opts.max_literals, widened));
                 return Ok(w);
             }
             Ok(w) if w.terminating_policy_unrealised => {}
-            _ => break,
+            Ok(_) => break,
+            Err(e) => {
+                stopped = Some(e.one_line());
+                break;
+            }
         }
     }
     if widened > opts.max_literals {
         if let Ok(c) = &mut result {
-            c.termination_note = c.termination_note.take().map(|n| {
-                format!("{n}; compiled again with stimuli of up to {widened} literals: no terminating network either")
+            c.termination_note = c.termination_note.take().map(|n| match &stopped {
+                Some(why) => format!("{n}; compiled again with stimuli of up to {widened} literals, which ended without a network: {why}"),
+                None => format!("{n}; compiled again with stimuli of up to {widened} literals: no terminating network either"),
             });
         }
     }
