@@ -136,6 +136,10 @@ pub struct UnbrokenLoop {
     pub steps: Vec<(String, String, String)>,
     /// The states of the component SIEVE could not break.
     pub component_states: u64,
+    /// Whether SIEVE breaks every cycle over the firm outcomes alone (`None`: no `possible` rule;
+    /// `verify::sieve::Unbroken::firm_terminating`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub firm_terminating: Option<bool>,
 }
 
 impl UnbrokenLoop {
@@ -165,14 +169,20 @@ impl UnbrokenLoop {
         Some(UnbrokenLoop {
             steps,
             component_states: cex.region_states,
+            firm_terminating: report.unbroken.as_ref().and_then(|u| u.firm_terminating),
         })
     }
 
     /// One line: why the verdict is not `terminating`.
     pub fn line(&self) -> String {
         let steps: Vec<String> = self.steps.iter().map(|(b, s, l)| format!("{b} at {s} ({l})")).collect();
+        let firm = match self.firm_terminating {
+            Some(true) => "; over its firm outcomes alone every cycle is broken (only `possible` outcomes keep it from terminating)",
+            Some(false) => "; over its firm outcomes alone some cycle is still unbroken",
+            None => "",
+        };
         format!(
-            "not terminating: no decreasing quantity breaks this loop of {} (in a component of {}): {}",
+            "not terminating: no decreasing quantity breaks this loop of {} (in a component of {}): {}{firm}",
             crate::text::count(self.steps.len() as u64, "step", "steps"),
             crate::text::count(self.component_states, "state", "states"),
             steps.join("; then ")
