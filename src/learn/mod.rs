@@ -347,7 +347,7 @@ impl Evidence {
     /// (from a start near the lander, passing over it), but where a network meets the rule it does
     /// not come often enough to rely on.
     pub fn unmet_on_missions(&self, min_firm_rate: f64) -> bool {
-        self.mission_pairs >= MIN_MISSION_PAIRS && wilson_lower(self.mission_hits, self.mission_pairs) < min_firm_rate
+        refuted_by_missions(self.mission_pairs, self.mission_hits, min_firm_rate)
     }
 
     /// The lower confidence bound of the rate (see [`wilson_lower`]).
@@ -359,6 +359,13 @@ impl Evidence {
     pub fn mean_ticks(&self) -> Option<u64> {
         (self.timed_hits > 0).then(|| ((self.hit_ticks as f64 / self.timed_hits as f64).round() as u64).max(1))
     }
+}
+
+/// Whether missions that met a rule in `pairs` (mission, state) pairs and saw its outcome in `hits`
+/// of them refute it: enough pairs to judge ([`MIN_MISSION_PAIRS`]), and the lower confidence
+/// bound of the rate below `min_firm_rate`.
+fn refuted_by_missions(pairs: u64, hits: u64, min_firm_rate: f64) -> bool {
+    pairs >= MIN_MISSION_PAIRS && wilson_lower(hits, pairs) < min_firm_rate
 }
 
 /// Splits a rule by the values of one sensor where the rounds' missions met it at some values
@@ -398,7 +405,7 @@ fn split_unmet_values(
             c.0 += 1;
             c.1 += u64::from(hit);
         }
-        let unmet = |&(n, k): &(u64, u64)| n >= MIN_MISSION_PAIRS && wilson_lower(k, n) < t.min_firm_rate;
+        let unmet = |&(n, k): &(u64, u64)| refuted_by_missions(n, k, t.min_firm_rate);
         let bad: Vec<u32> = by_value.iter().filter(|(_, c)| unmet(c)).map(|(&v, _)| v).collect();
         if bad.is_empty() || bad.len() == h.cond[i].len() as usize {
             continue;
