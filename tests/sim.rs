@@ -119,6 +119,95 @@ fn moving_into_a_rock_stops_at_contact_and_invalidates_the_plan() {
 }
 
 #[test]
+fn generated_rocks_leave_the_rover_room_to_touch_one_thing_at_a_time() {
+    let p = ranc::sim::world::GenParams::default();
+    let mut n_rocks = 0;
+    for seed in 1..=100 {
+        let w = World::generate(seed, &p);
+        n_rocks += w.rocks.len();
+        for (i, a) in w.rocks.iter().enumerate() {
+            let off_wall = a
+                .center
+                .x
+                .min(a.center.y)
+                .min(w.width - a.center.x)
+                .min(w.height - a.center.y)
+                - a.radius;
+            assert!(off_wall >= p.min_gap, "world {seed}: rock {i} {off_wall} m off a wall");
+            for (j, b) in w.rocks.iter().enumerate().skip(i + 1) {
+                let gap = (a.center - b.center).norm() - a.radius - b.radius;
+                assert!(gap >= p.min_gap, "world {seed}: rocks {i} and {j} only {gap} m apart");
+            }
+        }
+    }
+    // The spacing still leaves the terrain rocky: most worlds place all 30.
+    assert!(n_rocks > 100 * 28, "{n_rocks} rocks in 100 worlds");
+}
+
+/// The spacing is what keeps a back-off from ending in another contact: backing off a front contact
+/// and pulling away from a rear one, from random starts touching a rock, on the generated worlds
+/// and on worlds whose rocks may overlap (`min_gap` 0, the worlds before session 18).
+#[test]
+fn backing_off_a_contact_meets_another_only_in_a_corner_on_spaced_worlds() {
+    let model = check_text(
+        "rover.bnet",
+        include_str!("../specs/rover.bnet"),
+        &CheckOptions::default(),
+    )
+    .model
+    .unwrap();
+    let touch = model.sensor_by_name("touch").unwrap().idx();
+    let forward = model.action_by_name("move_forward").unwrap();
+    let back = model.action_by_name("move_backward").unwrap();
+    let flips = |min_gap: f64| {
+        let params = ranc::sim::world::GenParams {
+            min_gap,
+            ..Default::default()
+        };
+        let mut rng = ranc::rng::Rng::new(7);
+        let (mut starts, mut flips, mut off_corner) = (0, 0, 0);
+        for seed in 1..1500u64 {
+            let world = World::generate(seed, &params);
+            let start = ranc::sim::explore::random_start(&world, &mut rng);
+            let mut plant = RoverPlant::with_start(&world, &model, &start).unwrap();
+            if plant.observe()[touch] == 0 {
+                continue;
+            }
+            starts += 1;
+            for _ in 0..20 {
+                let before = plant.observe()[touch];
+                if before == 0 {
+                    break;
+                }
+                plant.apply(if before <= 4 { back } else { forward });
+                let after = plant.observe()[touch];
+                if after != 0 && (before <= 4) != (after <= 4) {
+                    flips += 1;
+                    let p = plant.pos;
+                    let near_wall = |d: f64| d < ROVER_RADIUS + 0.05;
+                    let corner = (near_wall(p.x) || near_wall(world.width - p.x))
+                        && (near_wall(p.y) || near_wall(world.height - p.y));
+                    off_corner += usize::from(!corner);
+                }
+            }
+        }
+        (starts, flips, off_corner)
+    };
+    let (starts, spaced, off_corner) = flips(0.7);
+    assert!(starts > 400, "{starts} starts touching something");
+    assert_eq!(
+        off_corner, 0,
+        "on spaced worlds only a corner holds two contacts at once"
+    );
+    assert!(spaced * 50 < starts, "{spaced} flips from {starts} contact starts");
+    let (starts_overlapping, overlapping, _) = flips(0.0);
+    assert!(
+        overlapping * 10 > starts_overlapping,
+        "rocks that may overlap make wedges: {overlapping} flips from {starts_overlapping} starts"
+    );
+}
+
+#[test]
 fn world_files_round_trip_and_bad_ones_are_refused() {
     let w = World::generate(42, &Default::default());
     let again = World::from_toml(&w.to_toml()).unwrap();

@@ -24,11 +24,18 @@ impl Grid {
     /// `body_radius`, with `obstacles` blocked (each grown by the body and
     /// [`MARGIN`]). The planner knows only geometry, not worlds.
     pub fn new(width: f64, height: f64, body_radius: f64, obstacles: &[Obstacle]) -> Grid {
+        Grid::with_edge(width, height, body_radius, MARGIN, obstacles)
+    }
+
+    /// As [`Grid::new`], keeping the body `edge_clearance` (m) rather than [`MARGIN`] off the
+    /// terrain's edge: a rover's own planner keeps well clear of walls, which its map cannot learn
+    /// from (docs/simulator.md).
+    pub fn with_edge(width: f64, height: f64, body_radius: f64, edge_clearance: f64, obstacles: &[Obstacle]) -> Grid {
         let nx = (width / CELL).ceil() as usize + 1;
         let ny = (height / CELL).ceil() as usize + 1;
         let mut blocked = vec![false; nx * ny];
         // Keep the body off the terrain's edge.
-        let edge = body_radius + MARGIN;
+        let edge = body_radius + edge_clearance;
         for y in 0..ny {
             for x in 0..nx {
                 let (px, py) = (x as f64 * CELL, y as f64 * CELL);

@@ -20,6 +20,16 @@ pub const REACH: f64 = 0.5;
 pub const WAYPOINT_REACH: f64 = 0.3;
 /// Contact is sensed within this gap (m).
 const CONTACT_GAP: f64 = 0.02;
+/// How far the rover's own planner keeps its body off the walls, beyond the body's radius (m):
+/// walls are not on the map as rocks are, so a contact with one teaches the map nothing, and a
+/// valid plan must never lead there (docs/simulator.md, "What a valid plan guarantees").
+pub const WALL_CLEARANCE: f64 = 0.5;
+/// The longest leg between waypoints (m): longer legs are cut into equal pieces, so that
+/// driving at the next waypoint within the bearing band keeps the rover near the planned line.
+pub const MAX_LEG: f64 = 3.0;
+/// How far the rover may stray from its planned route before the plan no longer holds (m): the
+/// path-following monitor then marks it stale (`path_clear` reads false), as a contact does.
+pub const CORRIDOR: f64 = 0.6;
 
 const SENSORS: [(&str, &str); 8] = [
     ("goal_heading", "real"),
@@ -287,6 +297,8 @@ pub struct RoverPlant<'a> {
     map_updated: bool,
     path: Vec<Point2<f64>>,
     path_valid: bool,
+    /// The route of the last plan, from where the rover stood (the path-following monitor's line).
+    route: Vec<Point2<f64>>,
     /// The rock of the last contact not yet written to the map.
     unwritten: Option<usize>,
     /// Extra clearance the planner keeps from each rock (m).
@@ -335,6 +347,7 @@ impl<'a> RoverPlant<'a> {
             map_updated: true,
             path: Vec::new(),
             path_valid: false,
+            route: Vec::new(),
             unwritten: None,
             extra: vec![0.0; world.rocks.len()],
             log: Log::default(),
@@ -360,12 +373,18 @@ impl<'a> RoverPlant<'a> {
             .filter(|((_, k), _)| **k)
             .map(|((r, _), e)| (r.center, r.radius + e))
             .collect();
-        let grid = Grid::new(self.world.width, self.world.height, ROVER_RADIUS, &obstacles);
-        match grid.plan(self.pos, self.target()) {
+        let (w, h) = (self.world.width, self.world.height);
+        // Well off the walls where the terrain allows; where it does not (a target near a wall, in
+        // a world written by hand), as close as the rocks' margin, and the guarantee of a valid
+        // plan is void there (docs/simulator.md).
+        let planned = Grid::with_edge(w, h, ROVER_RADIUS, WALL_CLEARANCE, &obstacles)
+            .plan(self.pos, self.target())
+            .or_else(|| Grid::new(w, h, ROVER_RADIUS, &obstacles).plan(self.pos, self.target()));
+        match planned {
             Some(path) => {
-                self.log
-                    .plans
-                    .push(std::iter::once(self.pos).chain(path.iter().copied()).collect());
+                let path = split_legs(self.pos, &path);
+                self.route = std::iter::once(self.pos).chain(path.iter().copied()).collect();
+                self.log.plans.push(self.route.clone());
                 self.path = path;
                 self.path_valid = true;
             }
@@ -518,6 +537,10 @@ impl<'a> RoverPlant<'a> {
         }
         self.log.distance += (clamped - self.pos).norm();
         self.pos = clamped;
+        if self.path_valid && distance_to_route(&self.route, self.pos) > CORRIDOR {
+            // Off the planned route: what the planner checked no longer covers where the rover is.
+            self.path_valid = false;
+        }
         if touch_before == 0 && self.touch_sensed() != 0 {
             // A new contact: the plan no longer holds, and the map is stale if the contact can
             // teach it something (a rock not on it, or one whose clearance can still widen). A
@@ -717,6 +740,43 @@ impl RoverPlant<'_> {
     }
 }
 
+/// The waypoints of `path` (driven from `from`) with every leg longer than [`MAX_LEG`] cut into
+/// equal pieces.
+fn split_legs(from: Point2<f64>, path: &[Point2<f64>]) -> Vec<Point2<f64>> {
+    let mut out = Vec::with_capacity(path.len());
+    let mut at = from;
+    for &w in path {
+        let pieces = ((w - at).norm() / MAX_LEG).ceil().max(1.0) as usize;
+        for k in 1..pieces {
+            out.push(at + (w - at) * (k as f64 / pieces as f64));
+        }
+        out.push(w);
+        at = w;
+    }
+    out
+}
+
+/// The distance from `p` to the polyline `route` (infinite when it is empty).
+fn distance_to_route(route: &[Point2<f64>], p: Point2<f64>) -> f64 {
+    let to_segment = |a: Point2<f64>, b: Point2<f64>| {
+        let ab = b - a;
+        let t = if ab.norm_squared() > 0.0 {
+            ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        (p - (a + ab * t)).norm()
+    };
+    match route {
+        [] => f64::INFINITY,
+        [only] => (p - only).norm(),
+        _ => route
+            .windows(2)
+            .map(|s| to_segment(s[0], s[1]))
+            .fold(f64::INFINITY, f64::min),
+    }
+}
+
 /// Clearance the planner adds around a known rock touched again, and the most it adds (m).
 pub const EXTRA_CLEARANCE_STEP: f64 = 0.2;
 pub const MAX_EXTRA_CLEARANCE: f64 = 1.0;
@@ -872,7 +932,7 @@ impl Plant for RoverPlant<'_> {
             let mut changed: Option<Vec<u32>> = None;
             let turn = TURN_DEG.to_radians() * speed / f64::from(SUB);
             for _ in 0..SUB {
-                let saved = (self.pos, self.heading, self.log.distance);
+                let saved = (self.pos, self.heading, self.log.distance, self.path_valid);
                 let hit = match act {
                     Act::TurnRight | Act::TurnLeft => {
                         let sign = if act == Act::TurnRight { -1.0 } else { 1.0 };
@@ -890,7 +950,7 @@ impl Plant for RoverPlant<'_> {
                     None if now != before => changed = Some(now),
                     Some(first) if now != *first => {
                         // A second change within the tick: take it next tick.
-                        (self.pos, self.heading, self.log.distance) = saved;
+                        (self.pos, self.heading, self.log.distance, self.path_valid) = saved;
                         break;
                     }
                     _ => {}
@@ -1027,5 +1087,84 @@ mod sensor_fault_tests {
             }
         }
         assert!(seen_change, "turning changed the object's bearing class");
+    }
+}
+
+#[cfg(test)]
+mod route_tests {
+    use super::*;
+    use crate::exec::Plant;
+
+    fn rover() -> Model {
+        let c = crate::spec::check_text(
+            "rover.bnet",
+            include_str!("../../specs/rover.bnet"),
+            &crate::spec::CheckOptions::default(),
+        );
+        c.model.expect("the rover spec checks")
+    }
+
+    #[test]
+    fn long_legs_are_cut_into_equal_pieces_no_longer_than_the_limit() {
+        let from = Point2::new(0.0, 0.0);
+        let path = [Point2::new(7.0, 0.0), Point2::new(8.0, 0.0)];
+        let cut = split_legs(from, &path);
+        assert_eq!(cut.len(), 4, "{cut:?}");
+        assert!((cut[0].x - 7.0 / 3.0).abs() < 1e-12 && (cut[1].x - 14.0 / 3.0).abs() < 1e-12);
+        assert_eq!(&cut[2..], &path, "the planned waypoints stay, in order");
+        let mut at = from;
+        for w in &cut {
+            assert!((w - at).norm() <= MAX_LEG + 1e-12);
+            at = *w;
+        }
+    }
+
+    #[test]
+    fn the_distance_to_a_route_is_to_its_nearest_segment() {
+        let route = [Point2::new(0.0, 0.0), Point2::new(4.0, 0.0), Point2::new(4.0, 4.0)];
+        assert!((distance_to_route(&route, Point2::new(2.0, 0.5)) - 0.5).abs() < 1e-12);
+        assert!((distance_to_route(&route, Point2::new(4.3, 2.0)) - 0.3).abs() < 1e-12);
+        assert!((distance_to_route(&route, Point2::new(-1.0, 0.0)) - 1.0).abs() < 1e-12);
+        assert_eq!(distance_to_route(&[], Point2::new(1.0, 1.0)), f64::INFINITY);
+    }
+
+    #[test]
+    fn the_plants_plans_keep_the_rover_well_off_the_walls() {
+        let model = rover();
+        let edge = ROVER_RADIUS + WALL_CLEARANCE;
+        for seed in 1..=30 {
+            let world = World::generate(seed, &Default::default());
+            let plant = RoverPlant::new(&world, &model).unwrap();
+            assert!(plant.path_valid, "world {seed}: a plan exists from the start");
+            for w in &plant.route[1..] {
+                let off = w.x.min(w.y).min(world.width - w.x).min(world.height - w.y);
+                assert!(
+                    off >= edge - 1e-9,
+                    "world {seed}: waypoint {w:?} only {off} m off a wall"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn straying_from_the_route_makes_the_plan_stale_without_a_contact() {
+        let model = rover();
+        let path_clear = model.sensor_by_name("path_clear").unwrap().idx();
+        let back = model.action_by_name("move_backward").unwrap();
+        let world = World::generate(1, &Default::default());
+        let mut plant = RoverPlant::new(&world, &model).unwrap();
+        assert_eq!(plant.observe()[path_clear], 1);
+        let mut ticks = 0;
+        while plant.observe()[path_clear] == 1 && ticks < 100 {
+            plant.apply(back);
+            ticks += 1;
+        }
+        assert_eq!(plant.log.collisions, 0, "backed up on free ground");
+        assert_eq!(plant.observe()[path_clear], 0, "the plan went stale");
+        let strayed = distance_to_route(&plant.route, plant.pos);
+        assert!(
+            strayed > CORRIDOR && strayed < CORRIDOR + STEP,
+            "stale at the first sub-step past the corridor: {strayed} m after {ticks} ticks"
+        );
     }
 }

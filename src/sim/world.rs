@@ -77,6 +77,11 @@ pub struct GenParams {
     pub r_max: f64,
     /// Share of rocks missing from the orbital map. Default 0.5; 0 to 1.
     pub unknown_share: f64,
+    /// The narrowest gap left between two rocks, and between a rock and a wall, surface to surface
+    /// (m). Default 0.7, more than the rover's 0.6 m width and the sensing gap on either side, so
+    /// that the rover never touches two things at once: no wedge, where backing off one contact
+    /// is a contact with another (docs/simulator.md). Range 0 to 5.
+    pub min_gap: f64,
 }
 
 impl Default for GenParams {
@@ -88,6 +93,7 @@ impl Default for GenParams {
             r_min: 0.3,
             r_max: 1.0,
             unknown_share: 0.5,
+            min_gap: 0.7,
         }
     }
 }
@@ -235,7 +241,12 @@ impl World {
                 let clear = [start, object, goal]
                     .iter()
                     .all(|q| (q - center).norm() > radius + ROVER_RADIUS + 0.5);
-                if clear {
+                let apart = rocks
+                    .iter()
+                    .all(|r: &Rock| (r.center - center).norm() - r.radius - radius >= p.min_gap);
+                let off_walls =
+                    center.x.min(center.y).min(p.width - center.x).min(p.height - center.y) - radius >= p.min_gap;
+                if clear && apart && off_walls {
                     let known = uniform(0.0, 1.0) >= p.unknown_share;
                     rocks.push(Rock { center, radius, known });
                 }
