@@ -1,5 +1,7 @@
 //! Path planning: A* over an occupancy grid of the known map, inflated by
-//! the rover's radius, with waypoints where the path turns.
+//! the rover's radius, with waypoints where the path turns. Cells within a
+//! rock's clearance are blocked; where no way keeps every clearance, a second
+//! search may cross clearances (never a rock itself), as little as it can.
 
 use nalgebra::Point2;
 use std::cmp::Reverse;
@@ -9,15 +11,29 @@ use std::collections::BinaryHeap;
 pub const CELL: f64 = 0.25;
 /// Extra clearance around rocks (m).
 pub const MARGIN: f64 = 0.15;
+/// When the target's own cell is blocked (it lies within a rock's clearance), a path may end at a
+/// free cell this near it (m): within the 0.5 m a rover needs to reach it.
+pub const GOAL_NEAR: f64 = 0.4;
+
+/// How near a rock's surface (or the terrain's edge) a body may pass on a path that crosses a
+/// clearance (m): beyond the 2 cm a rover's touch sensors sense.
+pub const HARD_GAP: f64 = 0.05;
+/// What a step into a cell within a clearance costs, as a multiple of a step on free ground: a
+/// path crosses clearances only where it must, and by the shortest way.
+const CLEARANCE_STEP_COST: u64 = 8;
 
 pub struct Grid {
     nx: usize,
     ny: usize,
+    /// Within a clearance (or worse).
     blocked: Vec<bool>,
+    /// Where the body would come within [`HARD_GAP`] of a rock or the edge.
+    hard: Vec<bool>,
 }
 
-/// A disc the planner keeps a body away from: centre and radius (m).
-pub type Obstacle = (Point2<f64>, f64);
+/// A disc the planner keeps a body away from: centre, radius and the extra clearance it keeps
+/// beyond [`MARGIN`] (m).
+pub type Obstacle = (Point2<f64>, f64, f64);
 
 impl Grid {
     /// The grid of a `width` x `height` terrain for a round body of
@@ -34,18 +50,19 @@ impl Grid {
         let nx = (width / CELL).ceil() as usize + 1;
         let ny = (height / CELL).ceil() as usize + 1;
         let mut blocked = vec![false; nx * ny];
+        let mut hard = vec![false; nx * ny];
         // Keep the body off the terrain's edge.
-        let edge = body_radius + edge_clearance;
         for y in 0..ny {
             for x in 0..nx {
                 let (px, py) = (x as f64 * CELL, y as f64 * CELL);
-                if px < edge || py < edge || px > width - edge || py > height - edge {
-                    blocked[y * nx + x] = true;
-                }
+                let off = px.min(py).min(width - px).min(height - py) - body_radius;
+                blocked[y * nx + x] = off < edge_clearance;
+                hard[y * nx + x] = off < HARD_GAP;
             }
         }
-        for &(center, radius) in obstacles {
-            let reach = radius + body_radius + MARGIN;
+        for &(center, radius, extra) in obstacles {
+            let reach = radius + extra + body_radius + MARGIN;
+            let hard_reach = radius + body_radius + HARD_GAP;
             let (x0, x1) = (
                 ((center.x - reach) / CELL).floor().max(0.0) as usize,
                 ((center.x + reach) / CELL).ceil() as usize,
@@ -56,14 +73,13 @@ impl Grid {
             );
             for y in y0..=y1.min(ny - 1) {
                 for x in x0..=x1.min(nx - 1) {
-                    let c = Point2::new(x as f64 * CELL, y as f64 * CELL);
-                    if (c - center).norm() < reach {
-                        blocked[y * nx + x] = true;
-                    }
+                    let d = (Point2::new(x as f64 * CELL, y as f64 * CELL) - center).norm();
+                    blocked[y * nx + x] |= d < reach;
+                    hard[y * nx + x] |= d < hard_reach;
                 }
             }
         }
-        Grid { nx, ny, blocked }
+        Grid { nx, ny, blocked, hard }
     }
 
     fn cell(&self, p: Point2<f64>) -> (usize, usize) {
@@ -81,11 +97,29 @@ impl Grid {
     /// A start inside an inflated rock (the rover touching it) searches
     /// from the nearest free cell.
     pub fn plan(&self, from: Point2<f64>, to: Point2<f64>) -> Option<Vec<Point2<f64>>> {
+        self.search(from, to, false)
+    }
+
+    /// As [`Grid::plan`], but where no way keeps every clearance (the body in a pocket the
+    /// clearances close, or the target within one), a way that crosses them, never nearer a rock
+    /// or the edge than [`HARD_GAP`], and through as few clearance cells as it can.
+    pub fn plan_through_clearances(&self, from: Point2<f64>, to: Point2<f64>) -> Option<Vec<Point2<f64>>> {
+        self.search(from, to, true)
+    }
+
+    fn search(&self, from: Point2<f64>, to: Point2<f64>, cross: bool) -> Option<Vec<Point2<f64>>> {
+        let open_cell = |x: usize, y: usize| {
+            if cross {
+                !self.hard[y * self.nx + x]
+            } else {
+                self.free(x, y)
+            }
+        };
         let own = self.cell(from);
-        let (sx, sy) = self.nearest_free(own)?;
+        let (sx, sy) = self.nearest(own, open_cell)?;
         let escape = (own != (sx, sy)).then(|| Point2::new(sx as f64 * CELL, sy as f64 * CELL));
         let (gx, gy) = self.cell(to);
-        let goal_free = self.free(gx, gy);
+        let goal_free = open_cell(gx, gy);
         let idx = |x: usize, y: usize| y * self.nx + x;
         let h = |x: usize, y: usize| {
             let (dx, dy) = ((x as f64 - gx as f64).abs(), (y as f64 - gy as f64).abs());
@@ -100,7 +134,8 @@ impl Grid {
         let mut found = None;
         while let Some(Reverse((_, i))) = open.pop() {
             let (x, y) = (i % self.nx, i / self.nx);
-            if (x, y) == (gx, gy) || (!goal_free && x.abs_diff(gx) <= 1 && y.abs_diff(gy) <= 1) {
+            let near_goal = || (Point2::new(x as f64 * CELL, y as f64 * CELL) - to).norm() <= GOAL_NEAR;
+            if (x, y) == (gx, gy) || (!goal_free && near_goal()) {
                 found = Some(i);
                 break;
             }
@@ -119,11 +154,16 @@ impl Grid {
                     continue;
                 }
                 let (nx, ny) = (nx as usize, ny as usize);
-                if !self.free(nx, ny) || (dx != 0 && dy != 0 && (!self.free(x, ny) || !self.free(nx, y))) {
+                if !open_cell(nx, ny) || (dx != 0 && dy != 0 && (!open_cell(x, ny) || !open_cell(nx, y))) {
                     continue;
                 }
                 let j = idx(nx, ny);
-                let ng = g[i] + cost;
+                let ng = g[i]
+                    + if self.free(nx, ny) {
+                        cost
+                    } else {
+                        cost * CLEARANCE_STEP_COST
+                    };
                 if ng < g[j] {
                     g[j] = ng;
                     parent[j] = i;
@@ -142,7 +182,7 @@ impl Grid {
             .iter()
             .map(|&c| Point2::new((c % self.nx) as f64 * CELL, (c / self.nx) as f64 * CELL))
             .collect();
-        let mut way = self.smooth(&pts, to);
+        let mut way = self.smooth(&pts, to, cross);
         // From inside a rock's clearance (just after a contact), first get
         // out of it.
         if let Some(e) = escape {
@@ -151,8 +191,9 @@ impl Grid {
         Some(way)
     }
 
-    fn nearest_free(&self, (x, y): (usize, usize)) -> Option<(usize, usize)> {
-        if self.free(x, y) {
+    /// The nearest cell `ok` accepts, within 3 m.
+    fn nearest(&self, (x, y): (usize, usize), ok: impl Fn(usize, usize) -> bool) -> Option<(usize, usize)> {
+        if ok(x, y) {
             return Some((x, y));
         }
         for r in 1..12i64 {
@@ -163,7 +204,7 @@ impl Grid {
                         && ny >= 0
                         && (nx as usize) < self.nx
                         && (ny as usize) < self.ny
-                        && self.free(nx as usize, ny as usize)
+                        && ok(nx as usize, ny as usize)
                     {
                         return Some((nx as usize, ny as usize));
                     }
@@ -175,21 +216,38 @@ impl Grid {
 
     /// Whether the straight segment stays in free cells.
     pub fn line_free(&self, a: Point2<f64>, b: Point2<f64>) -> bool {
+        self.line_within(a, b, |x, y| self.free(x, y))
+    }
+
+    /// Whether every cell the straight segment passes is one `ok` accepts.
+    fn line_within(&self, a: Point2<f64>, b: Point2<f64>, ok: impl Fn(usize, usize) -> bool) -> bool {
         let n = ((b - a).norm() / (CELL / 2.0)).ceil().max(1.0) as usize;
         (0..=n).all(|k| {
             let p = a + (b - a) * (k as f64 / n as f64);
             let (x, y) = self.cell(p);
-            self.free(x, y)
+            ok(x, y)
         })
     }
 
-    /// Keeps the waypoints needed for straight, free legs (string pulling).
-    fn smooth(&self, pts: &[Point2<f64>], to: Point2<f64>) -> Vec<Point2<f64>> {
+    /// Keeps the waypoints needed for straight legs (string pulling): free legs, and where the
+    /// path (`cross`) went through clearances, legs that cross them only where it did.
+    fn smooth(&self, pts: &[Point2<f64>], to: Point2<f64>, cross: bool) -> Vec<Point2<f64>> {
+        let free_pt = |p: &Point2<f64>| {
+            let (x, y) = self.cell(*p);
+            self.free(x, y)
+        };
+        let leg_ok = |i: usize, j: usize| {
+            if cross && !pts[i..=j].iter().all(free_pt) {
+                self.line_within(pts[i], pts[j], |x, y| !self.hard[y * self.nx + x])
+            } else {
+                self.line_free(pts[i], pts[j])
+            }
+        };
         let mut out = Vec::new();
         let mut i = 0;
         while i + 1 < pts.len() {
             let mut j = pts.len() - 1;
-            while j > i + 1 && !self.line_free(pts[i], pts[j]) {
+            while j > i + 1 && !leg_ok(i, j) {
                 j -= 1;
             }
             out.push(pts[j]);
@@ -202,5 +260,36 @@ impl Grid {
             out.push(to);
         }
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_target_within_a_clearance_is_reached_across_it_never_through_the_rock() {
+        // A rock with 1 m of clearance earned, and a target 0.7 m off its surface: within the
+        // clearance (0.3 + 0.15 + 1 m), so no way keeps it, but a body fits there.
+        let rocks = [(Point2::new(5.0, 5.0), 0.5, 1.0)];
+        let grid = Grid::new(12.0, 10.0, 0.3, &rocks);
+        let (from, to) = (Point2::new(10.0, 8.0), Point2::new(6.2, 5.0));
+        assert!(grid.plan(from, to).is_none(), "no way keeps the clearance");
+        let way = grid.plan_through_clearances(from, to).expect("a way across it");
+        assert_eq!(way.last(), Some(&to));
+        let mut at = from;
+        for &w in &way {
+            let n = ((w - at).norm() / 0.01).ceil().max(1.0) as usize;
+            for k in 0..=n {
+                let p = at + (w - at) * (k as f64 / n as f64);
+                let gap = (p - rocks[0].0).norm() - rocks[0].1 - 0.3;
+                // Grid rounding may bring a leg up to half a cell's diagonal nearer.
+                assert!(gap > HARD_GAP - CELL * 0.71, "{p:?} only {gap} m off the rock");
+            }
+            at = w;
+        }
+        // Without the clearance earned, the first search finds a way.
+        let bare = Grid::new(12.0, 10.0, 0.3, &[(Point2::new(5.0, 5.0), 0.5, 0.0)]);
+        assert!(bare.plan(from, to).is_some());
     }
 }

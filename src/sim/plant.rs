@@ -363,7 +363,7 @@ impl<'a> RoverPlant<'a> {
     }
 
     fn replan(&mut self) {
-        // The known rocks, each grown by the clearance it has earned.
+        // The known rocks, each with the clearance it has earned.
         let obstacles: Vec<_> = self
             .world
             .rocks
@@ -371,15 +371,20 @@ impl<'a> RoverPlant<'a> {
             .zip(&self.known)
             .zip(&self.extra)
             .filter(|((_, k), _)| **k)
-            .map(|((r, _), e)| (r.center, r.radius + e))
+            .map(|((r, _), &e)| (r.center, r.radius, e))
             .collect();
         let (w, h) = (self.world.width, self.world.height);
+        let (from, to) = (self.pos, self.target());
+        let walled = Grid::with_edge(w, h, ROVER_RADIUS, WALL_CLEARANCE, &obstacles);
         // Well off the walls where the terrain allows; where it does not (a target near a wall, in
-        // a world written by hand), as close as the rocks' margin, and the guarantee of a valid
-        // plan is void there (docs/simulator.md).
-        let planned = Grid::with_edge(w, h, ROVER_RADIUS, WALL_CLEARANCE, &obstacles)
-            .plan(self.pos, self.target())
-            .or_else(|| Grid::new(w, h, ROVER_RADIUS, &obstacles).plan(self.pos, self.target()));
+        // a world written by hand), as close as the rocks' margin; where the clearances close
+        // every way (a pocket between rocks the rover has driven into, or a target within a
+        // clearance earned), across them. The guarantee of a valid plan is void on the last two
+        // (docs/simulator.md, "What a valid plan guarantees").
+        let planned = walled
+            .plan(from, to)
+            .or_else(|| Grid::new(w, h, ROVER_RADIUS, &obstacles).plan(from, to))
+            .or_else(|| walled.plan_through_clearances(from, to));
         match planned {
             Some(path) => {
                 let path = split_legs(self.pos, &path);

@@ -198,7 +198,7 @@ impl World {
                 }
             }
         }
-        let obstacles: Vec<_> = self.rocks.iter().map(|r| (r.center, r.radius)).collect();
+        let obstacles: Vec<_> = self.rocks.iter().map(|r| (r.center, r.radius, 0.0)).collect();
         let grid = Grid::new(self.width, self.height, ROVER_RADIUS, &obstacles);
         for (name, p) in [("object", self.object), ("goal", self.goal)] {
             if grid.plan(self.start, p).is_none() {
