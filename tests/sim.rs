@@ -149,13 +149,7 @@ fn generated_rocks_leave_the_rover_room_to_touch_one_thing_at_a_time() {
 /// and on worlds whose rocks may overlap (`min_gap` 0, the worlds before session 18).
 #[test]
 fn backing_off_a_contact_meets_another_only_in_a_corner_on_spaced_worlds() {
-    let model = check_text(
-        "rover.bnet",
-        include_str!("../specs/rover.bnet"),
-        &CheckOptions::default(),
-    )
-    .model
-    .unwrap();
+    let model = rover_model();
     let touch = model.sensor_by_name("touch").unwrap().idx();
     let forward = model.action_by_name("move_forward").unwrap();
     let back = model.action_by_name("move_backward").unwrap();

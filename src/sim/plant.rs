@@ -1033,7 +1033,7 @@ mod sensor_fault_tests {
     use crate::exec::Plant;
     use crate::sim::fault::{Effect, FaultSpec, Reading};
 
-    fn rover() -> Model {
+    pub(super) fn rover() -> Model {
         let c = crate::spec::check_text(
             "rover.bnet",
             include_str!("../../specs/rover.bnet"),
@@ -1097,17 +1097,9 @@ mod sensor_fault_tests {
 
 #[cfg(test)]
 mod route_tests {
+    use super::sensor_fault_tests::rover;
     use super::*;
     use crate::exec::Plant;
-
-    fn rover() -> Model {
-        let c = crate::spec::check_text(
-            "rover.bnet",
-            include_str!("../../specs/rover.bnet"),
-            &crate::spec::CheckOptions::default(),
-        );
-        c.model.expect("the rover spec checks")
-    }
 
     #[test]
     fn long_legs_are_cut_into_equal_pieces_no_longer_than_the_limit() {
