@@ -1007,19 +1007,27 @@ fn compile_widens_the_stimuli_to_realise_a_terminating_policy() {
 /// and a spec without `possible` rules gets neither line.
 #[test]
 fn verify_says_whether_only_possible_outcomes_keep_a_network_from_terminating() {
-    let spec = "tests/specs/compile/progress_possible.bnet";
-    let ran = tmp("progress_possible.ran.json");
-    assert_eq!(ranc(&["compile", spec, "-o", ran.to_str().unwrap()]).0, 0);
-    let (code, out, _) = ranc(&["verify", spec, ran.to_str().unwrap()]);
+    // Compiles `spec` to `ran`, then verifies it: the exit code, the text, and the JSON report.
+    let compile_and_verify = |spec: &str, ran: &str| {
+        let ran = tmp(ran);
+        let ran = ran.to_str().unwrap();
+        assert_eq!(ranc(&["compile", spec, "-o", ran]).0, 0, "{spec}");
+        let (code, out, _) = ranc(&["verify", spec, ran]);
+        let (_, json, _) = ranc(&["verify", spec, ran, "--json"]);
+        let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+        (code, out, v)
+    };
+    let (code, out, v) = compile_and_verify(
+        "tests/specs/compile/progress_possible.bnet",
+        "progress_possible.ran.json",
+    );
     assert_eq!(code, 0, "{out}");
     assert!(out.contains("verdict: fair"), "{out}");
     assert!(
         out.contains("over its firm outcomes alone every cycle is broken: each cycle no quantity breaks passes through a `possible` outcome"),
         "{out}"
     );
-    let (_, json, _) = ranc(&["verify", spec, ran.to_str().unwrap(), "--json"]);
-    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
-    assert_eq!(v["report"]["unbroken"]["firm_terminating"], true, "{json}");
+    assert_eq!(v["report"]["unbroken"]["firm_terminating"], true, "{v}");
     // The drive of progress_fair.bnet states no progress: the firm cycle stays, whatever a
     // `possible` rule elsewhere adds.
     let fair = std::fs::read_to_string("tests/specs/compile/progress_fair.bnet").unwrap();
@@ -1032,34 +1040,14 @@ fn verify_says_whether_only_possible_outcomes_keep_a_network_from_terminating() 
         ),
     )
     .unwrap();
-    let ran2 = tmp("progress_fair_possible.ran.json");
-    let spec2 = with_possible.to_str().unwrap();
-    assert_eq!(ranc(&["compile", spec2, "-o", ran2.to_str().unwrap()]).0, 0);
-    let (_, out2, _) = ranc(&["verify", spec2, ran2.to_str().unwrap()]);
+    let (_, out2, v2) = compile_and_verify(with_possible.to_str().unwrap(), "progress_fair_possible.ran.json");
     assert!(
         out2.contains("over its firm outcomes alone some cycle is still unbroken"),
         "{out2}"
     );
-    let (_, json2, _) = ranc(&["verify", spec2, ran2.to_str().unwrap(), "--json"]);
-    let v2: serde_json::Value = serde_json::from_str(&json2).unwrap();
-    assert_eq!(v2["report"]["unbroken"]["firm_terminating"], false, "{json2}");
+    assert_eq!(v2["report"]["unbroken"]["firm_terminating"], false, "{v2}");
     // No `possible` rule: nothing said.
-    let ran3 = tmp("progress_fair.firm.ran.json");
-    assert_eq!(
-        ranc(&[
-            "compile",
-            "tests/specs/compile/progress_fair.bnet",
-            "-o",
-            ran3.to_str().unwrap()
-        ])
-        .0,
-        0
-    );
-    let (_, out3, _) = ranc(&[
-        "verify",
-        "tests/specs/compile/progress_fair.bnet",
-        ran3.to_str().unwrap(),
-    ]);
+    let (_, out3, _) = compile_and_verify("tests/specs/compile/progress_fair.bnet", "progress_fair.firm.ran.json");
     assert!(!out3.contains("firm outcomes alone"), "{out3}");
 }
 
