@@ -177,6 +177,18 @@ fn agrees_with_brute_force(model: &Model) -> Result<(), TestCaseError> {
                 c.n_behaviours,
                 c.n_literals,
             );
+            if let Some((_, widened)) = c.literals_widened {
+                // The compile went outside brute force's space (stimuli of more literals, for a
+                // terminating policy the space cannot realise), so brute force's best bounds it
+                // only from one side: its class is at least as good. The committed seed of
+                // 2026-12-22 is a case where the wider space holds a strong network.
+                prop_assert!(
+                    got.0 <= brute.0 .0,
+                    "widened to {} literals, yet worse than brute force",
+                    widened
+                );
+                return Ok(());
+            }
             prop_assert_eq!(got.0, brute.0 .0, "class");
             prop_assert!((got.1 - c.steps).abs() < 1e-6);
             prop_assert!(
@@ -274,6 +286,11 @@ proptest! {
             Verdict::Terminating => 1,
             _ => 2,
         };
+        if c.literals_widened.is_some() {
+            // Outside brute force's space (more literals per stimulus): at least as good.
+            prop_assert!(class <= brute.0.0, "class: {:?} vs brute force {:?}", c.report.verdict, brute);
+            return Ok(());
+        }
         prop_assert_eq!(class, brute.0.0, "class: {:?} vs brute force {:?}", c.report.verdict, brute);
         if let Optimality::Terminating { proven: true, .. } = c.optimality {
             prop_assert!((c.steps - brute.0.1).abs() < 1e-6, "steps {} vs {}", c.steps, brute.0.1);
