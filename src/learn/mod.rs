@@ -248,6 +248,20 @@ pub struct Tuning {
     /// overlap, backing off in free space does not): at most this many splits deep. Default 2;
     /// range 0 (off) to 4.
     pub claim_split_depth: u32,
+    /// A condition is widened only where each value of a several-valued effect is borne out, at
+    /// a rate near its rate in the rule so far, wherever the data is enough to tell (the test
+    /// `min_rate_share` and `min_evidence` make of the rule as a whole, made of each outcome
+    /// value): otherwise a rare outcome merged with a common one (a back-off that met a second
+    /// contact in a corner, `touch in {0, 5}`) rides on it into every state the common one was
+    /// seen in, and the compiler must count on the flip wherever the rule applies. Default on
+    /// (off: session 18's learner).
+    pub evidence_per_effect_value: bool,
+    /// An effect is widened by one more value only when, in the states the rule covers so far, the
+    /// outcomes it already predicts and the ones the value adds are each at least this share of
+    /// the other (in samples): a rare outcome beside a common one keeps a rule of its own, widened
+    /// only where it was seen, instead of starting as a share too small for
+    /// `evidence_per_effect_value` to test. Default 0.2; range 0 (off: session 18's learner) to 1.
+    pub min_merge_share: f64,
 }
 
 impl Default for Tuning {
@@ -271,6 +285,8 @@ impl Default for Tuning {
             mission_evidence: true,
             claim_confidence: 0.9,
             claim_split_depth: 2,
+            evidence_per_effect_value: true,
+            min_merge_share: 0.2,
         }
     }
 }
@@ -856,6 +872,17 @@ fn judge(
         }
     }
     let hits = new.total_hits - old.total_hits;
+    if let Step::Effect(_) = step {
+        let (small, large) = (hits.min(old.total_hits), hits.max(old.total_hits));
+        if (small as f64) < t.min_merge_share * large as f64 {
+            return None;
+        }
+    }
+    if let (Step::Cond(i), true) = (step, t.evidence_per_effect_value) {
+        if effect_value_refuted(data, (old_h, old), (new_h, new), i, t) {
+            return None;
+        }
+    }
     // A claim is dropped only when the data refutes it: the samples it leaves out are many, not a
     // few odd ones (those stay unexplained, or seed rules of their own).
     if step == Step::Claim && (hits as f64) < (t.claim_refutation * old.total_hits as f64).max(t.min_evidence) {
@@ -865,6 +892,61 @@ fn judge(
     // may still be taken when nothing better is left (hits 0), so that the rule grows until the
     // data can judge it; with it, never.
     (hits > 0 || !t.evidence_per_value).then_some(hits)
+}
+
+/// Whether widening the condition on sensor `i` (from `old_h` to `new_h`) claims some value of a
+/// several-valued effect where the data says it does not happen: per value `v` of such an effect,
+/// the share of the old rule's samples that showed `v` is its rate, and each newly allowed value of
+/// sensor `i` whose samples would show `v` at least `t.min_evidence` times at that rate must show it
+/// at `t.min_rate_share` of that at least.
+fn effect_value_refuted(
+    data: &Data,
+    (old_h, old): (&Hypothesis, &Eval),
+    (new_h, new): (&Hypothesis, &Eval),
+    i: usize,
+    t: &Tuning,
+) -> bool {
+    if old.relevant == 0 {
+        return false;
+    }
+    let shown = |h: &Hypothesis, s: &StateData, e: usize, v: u32| -> u64 {
+        s.outcomes
+            .iter()
+            .filter(|(_, to, p, _)| to[e] == v && h.predicts(&s.digits, to) && h.fits(p))
+            .map(|(_, _, _, c)| c)
+            .sum()
+    };
+    for (e, vs) in new_h.effect.iter().enumerate() {
+        let Some(vs) = vs else { continue };
+        if vs.len() < 2 {
+            continue;
+        }
+        for v in vs.iter() {
+            let old_v: u64 = (data.states.iter().enumerate())
+                .filter(|(k, _)| old.predicted[*k] > 0)
+                .map(|(_, s)| shown(old_h, s, e, v))
+                .sum();
+            let rate_v = old_v as f64 / old.relevant as f64;
+            // Per newly allowed value of sensor `i`: samples, and samples that showed `v`.
+            let mut groups: BTreeMap<u32, (u64, u64)> = BTreeMap::new();
+            for (k, s) in data.states.iter().enumerate() {
+                if old.predicted[k] > 0 || new.predicted[k] == 0 {
+                    continue;
+                }
+                let g = groups.entry(s.digits[i]).or_insert((0, 0));
+                g.0 += s.n;
+                g.1 += shown(new_h, s, e, v);
+            }
+            let refuted = groups.values().any(|&(n, seen)| {
+                let expected = n as f64 * rate_v;
+                expected >= t.min_evidence && (seen as f64) < t.min_rate_share * expected
+            });
+            if refuted {
+                return true;
+            }
+        }
+    }
+    false
 }
 
 /// The steps that generalise `h` by one operator.

@@ -869,3 +869,51 @@ fn a_rule_the_missions_refute_at_one_value_is_split_there() {
     let (_, las) = learn(&m, &samples, None, &whole);
     assert_eq!(firm_at(&las, 2), vec![true], "{:?}", rules_of(&m, &las[0]));
 }
+
+/// A rare outcome seen only in one corner of the space (a back-off that meets a second contact,
+/// twice in 300 samples, both in a corner) keeps a rule of its own there: merged into the common
+/// outcome's rule, it would be claimed in every state the common one was seen in.
+#[test]
+fn a_rare_outcome_does_not_ride_on_a_common_one_into_states_without_it() {
+    let m = model("spec t\nsensor touch: 0..2\nsensor corner: bool\nsensor x: 0..4\ngoal touch = 0\naction back\n");
+    let a = m.action_by_name("back").unwrap();
+    let mut samples = Vec::new();
+    for x in 0..5 {
+        for corner in 0..2 {
+            let from = st(&m, &[("touch", 1), ("corner", corner), ("x", x)]);
+            let freed = st(&m, &[("touch", 0), ("corner", corner), ("x", x)]);
+            for _ in 0..30 {
+                samples.push(Sample::new(a, from, freed));
+            }
+        }
+    }
+    let cornered = st(&m, &[("touch", 1), ("corner", 1), ("x", 0)]);
+    let flipped = st(&m, &[("touch", 2), ("corner", 1), ("x", 0)]);
+    samples.push(Sample::new(a, cornered, flipped));
+    samples.push(Sample::new(a, cornered, flipped));
+    let flips_off_the_corner = |t: &Tuning| {
+        let (learned, _) = learn(&m, &samples, None, t);
+        (0..5)
+            .filter(|&x| {
+                let from = st(&learned, &[("touch", 1), ("corner", 0), ("x", x)]);
+                let to = st(&learned, &[("touch", 2), ("corner", 0), ("x", x)]);
+                learned
+                    .action_successors(a, from, |s| learned.space_set().get(s))
+                    .contains(&to)
+            })
+            .count()
+    };
+    assert_eq!(flips_off_the_corner(&Tuning::default()), 0);
+    // Session 18's learner merged them: the flip is claimed off the corner.
+    let merging = Tuning {
+        evidence_per_effect_value: false,
+        min_merge_share: 0.0,
+        ..Tuning::default()
+    };
+    assert!(flips_off_the_corner(&merging) > 0);
+    // The flip is still predicted where it was seen (the monitor's complete model).
+    let (learned, _) = learn(&m, &samples, None, &Tuning::default());
+    assert!(learned
+        .action_successors(a, cornered, |s| learned.space_set().get(s))
+        .contains(&flipped));
+}
