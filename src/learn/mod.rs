@@ -262,6 +262,12 @@ pub struct Tuning {
     /// only where it was seen, instead of starting as a share too small for
     /// `evidence_per_effect_value` to test. Default 0.2; range 0 (off: session 18's learner) to 1.
     pub min_merge_share: f64,
+    /// Where the action's claims at a sensor's value disagree over all its states, a rule takes
+    /// the claims the action's samples agree on within the rule's own condition (and that value):
+    /// a drive whose first change is the goal's bearing, from states with the target dead ahead
+    /// and the object not carried, states `dec obj_dist`, which the action as a whole cannot say at
+    /// `obj_heading = 0` (carrying, the distance stays 0). Default on (off: session 18's learner).
+    pub action_claims_within: bool,
 }
 
 impl Default for Tuning {
@@ -287,6 +293,7 @@ impl Default for Tuning {
             claim_split_depth: 2,
             evidence_per_effect_value: true,
             min_merge_share: 0.2,
+            action_claims_within: true,
         }
     }
 }
@@ -1323,6 +1330,34 @@ fn action_claims(data: &Data, n_quantities: usize, t: &Tuning) -> Vec<Vec<Claims
         .collect()
 }
 
+/// [`action_claims`] within the states `h`'s condition covers: per sensor and value, the
+/// directions all the action's changing samples from those states showed there, whatever the
+/// outcome. Where the action as a whole says nothing at a value (driving with the target dead ahead
+/// shortens the distance to it, but not where the object is carried and the distance stays 0), the
+/// rule's own condition may already exclude what disagrees.
+fn action_claims_within(data: &Data, h: &Hypothesis, n_quantities: usize, t: &Tuning) -> Vec<Vec<Claims>> {
+    let n_sensors = data.sizes.len();
+    let mut counts: Vec<Vec<(Vec<[u64; 3]>, u64)>> = (0..n_sensors)
+        .map(|i| vec![(vec![[0u64; 3]; n_quantities], 0); data.sizes[i] as usize])
+        .collect();
+    for s in data.states.iter().filter(|s| h.covers(&s.digits)) {
+        for (to, _, progress, c) in &s.outcomes {
+            if *to == s.state {
+                continue;
+            }
+            for (i, row) in counts.iter_mut().enumerate() {
+                let (cell, n) = &mut row[s.digits[i] as usize];
+                *n += c;
+                add_directions(cell, progress, *c);
+            }
+        }
+    }
+    counts
+        .iter()
+        .map(|row| row.iter().map(|(cell, n)| claims_of_counts(cell, *n, t)).collect())
+        .collect()
+}
+
 /// Splits `h` by the values of one sensor where the action's claims there ([`action_claims`])
 /// state more than `h`'s own samples do, and gives each part those claims its own samples do not
 /// contradict (at least `claim_confidence` of them, as a share, show the claimed direction where
@@ -1336,6 +1371,40 @@ fn split_by_action_claims(
     t: &Tuning,
 ) -> Vec<(Hypothesis, Vec<StatedClaim>)> {
     let n_q = index.quantities.len();
+    // The action's claims within the rule's own condition: the fallback where the action's claims
+    // over all its states disagree.
+    let global = by_value;
+    let merged: Vec<Vec<Claims>>;
+    let by_value: &[Vec<Claims>] = if t.action_claims_within {
+        let within = action_claims_within(data, &h, n_q, t);
+        merged = (by_value.iter().zip(within))
+            .map(|(row, wrow)| {
+                (row.iter().zip(wrow))
+                    .map(|(c, w)| {
+                        (c.iter().zip(w))
+                            .map(|(c, w)| c.or(w.filter(|w| w.0 != Direction::Keep)))
+                            .collect()
+                    })
+                    .collect()
+            })
+            .collect();
+        &merged
+    } else {
+        by_value
+    };
+    // Where every value of sensor `i` in `part` agrees on a claim of `by_value`, that claim.
+    let agreed_in = |part: &Hypothesis, i: usize, p: usize| {
+        let mut agreed: Option<(Direction, u64, u64)> = None;
+        for v in part.cond[i].iter() {
+            let c = by_value[i][v as usize][p]?;
+            match agreed {
+                None => agreed = Some(c),
+                Some((d, a, n)) if d == c.0 => agreed = Some((d, a + c.1, n + c.2)),
+                Some(_) => return None,
+            }
+        }
+        agreed
+    };
     // What the action's claims add to `part` where every value of sensor `i` in it agrees.
     let extra = |part: &Hypothesis, i: usize| -> Vec<StatedClaim> {
         let own = tolerant_directions(data, part, n_q, t);
@@ -1343,16 +1412,15 @@ fn split_by_action_claims(
         (0..n_q)
             .filter(|&p| own[p].is_none())
             .filter_map(|p| {
-                let mut agreed: Option<(Direction, u64, u64)> = None;
-                for v in part.cond[i].iter() {
-                    let c = by_value[i][v as usize][p]?;
-                    match agreed {
-                        None => agreed = Some(c),
-                        Some((d, a, n)) if d == c.0 => agreed = Some((d, a + c.1, n + c.2)),
-                        Some(_) => return None,
-                    }
+                let (d, a, n) = agreed_in(part, i, p)?;
+                // A `keep` read off the action's other outcomes is too fine a claim: a bearing
+                // that stayed put where the rover was held by a contact drifts inside its band
+                // where it drives (seed 3 of rover-all: `keep obj_heading` on pulling away from a
+                // rear contact, 3912 of the action's 4263 samples, contradicted by 1 mission check in
+                // 100).
+                if d == Direction::Keep && t.action_claims_within {
+                    return None;
                 }
-                let (d, a, n) = agreed?;
                 let quantity = index.quantities[p];
                 let shown: u64 = shares[p].values().sum();
                 let with_d = shares[p].get(&d).copied().unwrap_or(0);
@@ -1369,8 +1437,13 @@ fn split_by_action_claims(
             best = (e.len(), vec![(h.clone(), e)]);
         }
     }
-    for (i, values) in by_value.iter().enumerate() {
-        if h.cond[i].len() < 2 {
+    // Splits by the action's claims over all its states, then by those within the rule's condition
+    // too; a split the second adds is taken only where each part has samples of its own to keep
+    // it (a part below `min_support` would be dropped as noise, and its states left unpredicted).
+    let tables: &[(&[Vec<Claims>], bool)] = &[(global, false), (by_value, true)];
+    for (i, &(table, own_support)) in (0..h.cond.len()).flat_map(|i| tables.iter().map(move |t| (i, t))) {
+        let values = &table[i];
+        if h.cond[i].len() < 2 || (own_support && std::ptr::eq(table, global)) {
             continue;
         }
         // Values grouped by the action's claims there.
@@ -1384,6 +1457,16 @@ fn split_by_action_claims(
         }
         if groups.len() < 2 {
             continue;
+        }
+        if own_support {
+            let thin = groups.iter().any(|(_, vs)| {
+                let mut part = h.clone();
+                part.cond[i] = ValueSet::from_fn(data.sizes[i], |v| vs.contains(&v));
+                samples_of(data, &part) < t.min_support
+            });
+            if thin {
+                continue;
+            }
         }
         let parts: Vec<(Hypothesis, Vec<StatedClaim>)> = groups
             .iter()

@@ -917,3 +917,86 @@ fn a_rare_outcome_does_not_ride_on_a_common_one_into_states_without_it() {
         .action_successors(a, cornered, |s| learned.space_set().get(s))
         .contains(&flipped));
 }
+
+/// A drive whose first change is a light blinking, from states with the target ahead, shortens
+/// the distance; its own samples there are too few for a claim (3), but every sample of the
+/// action there (most of them end when the target leaves the view) shows it. Over all the
+/// action's states the target ahead says nothing of the distance (carrying, it stays 0), so the
+/// action's claims alone cannot give it; within the rule's condition (not carrying) they do.
+#[test]
+fn a_rule_takes_what_the_action_does_within_its_own_condition() {
+    let m = model(
+        "spec t\nsensor carrying: bool\nsensor ahead: bool\nsensor light: bool\nsensor d: real >= 0\n\
+         invariant carrying => d = 0\ngoal d = 0\naction drive\n",
+    );
+    let a = m.action_by_name("drive").unwrap();
+    let pos_d = QuantityIndex::new(&m)
+        .unwrap()
+        .pos(Quantity::Sensor(m.sensor_by_name("d").unwrap()));
+    let with = |dir: Direction, from: u64, to: u64| {
+        let mut s = Sample::new(a, from, to);
+        let bit = 1u64 << pos_d;
+        match dir {
+            Direction::Dec => s.progress.dec = bit,
+            Direction::Keep => s.progress.keep = bit,
+            Direction::Inc => s.progress.inc = bit,
+        }
+        s
+    };
+    let mut samples = Vec::new();
+    for light in 0..2 {
+        let at = |carrying, ahead, light, d| {
+            st(
+                &m,
+                &[("carrying", carrying), ("ahead", ahead), ("light", light), ("d", d)],
+            )
+        };
+        // Target ahead, not carrying: the view is lost first (30), or the light blinks (3).
+        for _ in 0..30 {
+            samples.push(with(Direction::Dec, at(0, 1, light, 1), at(0, 0, light, 1)));
+        }
+        for _ in 0..3 {
+            samples.push(with(Direction::Dec, at(0, 1, light, 1), at(0, 1, 1 - light, 1)));
+        }
+        // Target not ahead: the light blinks, the distance goes either way.
+        for k in 0..30 {
+            let dir = if k % 2 == 0 { Direction::Dec } else { Direction::Inc };
+            samples.push(with(dir, at(0, 0, light, 1), at(0, 0, 1 - light, 1)));
+        }
+        // Carrying: the view changes, the distance stays 0.
+        for ahead in 0..2 {
+            for _ in 0..30 {
+                samples.push(with(
+                    Direction::Keep,
+                    at(1, ahead, light, 0),
+                    at(1, 1 - ahead, light, 0),
+                ));
+            }
+        }
+    }
+    let blink_claims = |t: &Tuning| {
+        let (learned, _) = learn(&m, &samples, None, t);
+        let from = st(&learned, &[("ahead", 1), ("d", 1)]);
+        let light = learned.sensor_by_name("light").unwrap();
+        let mut digits = Vec::new();
+        learned.decode(from, &mut digits);
+        learned
+            .action(a)
+            .rules
+            .iter()
+            .filter(|r| r.cond.eval(&digits) && r.effects.iter().any(|e| e.sensor == light))
+            .map(|r| learned.rule_effects_text(r))
+            .collect::<Vec<_>>()
+    };
+    let claims = blink_claims(&Tuning::default());
+    assert!(
+        !claims.is_empty() && claims.iter().all(|c| c.contains("dec d")),
+        "{claims:?}"
+    );
+    let without = Tuning {
+        action_claims_within: false,
+        ..Tuning::default()
+    };
+    let claims = blink_claims(&without);
+    assert!(claims.iter().all(|c| !c.contains("dec d")), "{claims:?}");
+}
