@@ -1307,27 +1307,12 @@ fn split_for_claims(
 /// whether the contact clears or moves to another sensor, and a rule of one rare outcome, with
 /// too few samples of its own, can take the claim from here.
 fn action_claims(data: &Data, n_quantities: usize, t: &Tuning) -> Vec<Vec<Claims>> {
-    let n_sensors = data.sizes.len();
-    (0..n_sensors)
-        .map(|i| {
-            (0..data.sizes[i] as u32)
-                .map(|v| {
-                    let mut counts = vec![[0u64; 3]; n_quantities];
-                    let mut n = 0;
-                    for s in data.states.iter().filter(|s| s.digits[i] == v) {
-                        for (to, _, progress, c) in &s.outcomes {
-                            if *to == s.state {
-                                continue;
-                            }
-                            n += c;
-                            add_directions(&mut counts, progress, *c);
-                        }
-                    }
-                    claims_of_counts(&counts, n, t)
-                })
-                .collect()
-        })
-        .collect()
+    let everywhere = Hypothesis {
+        cond: data.sizes.iter().map(|&n| ValueSet::full(n)).collect(),
+        effect: vec![None; data.sizes.len()],
+        mags: Vec::new(),
+    };
+    action_claims_within(data, &everywhere, n_quantities, t)
 }
 
 /// [`action_claims`] within the states `h`'s condition covers: per sensor and value, the
