@@ -1425,10 +1425,13 @@ fn split_by_action_claims(
     // Splits by the action's claims over all its states, then by those within the rule's condition
     // too; a split the second adds is taken only where each part has samples of its own to keep
     // it (a part below `min_support` would be dropped as noise, and its states left unpredicted).
-    let tables: &[(&[Vec<Claims>], bool)] = &[(global, false), (by_value, true)];
+    let mut tables: Vec<(&[Vec<Claims>], bool)> = vec![(global, false)];
+    if t.action_claims_within {
+        tables.push((by_value, true));
+    }
     for (i, &(table, own_support)) in (0..h.cond.len()).flat_map(|i| tables.iter().map(move |t| (i, t))) {
         let values = &table[i];
-        if h.cond[i].len() < 2 || (own_support && std::ptr::eq(table, global)) {
+        if h.cond[i].len() < 2 {
             continue;
         }
         // Values grouped by the action's claims there.
@@ -1443,21 +1446,20 @@ fn split_by_action_claims(
         if groups.len() < 2 {
             continue;
         }
-        if own_support {
-            let thin = groups.iter().any(|(_, vs)| {
-                let mut part = h.clone();
-                part.cond[i] = ValueSet::from_fn(data.sizes[i], |v| vs.contains(&v));
-                samples_of(data, &part) < t.min_support
-            });
-            if thin {
-                continue;
-            }
-        }
-        let parts: Vec<(Hypothesis, Vec<StatedClaim>)> = groups
+        let split: Vec<Hypothesis> = groups
             .iter()
             .map(|(_, vs)| {
                 let mut part = h.clone();
                 part.cond[i] = ValueSet::from_fn(data.sizes[i], |v| vs.contains(&v));
+                part
+            })
+            .collect();
+        if own_support && split.iter().any(|part| samples_of(data, part) < t.min_support) {
+            continue;
+        }
+        let parts: Vec<(Hypothesis, Vec<StatedClaim>)> = split
+            .into_iter()
+            .map(|part| {
                 let e = extra(&part, i);
                 (part, e)
             })
