@@ -103,6 +103,21 @@ pub trait Explorable: Sync {
     fn mission(&self, mission_seed: u64, rng: &mut Rng, run: &mut dyn FnMut(&mut dyn Plant, &mut Rng)) {
         self.episode(mission_seed, rng, run)
     }
+    /// Starts the episode `episode_seed` in the abstract state `target` (sensor values, in the
+    /// spec's order), if the plant can place itself there, and hands it to `explore`: a *probe*,
+    /// the learner's active choice of a state the data says too little about. Returns whether the
+    /// plant got there (a state it cannot be put in, or did not find in its tries, is no probe).
+    /// Default: the plant cannot be placed.
+    fn probe(
+        &self,
+        episode_seed: u64,
+        target: &[u32],
+        rng: &mut Rng,
+        explore: &mut dyn FnMut(&mut dyn Plant, &mut Rng),
+    ) -> bool {
+        let _ = (episode_seed, target, rng, explore);
+        false
+    }
 }
 
 /// An observed transition that no rule of the action predicted. A stall

@@ -345,6 +345,32 @@ impl Explorable for SpecEpisodes<'_> {
         explore(&mut plant, rng);
     }
 
+    /// A plant that follows a spec is put in any state of its space.
+    fn probe(
+        &self,
+        _episode_seed: u64,
+        target: &[u32],
+        rng: &mut Rng,
+        explore: &mut dyn FnMut(&mut dyn Plant, &mut Rng),
+    ) -> bool {
+        let truth = self.binding.truth;
+        let fits = target.len() == truth.sensors.len()
+            && target
+                .iter()
+                .zip(&truth.sensors)
+                .all(|(&v, s)| u64::from(v) < s.domain.size());
+        if !fits {
+            return false;
+        }
+        let state = truth.encode(target);
+        if !self.binding.space.get(state) {
+            return false;
+        }
+        let mut plant = self.binding.plant(state, rng.next_u64());
+        explore(&mut plant, rng);
+        true
+    }
+
     fn mission(&self, mission_seed: u64, rng: &mut Rng, run: &mut dyn FnMut(&mut dyn Plant, &mut Rng)) {
         let mut r = Rng::new(mission_seed);
         let pool = if self.non_goal.is_empty() {
@@ -398,6 +424,27 @@ action down {
             }
         }
         assert_eq!(seen.last(), Some(&3));
+    }
+
+    /// A probe starts the plant in the state asked for, and refuses a state outside the spec's
+    /// space or a valuation that is not one.
+    #[test]
+    fn a_probe_starts_in_the_state_asked_for() {
+        let m = lift();
+        let episodes = SpecEpisodes::new(Binding::new(&m, &m, &[]).unwrap());
+        let mut rng = Rng::new(5);
+        for floor in 0..4 {
+            let mut seen = None;
+            let placed = episodes.probe(9, &[floor], &mut rng, &mut |p: &mut dyn Plant, _| {
+                seen = Some(p.observe());
+            });
+            assert!(placed);
+            assert_eq!(seen, Some(vec![floor]));
+        }
+        let mut called = false;
+        assert!(!episodes.probe(9, &[4], &mut rng, &mut |_: &mut dyn Plant, _| called = true));
+        assert!(!episodes.probe(9, &[1, 1], &mut rng, &mut |_: &mut dyn Plant, _| called = true));
+        assert!(!called);
     }
 
     #[test]

@@ -3,7 +3,7 @@
 
 use super::common::{check_outputs, load_model, progress, read_file, write_file, EXIT_INPUT};
 use ranc::diag;
-use ranc::learn::session::{self, LearnOptions, Session};
+use ranc::learn::session::{self, LearnOptions, Probes, Session};
 use ranc::learn::{render, LearnError};
 use ranc::model::Model;
 use ranc::sim::RoverExplorer;
@@ -60,6 +60,11 @@ pub struct LearnArgs {
     /// with random actions mixed in, add those transitions, learn again. 0 to 20.
     #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(0..=20))]
     rounds: u32,
+    /// Before each round's missions, probe the (state, action) pairs where the last gate's compile
+    /// could not build a terminating policy: start the plant in the state and run the action, until
+    /// the data holds this many samples of the pair (at most 300 pairs a round). 0 (off) to 1 000.
+    #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u64).range(0..=1_000))]
+    probe_samples: u64,
     /// Missions per round. 1 to 100 000.
     #[arg(long, default_value_t = 200, value_parser = clap::value_parser!(u64).range(1..=100_000))]
     round_missions: u64,
@@ -244,6 +249,11 @@ pub fn run(args: &LearnArgs) -> u8 {
                 " --no-forced-progress"
             } else {
                 ""
+            }
+            + &if args.probe_samples == ranc::learn::explore::ProbeOptions::default().per_pair {
+                String::new()
+            } else {
+                format!(" --probe-samples {}", args.probe_samples)
             },
         file_name: args.output.clone().unwrap_or("learned.bnet".into()),
         plant_name: match &args.plant_spec {
@@ -252,6 +262,10 @@ pub fn run(args: &LearnArgs) -> u8 {
         },
         invariants: (args.invariants || !args.no_invariants).then(Default::default),
         rounds: args.rounds,
+        probe: ranc::learn::explore::ProbeOptions {
+            per_pair: args.probe_samples,
+            ..Default::default()
+        },
         tuning: ranc::learn::Tuning {
             evidence_per_value: !args.lenient,
             min_rate: args.min_rate,
@@ -393,8 +407,21 @@ pub fn run(args: &LearnArgs) -> u8 {
             } else {
                 format!("round {k}")
             };
+            let probed = match r.probes {
+                Probes { pairs: 0, .. } => String::new(),
+                Probes {
+                    samples,
+                    pairs,
+                    unplaced: 0,
+                } => format!(", {samples} from probes of {pairs} (state, action) pairs"),
+                Probes {
+                    samples,
+                    pairs,
+                    unplaced,
+                } => format!(", {samples} from probes of {pairs} (state, action) pairs, {unplaced} of which the plant could not be put in"),
+            };
             lines.push(format!(
-                "gate after {what} ({} transitions): {}{}",
+                "gate after {what} ({} transitions{probed}): {}{}",
                 r.samples,
                 r.gate.line(),
                 if k == s.kept_round { "  <- kept" } else { "" }

@@ -624,6 +624,10 @@ pub struct Blockers {
     pub n_rules: usize,
     /// The first [`MAX_BLOCKERS`] of them.
     pub top: Vec<Blocker>,
+    /// Every undecided state with its preferred action, in state order: where a learner's probes
+    /// tell most (`learn::explore::probe`). Not in the report: there can be thousands.
+    #[serde(skip)]
+    pub undecided: Vec<(u64, usize)>,
 }
 
 /// At most this many rules are named in [`Blockers::top`].
@@ -680,6 +684,9 @@ pub fn blockers(
     // Most states first; the spec's order among equals.
     rows.sort_by(|x, y| y.1 .0.cmp(&x.1 .0).then(x.0.cmp(&y.0)));
     Blockers {
+        undecided: (nodes.iter().zip(undecided).zip(preferred))
+            .filter_map(|((&s, &u), &a)| Some((s, a.filter(|_| u)?)))
+            .collect(),
         n_undecided: undecided.iter().filter(|&&u| u).count(),
         n_rules: rows.len(),
         top: rows

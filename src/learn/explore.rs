@@ -278,9 +278,208 @@ pub fn explore_on_policy(
     per_mission.into_iter().flatten().collect()
 }
 
+/// Options of probing; each with its default and range.
+#[derive(Clone, Debug)]
+pub struct ProbeOptions {
+    /// Probe a (state, action) pair only while the data holds fewer samples of it than this; each
+    /// probe of it is one sample. Default 8; range 0 (off) up.
+    pub per_pair: u64,
+    /// Pairs probed per round at most, the first in state order. Default 300; range 0 (off) up.
+    pub max_pairs: usize,
+    /// Actions per probe: the pair's action, then in each state the proof needs (a state of the
+    /// pairs) its preferred action, elsewhere or at the chance `epsilon` the learned action tried
+    /// least there, so that a probe goes on as a network would and reaches states by acting (whose
+    /// outcomes are evidence to rely on, [`Sample::drawn`]). Default 1 (the pair's action only);
+    /// range 1 up. Measured on specs/learn/rover-all.bnet, seeds 1 to 20 (docs/learning.md, session
+    /// 20): 6 gave as many `terminating` networks (6 of 20) and one seed at 65.4% of 1000 worlds.
+    pub walk: u32,
+    /// Default 0.2; range 0 to 1.
+    pub epsilon: f64,
+    /// As in [`ExploreOptions`].
+    pub hold_ticks: u32,
+    pub hold_ticks_instant: u32,
+}
+
+impl Default for ProbeOptions {
+    fn default() -> ProbeOptions {
+        ProbeOptions {
+            per_pair: 8,
+            max_pairs: 300,
+            walk: 1,
+            epsilon: 0.2,
+            hold_ticks: 300,
+            hold_ticks_instant: 5,
+        }
+    }
+}
+
+/// The first probe episode's seed (for the rover, its world): apart from exploration's episodes
+/// (0 up), the on-policy missions ([`super::session::ON_POLICY_FIRST_MISSION`]) and the gate's.
+pub const PROBE_FIRST_EPISODE: u64 = 2_000_000_000;
+
+/// Probes: for each `(state, action)` of `pairs` (a learned action's, `tried`'s) with fewer than
+/// [`ProbeOptions::per_pair`] samples in `tried`, episodes that start the plant in the state
+/// ([`Explorable::probe`]), run the action and walk on ([`ProbeOptions::walk`]), until the pair has
+/// that many samples (the first [`ProbeOptions::max_pairs`] such pairs). The active choice where the data says least and a proof needs most: the states
+/// whose outcomes keep a terminating network from being built. A probe's start is drawn, not
+/// produced by acting, so its sample is no evidence that a network may rely on the outcome
+/// ([`Sample::drawn`]), but its progress is what the plant did; the walk's later samples are. Probes run in parallel, each
+/// seeded from (`seed`, `round`, its index), joined in order: the result does not depend on the
+/// thread count. Returns the samples, the pairs probed and how many of them the plant could not be
+/// put in.
+pub fn probe(
+    model: &Model,
+    plant: &dyn Explorable,
+    pairs: &[(u64, ActionId)],
+    tried: &Tried,
+    opts: &ProbeOptions,
+    (seed, round): (u64, u64),
+) -> (Vec<Sample>, usize, usize) {
+    use rayon::prelude::*;
+    let wanted: Vec<(u64, ActionId, u64)> = pairs
+        .iter()
+        .filter(|(_, a)| tried.actions.contains(a))
+        .map(|&(s, a)| (s, a, opts.per_pair.saturating_sub(tried.count(s, a))))
+        .filter(|&(_, _, k)| k > 0)
+        .take(opts.max_pairs)
+        .collect();
+    let jobs: Vec<(usize, u64, ActionId)> = (wanted.iter().enumerate())
+        .flat_map(|(i, &(s, a, k))| (0..k).map(move |_| (i, s, a)))
+        .collect();
+    let first = PROBE_FIRST_EPISODE.wrapping_add(round.wrapping_mul(1 << 24));
+    // Where a walk goes on: the preferred action of every state the proof needs.
+    let preferred: std::collections::BTreeMap<u64, ActionId> = pairs.iter().copied().collect();
+    let results: Vec<(usize, Vec<Sample>)> = (jobs.par_iter().enumerate())
+        .map(|(k, &(i, state, a))| {
+            let episode = first.wrapping_add(k as u64);
+            let mix = seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ episode;
+            let mut rng = Rng::new(mix.rotate_left(29) ^ 0x960b);
+            let mut digits = Vec::new();
+            model.decode(state, &mut digits);
+            let mut out = Vec::new();
+            plant.probe(mix, &digits, &mut rng, &mut |p: &mut dyn Plant, rng: &mut Rng| {
+                for step in 0..opts.walk.max(1) {
+                    let here = model.encode(&p.observe());
+                    let act = match (step, preferred.get(&here)) {
+                        (0, _) => a,
+                        (_, Some(&b)) if rng.uniform(0.0, 1.0) >= opts.epsilon => b,
+                        _ => match tried.least_tried(here, rng) {
+                            Some(b) => b,
+                            None => break,
+                        },
+                    };
+                    let hold = if p.is_instant(act) {
+                        opts.hold_ticks_instant
+                    } else {
+                        opts.hold_ticks
+                    };
+                    out.push(Sample {
+                        episode,
+                        drawn: step == 0,
+                        ..sample_once(model, p, act, hold).0
+                    });
+                }
+            });
+            (i, out)
+        })
+        .collect();
+    let mut reached = vec![false; wanted.len()];
+    let mut samples = Vec::new();
+    for (i, s) in results {
+        if !s.is_empty() {
+            reached[i] = true;
+            samples.extend(s);
+        }
+    }
+    let unplaced = reached.iter().filter(|&&r| !r).count();
+    (samples, wanted.len(), unplaced)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    const LIFT: &str = "spec lift
+sensor floor: 0..3
+goal floor = 3
+action up {
+  when floor < 3 then floor = *, inc floor
+}
+action down {
+  when floor > 0 then floor = *, dec floor
+}
+";
+
+    /// A plant that cannot be put anywhere: the default [`Explorable::probe`].
+    struct Unplaceable<'a>(crate::spec_plant::SpecEpisodes<'a>);
+
+    impl Explorable for Unplaceable<'_> {
+        fn episode(&self, seed: u64, rng: &mut Rng, explore: &mut dyn FnMut(&mut dyn Plant, &mut Rng)) {
+            self.0.episode(seed, rng, explore)
+        }
+    }
+
+    /// Probes bring each pair with too few samples up to `per_pair`, start in its state (drawn:
+    /// no evidence to rely on), give the same samples on one thread as on two, and say which pairs
+    /// a plant could not be put in.
+    #[test]
+    fn probes_fill_the_pairs_with_too_few_samples() {
+        let m = crate::spec::check_text("lift.bnet", LIFT, &Default::default())
+            .model
+            .expect("checks");
+        let episodes = crate::spec_plant::SpecEpisodes::new(crate::spec_plant::Binding::new(&m, &m, &[]).unwrap());
+        let up = m.action_by_name("up").unwrap();
+        let (s0, s1, s2) = (m.encode(&[0]), m.encode(&[1]), m.encode(&[2]));
+        let pairs = [(s0, up), (s1, up), (s2, up)];
+        // Floor 1 has 3 samples of `up` already, floor 0 one.
+        let old: Vec<Sample> = vec![
+            Sample::new(up, s1, s2),
+            Sample::new(up, s1, s2),
+            Sample::new(up, s1, s2),
+            Sample::new(up, s0, s1),
+        ];
+        let tried = Tried::of(&old, &[up]);
+        let opts = ProbeOptions {
+            per_pair: 3,
+            walk: 1,
+            ..Default::default()
+        };
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| probe(&m, &episodes, &pairs, &tried, &opts, (7, 0)))
+        };
+        let (samples, n_pairs, unplaced) = run(1);
+        assert_eq!((n_pairs, unplaced), (2, 0));
+        let from = |s: u64| samples.iter().filter(|x| x.from == s).count();
+        assert_eq!((from(s0), from(s1), from(s2)), (2, 0, 3));
+        assert!(samples
+            .iter()
+            .all(|x| x.drawn && !x.mission && x.action == up && x.to > x.from));
+        assert_eq!(run(2).0, samples);
+        // A walk goes on from where the pair's action led, by acting: those samples are not drawn.
+        let walk = ProbeOptions {
+            walk: 3,
+            ..opts.clone()
+        };
+        let (walked, _, _) = probe(&m, &episodes, &pairs, &tried, &walk, (7, 0));
+        assert_eq!(walked.iter().filter(|x| x.drawn).count(), 5);
+        assert!(
+            walked.len() > 5
+                && walked
+                    .iter()
+                    .filter(|x| !x.drawn)
+                    .all(|x| x.episode >= PROBE_FIRST_EPISODE)
+        );
+        // Off, or a plant that cannot be placed: no samples.
+        let off = ProbeOptions {
+            per_pair: 0,
+            ..opts.clone()
+        };
+        assert_eq!(probe(&m, &episodes, &pairs, &tried, &off, (7, 0)).1, 0);
+        let (none, n_pairs, unplaced) = probe(&m, &Unplaceable(episodes), &pairs, &tried, &opts, (7, 0));
+        assert!(none.is_empty());
+        assert_eq!((n_pairs, unplaced), (2, 2));
+    }
 
     /// The active choice takes an action never tried in the state over ones tried there, and
     /// draws among the ties.

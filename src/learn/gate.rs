@@ -80,6 +80,11 @@ pub struct GateReport {
     pub unbroken_loop: Option<UnbrokenLoop>,
     pub compile_seconds: f64,
     pub run_seconds: f64,
+    /// Where the compile's layers left states undecided on the way to a terminating network: each
+    /// such state with its preferred action, in state order (the learner's probes,
+    /// [`crate::learn::session::ProbeOptions`]). Not in the report.
+    #[serde(skip)]
+    pub undecided: Vec<(u64, crate::model::ActionId)>,
 }
 
 /// A loop livelocked missions came back on: its steps in order (from the least state), and the
@@ -315,6 +320,10 @@ pub fn validate(model: &Model, plant: &dyn Explorable, g: &GateOptions) -> (Gate
             r.behaviours = c.n_behaviours;
             r.partial = c.ran.domain.is_some();
             r.compile_seconds = compile_seconds;
+            r.undecided = (c.termination_blockers.iter())
+                .flat_map(|b| &b.undecided)
+                .map(|&(s, a)| (s, crate::model::ActionId(a as u32)))
+                .collect();
             (r, Some(c.ran))
         }
         Err(why) => (

@@ -41,6 +41,10 @@ pub struct LearnOptions {
     pub rounds: u32,
     /// Each round's missions and their random actions ([`explore::OnPolicyOptions`]).
     pub on_policy: explore::OnPolicyOptions,
+    /// Each round's probes ([`explore::probe`]): before its missions, the (state, action) pairs
+    /// where the gate's compile could not build a terminating policy are tried from starts the
+    /// plant is put in, where the data has too few samples of them.
+    pub probe: explore::ProbeOptions,
     /// The validation gate after each round and at the end (`None`: no gate, no rounds).
     pub gate: Option<GateOptions>,
     /// The success rate below which the learned spec fails the gate. Default 0.95.
@@ -64,6 +68,7 @@ impl Default for LearnOptions {
             invariants: Some(InvariantTuning::default()),
             rounds: 3,
             on_policy: explore::OnPolicyOptions::default(),
+            probe: explore::ProbeOptions::default(),
             gate: Some(GateOptions::default()),
             min_success: 0.95,
         }
@@ -74,10 +79,21 @@ impl Default for LearnOptions {
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct Round {
     pub samples: u64,
+    /// Of `samples`, those the probes before this round recorded ([`explore::probe`]), the
+    /// (state, action) pairs they were for, and the pairs the plant could not be put in.
+    pub probes: Probes,
     pub gate: GateReport,
     /// The spec this round learned, as it would be written (`ranc learn --round-specs`).
     #[serde(skip)]
     pub text: String,
+}
+
+/// What one round's probes did ([`explore::probe`]).
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct Probes {
+    pub samples: u64,
+    pub pairs: u64,
+    pub unplaced: u64,
 }
 
 /// A finished session.
@@ -148,6 +164,8 @@ pub fn learn_spec(
     let mut kept: Option<Kept> = None;
     let mut last_ran: Option<crate::ran::Ran>;
     let mut r = 0;
+    // The probes before the next round.
+    let mut probes = Probes::default();
     loop {
         let t0 = Instant::now();
         let (_, learned) = super::learn(model, &samples, None, &opts.tuning);
@@ -175,9 +193,10 @@ pub fn learn_spec(
         let (report, network) = gate::validate(&this.model, plant, g);
         let better = kept
             .as_ref()
-            .is_none_or(|k| report.success_rate > rounds[k.round].gate.success_rate);
+            .is_none_or(|k| better_round(&report, &rounds[k.round].gate, opts.min_success));
         rounds.push(Round {
             samples: samples.len() as u64,
+            probes: std::mem::take(&mut probes),
             gate: report,
             text: text.clone(),
         });
@@ -193,8 +212,25 @@ pub fn learn_spec(
             break;
         }
         let Some(net) = &last_ran else { break };
-        // The next round's data: missions run by this round's network.
         let t1 = Instant::now();
+        // Probes where the layers could not decide a terminating policy: what the data says too
+        // little about there is what the proof needs.
+        let report = &rounds.last().expect("pushed above").gate;
+        let (probed, n_pairs, unplaced) = explore::probe(
+            &round_model,
+            plant,
+            &report.undecided,
+            &explore::Tried::of(&samples, &targets),
+            &opts.probe,
+            (opts.seed, u64::from(r)),
+        );
+        probes = Probes {
+            samples: probed.len() as u64,
+            pairs: n_pairs as u64,
+            unplaced: unplaced as u64,
+        };
+        samples.extend(probed);
+        // The next round's data: missions run by this round's network.
         let on = explore::OnPolicyOptions {
             first_mission: ON_POLICY_FIRST_MISSION + u64::from(r) * opts.on_policy.missions,
             seed: opts.seed,
@@ -239,6 +275,18 @@ pub fn learn_spec(
         rounds,
         ran: k.ran,
     })
+}
+
+/// Whether a round whose gate saw `new` is better than the one kept so far (`old`): one that passes
+/// the gate first, then one whose network verifies `terminating` (or `strong`), then the higher
+/// success rate. A terminating network that passes is what the learner is for, and success a few
+/// missions above it in a `fair` one comes from missions that no proof covers.
+pub fn better_round(new: &GateReport, old: &GateReport, min_success: f64) -> bool {
+    let rank = |g: &GateReport| {
+        let terminating = matches!(g.verdict.as_str(), "strong" | "terminating");
+        (g.passed(min_success), terminating, g.success_rate)
+    };
+    rank(new) > rank(old)
 }
 
 /// A round's result, while the rounds run.
@@ -387,6 +435,33 @@ pub fn same_sensors(a: &Model, b: &Model) -> Result<(), LearnError> {
 #[cfg(test)]
 mod header_tests {
     use super::*;
+
+    /// Passing comes first, then `terminating`, then success; equal rounds keep the first.
+    #[test]
+    fn a_terminating_round_that_passes_beats_a_fair_one_with_more_success() {
+        let gate = |verdict: &str, successes: u64| GateReport {
+            verdict: verdict.into(),
+            missions: 200,
+            successes,
+            success_rate: successes as f64 / 200.0,
+            ..Default::default()
+        };
+        let (fair_99, term_96, term_90, fair_96) = (
+            gate("fair", 198),
+            gate("terminating", 192),
+            gate("terminating", 180),
+            gate("fair", 192),
+        );
+        assert!(better_round(&term_96, &fair_99, 0.95));
+        assert!(!better_round(&fair_99, &term_96, 0.95));
+        assert!(
+            !better_round(&term_90, &fair_99, 0.95),
+            "failing the gate is worse whatever the verdict"
+        );
+        assert!(better_round(&fair_99, &fair_96, 0.95));
+        assert!(!better_round(&fair_96, &fair_96.clone(), 0.95));
+        assert!(better_round(&gate("strong", 192), &fair_99, 0.95));
+    }
 
     #[test]
     fn a_partial_gate_network_says_how_to_compile_it_again() {

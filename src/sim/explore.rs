@@ -36,6 +36,89 @@ impl Explorable for RoverExplorer<'_> {
         let mut plant = RoverPlant::new(&world, self.model).expect("bound in RoverExplorer::new");
         run(&mut plant, rng);
     }
+
+    /// A rover placed in `target` in the world `episode_seed`: [`PROBE_POSITIONS`] positions drawn
+    /// where the target's distances and contact say (on the lander, at the object, touching a rock
+    /// or anywhere), the software's plan and map as it says, each tried at [`PROBE_HEADINGS`]
+    /// headings; the first that reads `target` starts the probe.
+    fn probe(
+        &self,
+        episode_seed: u64,
+        target: &[u32],
+        rng: &mut Rng,
+        explore: &mut dyn FnMut(&mut dyn Plant, &mut Rng),
+    ) -> bool {
+        let Ok((sensors, _)) = super::plant::bind(self.model) else {
+            return false;
+        };
+        if target.len() != sensors.len() {
+            return false;
+        }
+        // The target in the rover's own sensor order.
+        let mut want = [u32::MAX; 8];
+        for (i, &k) in sensors.iter().enumerate() {
+            want[k] = target[i];
+        }
+        let world = World::generate(episode_seed, &GenParams::default());
+        for _ in 0..PROBE_POSITIONS {
+            let Some(start) = probe_start(&world, &want, rng) else {
+                continue;
+            };
+            let Ok(mut plant) = RoverPlant::with_start(&world, self.model, &start) else {
+                return false;
+            };
+            let offset = rng.uniform(0.0, std::f64::consts::TAU);
+            for k in 0..PROBE_HEADINGS {
+                plant.set_heading(offset + std::f64::consts::TAU * f64::from(k) / f64::from(PROBE_HEADINGS));
+                if plant.observe_pure() == target {
+                    explore(&mut plant, rng);
+                    return true;
+                }
+            }
+        }
+        false
+    }
+}
+
+/// Positions a probe tries ([`RoverExplorer`]'s `probe`). 24.
+pub const PROBE_POSITIONS: u32 = 24;
+
+/// Headings tried at each position, evenly spaced (finer than the bearings' band of
+/// ±[`super::plant::BAND_DEG`]). 720.
+pub const PROBE_HEADINGS: u32 = 720;
+
+/// A start for a probe of the abstract state `want` (in the rover's sensor order: goal_heading,
+/// goal_dist, obj_heading, obj_dist, touch, carrying, path_clear, map_updated; the headings are
+/// left to the caller): a free position at the distances and contact it asks for.
+fn probe_start(world: &World, want: &[u32; 8], rng: &mut Rng) -> Option<Start> {
+    use super::plant::REACH;
+    let (goal_dist, obj_dist, touch, carrying) = (want[1], want[3], want[4], want[5] == 1);
+    let near = |rng: &mut Rng, c: Point2<f64>| around(rng, c, 0.0, REACH - 0.02);
+    let pos = if touch != 0 {
+        let k = world.rocks.get(rng.below(world.rocks.len().max(1) as u64) as usize)?;
+        around(
+            rng,
+            k.center,
+            k.radius + ROVER_RADIUS + 0.005,
+            k.radius + ROVER_RADIUS + 0.015,
+        )
+    } else if goal_dist == 0 {
+        near(rng, world.goal)
+    } else if obj_dist == 0 && !carrying {
+        near(rng, world.object)
+    } else {
+        Point2::new(
+            rng.uniform(0.3, world.width - 0.3),
+            rng.uniform(0.3, world.height - 0.3),
+        )
+    };
+    free(world, pos).then_some(Start {
+        pos,
+        heading: 0.0,
+        carrying,
+        path_clear: want[6] == 1,
+        map_updated: want[7] == 1,
+    })
 }
 
 fn free(world: &World, p: Point2<f64>) -> bool {
@@ -130,5 +213,59 @@ pub fn random_start(world: &World, rng: &mut Rng) -> Start {
         carrying,
         path_clear,
         map_updated,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::exec::Explorable;
+
+    /// A probe puts the rover where the state says: on the lander with a valid plan and the
+    /// object's waypoint dead ahead (a state random starts never drew in 40 000 samples of the
+    /// learned rover, docs/learning.md), at a rock's contact, or carrying near the goal. A state no
+    /// pose gives is no probe: carrying, the object's distance reads 0 wherever the rover is.
+    #[test]
+    fn a_probe_places_the_rover_in_the_state_asked_for() {
+        let model = crate::spec::check_text(
+            "rover.bnet",
+            include_str!("../../specs/rover.bnet"),
+            &crate::spec::CheckOptions::default(),
+        )
+        .model
+        .expect("the rover spec checks");
+        let explorer = RoverExplorer::new(&model).unwrap();
+        let state = |text: &str| -> Vec<u32> {
+            let n: u64 = model.sensors.iter().map(|s| s.domain.size()).product();
+            let s = (0..n).find(|&s| model.state_text(s) == text).expect("a state");
+            let mut d = Vec::new();
+            model.decode(s, &mut d);
+            d
+        };
+        let targets = [
+            "goal_heading=+ goal_dist=0 obj_heading=0 obj_dist=+ touch=0 carrying=false path_clear=true map_updated=true",
+            "goal_heading=- goal_dist=+ obj_heading=+ obj_dist=+ touch=2 carrying=false path_clear=false map_updated=false",
+            "goal_heading=0 goal_dist=+ obj_heading=0 obj_dist=0 touch=0 carrying=true path_clear=true map_updated=true",
+        ];
+        for text in targets {
+            let want = state(text);
+            // Some world of the first few places it (a world without a rock has no contact).
+            let placed = (1..6).any(|seed| {
+                let mut rng = Rng::new(seed);
+                let mut seen = None;
+                let ok = explorer.probe(seed, &want, &mut rng, &mut |p: &mut dyn Plant, _| {
+                    seen = Some(p.observe())
+                });
+                assert_eq!(ok, seen.is_some());
+                seen.is_some_and(|s| {
+                    assert_eq!(s, want, "{text}");
+                    true
+                })
+            });
+            assert!(placed, "{text}");
+        }
+        let never = state("goal_heading=0 goal_dist=+ obj_heading=0 obj_dist=+ touch=0 carrying=true path_clear=true map_updated=true");
+        let mut rng = Rng::new(1);
+        assert!(!explorer.probe(1, &never, &mut rng, &mut |_: &mut dyn Plant, _| {}));
     }
 }

@@ -401,6 +401,12 @@ impl<'a> RoverPlant<'a> {
         }
     }
 
+    /// Faces `heading` (radians, counter-clockwise from +x) where it stands: a probe's start
+    /// ([`super::explore::RoverExplorer`]) tries the headings that give the state it wants.
+    pub(crate) fn set_heading(&mut self, heading: f64) {
+        self.heading = super::world::normalize(heading);
+    }
+
     /// The next point to head for: the next waypoint, or the target.
     fn aim(&self) -> Point2<f64> {
         self.path.first().copied().unwrap_or(self.target())
