@@ -385,11 +385,13 @@ impl Explorable for SpecEpisodes<'_> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::spec::{check_text, CheckOptions};
 
-    const LIFT: &str = "spec lift
+    /// A lift of four floors: `up` and `down` move it one or more floors (also the learner's toy
+    /// plant in `learn::explore`'s tests).
+    pub(crate) const LIFT: &str = "spec lift
 sensor floor: 0..3
 goal floor = 3
 action up {
@@ -400,7 +402,7 @@ action down {
 }
 ";
 
-    fn lift() -> Model {
+    pub(crate) fn lift() -> Model {
         check_text("lift.bnet", LIFT, &CheckOptions::default())
             .model
             .expect("checks")

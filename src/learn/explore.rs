@@ -399,17 +399,6 @@ pub fn probe(
 mod tests {
     use super::*;
 
-    const LIFT: &str = "spec lift
-sensor floor: 0..3
-goal floor = 3
-action up {
-  when floor < 3 then floor = *, inc floor
-}
-action down {
-  when floor > 0 then floor = *, dec floor
-}
-";
-
     /// A plant that cannot be put anywhere: the default [`Explorable::probe`].
     struct Unplaceable<'a>(crate::spec_plant::SpecEpisodes<'a>);
 
@@ -424,9 +413,7 @@ action down {
     /// a plant could not be put in.
     #[test]
     fn probes_fill_the_pairs_with_too_few_samples() {
-        let m = crate::spec::check_text("lift.bnet", LIFT, &Default::default())
-            .model
-            .expect("checks");
+        let m = crate::spec_plant::tests::lift();
         let episodes = crate::spec_plant::SpecEpisodes::new(crate::spec_plant::Binding::new(&m, &m, &[]).unwrap());
         let up = m.action_by_name("up").unwrap();
         let (s0, s1, s2) = (m.encode(&[0]), m.encode(&[1]), m.encode(&[2]));
