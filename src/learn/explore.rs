@@ -293,7 +293,8 @@ pub struct ProbeOptions {
     /// range 1 up. Measured on specs/learn/rover-all.bnet, seeds 1 to 20 (docs/learning.md, session
     /// 20): 6 gave as many `terminating` networks (6 of 20) and one seed at 65.4% of 1000 worlds.
     pub walk: u32,
-    /// Default 0.2; range 0 to 1.
+    /// The chance, per later step of a walk, that the learned action tried least in the state runs
+    /// instead of its preferred one. Default 0.2; range 0 to 1.
     pub epsilon: f64,
     /// As in [`ExploreOptions`].
     pub hold_ticks: u32,
@@ -320,13 +321,13 @@ pub const PROBE_FIRST_EPISODE: u64 = 2_000_000_000;
 /// Probes: for each `(state, action)` of `pairs` (a learned action's, `tried`'s) with fewer than
 /// [`ProbeOptions::per_pair`] samples in `tried`, episodes that start the plant in the state
 /// ([`Explorable::probe`]), run the action and walk on ([`ProbeOptions::walk`]), until the pair has
-/// that many samples (the first [`ProbeOptions::max_pairs`] such pairs). The active choice where the data says least and a proof needs most: the states
-/// whose outcomes keep a terminating network from being built. A probe's start is drawn, not
-/// produced by acting, so its sample is no evidence that a network may rely on the outcome
-/// ([`Sample::drawn`]), but its progress is what the plant did; the walk's later samples are. Probes run in parallel, each
-/// seeded from (`seed`, `round`, its index), joined in order: the result does not depend on the
-/// thread count. Returns the samples, the pairs probed and how many of them the plant could not be
-/// put in.
+/// that many samples (the first [`ProbeOptions::max_pairs`] such pairs). The active choice where
+/// the data says least and a proof needs most: the states whose outcomes keep a terminating network
+/// from being built. A probe's start is drawn, not produced by acting, so its first sample is no
+/// evidence that a network may rely on the outcome ([`Sample::drawn`]), but its progress is what
+/// the plant did; the walk's later samples are such evidence. Probes run in parallel, each seeded
+/// from (`seed`, `round`, its index), joined in order: the result does not depend on the thread
+/// count. Returns the samples, the pairs probed and how many of them the plant could not be put in.
 pub fn probe(
     model: &Model,
     plant: &dyn Explorable,

@@ -82,7 +82,7 @@ pub struct GateReport {
     pub run_seconds: f64,
     /// Where the compile's layers left states undecided on the way to a terminating network: each
     /// such state with its preferred action, in state order (the learner's probes,
-    /// [`crate::learn::session::ProbeOptions`]). Not in the report.
+    /// [`crate::learn::explore::ProbeOptions`]). Not in the report.
     #[serde(skip)]
     pub undecided: Vec<(u64, crate::model::ActionId)>,
 }
