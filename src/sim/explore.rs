@@ -13,13 +13,15 @@ use nalgebra::{Point2, Vector2};
 /// (from the episode's seed) and a start drawn by [`random_start`].
 pub struct RoverExplorer<'m> {
     model: &'m Model,
+    /// The rover's own index of each spec sensor, in the spec's order (the binding).
+    sensors: Vec<usize>,
 }
 
 impl<'m> RoverExplorer<'m> {
     /// Checks that the rover has the spec's sensors and actions.
     pub fn new(model: &'m Model) -> Result<RoverExplorer<'m>, SimError> {
-        super::plant::bind(model)?;
-        Ok(RoverExplorer { model })
+        let (sensors, _) = super::plant::bind(model)?;
+        Ok(RoverExplorer { model, sensors })
     }
 }
 
@@ -48,15 +50,12 @@ impl Explorable for RoverExplorer<'_> {
         rng: &mut Rng,
         explore: &mut dyn FnMut(&mut dyn Plant, &mut Rng),
     ) -> bool {
-        let Ok((sensors, _)) = super::plant::bind(self.model) else {
-            return false;
-        };
-        if target.len() != sensors.len() {
+        if target.len() != self.sensors.len() {
             return false;
         }
         // The target in the rover's own sensor order.
         let mut want = [u32::MAX; 8];
-        for (i, &k) in sensors.iter().enumerate() {
+        for (i, &k) in self.sensors.iter().enumerate() {
             want[k] = target[i];
         }
         let world = World::generate(episode_seed, &GenParams::default());
@@ -95,13 +94,7 @@ fn probe_start(world: &World, want: &[u32; 8], rng: &mut Rng) -> Option<Start> {
     let (goal_dist, obj_dist, touch, carrying) = (want[1], want[3], want[4], want[5] == 1);
     let near = |rng: &mut Rng, c: Point2<f64>| around(rng, c, 0.0, REACH - 0.02);
     let pos = if touch != 0 {
-        let k = world.rocks.get(rng.below(world.rocks.len().max(1) as u64) as usize)?;
-        around(
-            rng,
-            k.center,
-            k.radius + ROVER_RADIUS + 0.005,
-            k.radius + ROVER_RADIUS + 0.015,
-        )
+        touching_rock(world, rng)?
     } else if goal_dist == 0 {
         near(rng, world.goal)
     } else if obj_dist == 0 && !carrying {
@@ -130,6 +123,20 @@ fn free(world: &World, p: Point2<f64>) -> bool {
         && world.rocks.iter().all(|k| (p - k.center).norm() >= k.radius + r)
 }
 
+/// A position just inside a contact's sensing gap of a rock drawn at random (none without rocks).
+fn touching_rock(world: &World, rng: &mut Rng) -> Option<Point2<f64>> {
+    if world.rocks.is_empty() {
+        return None;
+    }
+    let k = &world.rocks[rng.below(world.rocks.len() as u64) as usize];
+    Some(around(
+        rng,
+        k.center,
+        k.radius + ROVER_RADIUS + 0.005,
+        k.radius + ROVER_RADIUS + 0.015,
+    ))
+}
+
 fn around(rng: &mut Rng, c: Point2<f64>, lo: f64, hi: f64) -> Point2<f64> {
     let a = rng.uniform(-std::f64::consts::PI, std::f64::consts::PI);
     c + Vector2::new(a.cos(), a.sin()) * rng.uniform(lo, hi)
@@ -145,15 +152,7 @@ pub fn random_start(world: &World, rng: &mut Rng) -> Start {
     for _ in 0..50 {
         let p = match kind {
             // Touching a rock.
-            0..=4 if !world.rocks.is_empty() => {
-                let k = &world.rocks[rng.below(world.rocks.len() as u64) as usize];
-                around(
-                    rng,
-                    k.center,
-                    k.radius + ROVER_RADIUS + 0.005,
-                    k.radius + ROVER_RADIUS + 0.015,
-                )
-            }
+            0..=4 if !world.rocks.is_empty() => touching_rock(world, rng).expect("a rock"),
             // Near the object, within reach or a little outside it.
             5..=7 => around(rng, world.object, 0.0, 1.5),
             // Carrying, near the goal or anywhere.
