@@ -1284,3 +1284,30 @@ fn learning_all_five_motor_actions_passes_the_gate() {
     assert_eq!(code, 0, "{out}{err}");
     assert!(out.contains("on a race through a `possible` outcome"), "{out}");
 }
+
+/// `--explain-termination` names the `possible` rule without which the layers build a terminating
+/// policy, by its line, in the text and in the JSON.
+#[test]
+fn compile_explains_what_keeps_a_network_from_terminating() {
+    let spec = tmp("slip.bnet");
+    std::fs::write(
+        &spec,
+        "spec slip\nsensor d: real >= 0\nsensor foot: bool\nsensor lamp: bool\ngoal d = 0\naction step {\n  when d > 0 then foot = *, d > 0, dec d\n  when d > 0 then d = 0\n  possible when d > 0 & foot then !foot, d > 0, inc d\n  possible when d > 0 then d = 0, lamp\n}\n",
+    )
+    .unwrap();
+    let path = spec.to_str().unwrap();
+    let (code, text, _) = ranc(&["compile", path, "--explain-termination"]);
+    assert_eq!(code, 0, "{text}");
+    assert!(
+        text.contains("explained: without this `possible` rule the layers decide every state:")
+            && text.contains(&format!("{path}:9: step: possible when d > 0 & foot then")),
+        "{text}"
+    );
+    let (_, json, _) = ranc(&["compile", path, "--explain-termination", "--json"]);
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(v["possible_rules_in_the_way"]["found"], "rules");
+    assert_eq!(v["possible_rules_in_the_way"]["rules"][0]["line"], 9);
+    // Without the flag, nothing of it.
+    let (_, plain, _) = ranc(&["compile", path]);
+    assert!(!plain.contains("explained:"), "{plain}");
+}

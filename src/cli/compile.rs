@@ -83,6 +83,12 @@ pub struct CompileArgs {
     /// fairness where a firm way out is at hand, proves no run can stay; docs/compiler.md).
     #[arg(long)]
     no_forced_progress: bool,
+    /// When the network is not `terminating`, find the `possible` rules without which the layers
+    /// would build a terminating policy: compiles the spec again without sets of them, shrinking
+    /// the set to one from which no rule can be spared (up to 400 compiles; seconds on a learned
+    /// rover; docs/compiler.md).
+    #[arg(long)]
+    explain_termination: bool,
     /// The largest state space (valuations) to build: 1 to 2^32.
     #[arg(long, default_value_t = spec::DEFAULT_MAX_STATES, value_parser = clap::value_parser!(u64).range(1..=spec::HARD_MAX_STATES))]
     max_states: u64,
@@ -164,6 +170,8 @@ pub fn run(args: &CompileArgs) -> u8 {
         super::verify::Require::Terminating => matches!(verdict, Verdict::Strong | Verdict::Terminating),
         super::verify::Require::Fair => verdict.is_pass(),
     };
+    let explained = (args.explain_termination && !matches!(verdict, Verdict::Strong | Verdict::Terminating))
+        .then(|| compile::explain::possible_rules_in_the_way(&model, &opts, compile::explain::DEFAULT_MAX_COMPILES));
     if args.json {
         let j = serde_json::json!({
             "compiled": true,
@@ -207,12 +215,22 @@ pub fn run(args: &CompileArgs) -> u8 {
         if let Some(f) = &c.forced {
             j["forced"] = serde_json::to_value(f).expect("serializes");
         }
+        if let Some(e) = &explained {
+            let text = std::fs::read_to_string(&args.spec).unwrap_or_default();
+            j["possible_rules_in_the_way"] = explain_json(&model, e, &text);
+        }
         println!("{}", serde_json::to_string_pretty(&j).expect("serializes"));
     } else {
         print_network(&model, &c, args.stats);
         if let Some(b) = &c.termination_blockers {
             let text = std::fs::read_to_string(&args.spec).unwrap_or_default();
             for l in blocker_lines(&model, b, &text) {
+                println!("{l}");
+            }
+        }
+        if let Some(e) = &explained {
+            let text = std::fs::read_to_string(&args.spec).unwrap_or_default();
+            for l in explain_lines(&model, e, &text) {
                 println!("{l}");
             }
         }
@@ -274,6 +292,65 @@ fn weighed(model: &Model) -> bool {
         .actions
         .iter()
         .any(|a| a.rules.iter().any(|r| r.rate.is_some() || r.ticks.is_some()))
+}
+
+/// Each rule of `rules` as (line in the spec, its text).
+fn rule_lines(model: &Model, rules: &[compile::explain::RuleRef], text: &str) -> Vec<(usize, String, String)> {
+    let src = ranc::diag::Source::new(&model.source, text);
+    rules
+        .iter()
+        .map(|&(a, k)| {
+            let rule = &model.actions[a].rules[k];
+            (
+                src.line_col(rule.span.start).0,
+                model.actions[a].name.clone(),
+                model.rule_text(rule),
+            )
+        })
+        .collect()
+}
+
+/// What `--explain-termination` found, as the text output's lines.
+fn explain_lines(model: &Model, e: &compile::explain::InTheWay, text: &str) -> Vec<String> {
+    use compile::explain::InTheWay;
+    match e {
+        InTheWay::Nothing => vec!["  explained: the layers build a terminating policy already; no network of the search space realises it (--max-literals-for-termination)".to_string()],
+        InTheWay::NotOnlyPossible => vec!["  explained: even without every `possible` rule the layers leave states undecided: firm rules are in the way too".to_string()],
+        InTheWay::Stopped(why) => vec![format!("  explained: stopped: {why}")],
+        InTheWay::Rules(rules) => {
+            let mut out = vec![if rules.len() == 1 {
+                "  explained: without this `possible` rule the layers decide every state:".to_string()
+            } else {
+                format!(
+                    "  explained: without these {} `possible` rules the layers decide every state, and without any {} of them they do not:",
+                    rules.len(),
+                    rules.len() - 1
+                )
+            }];
+            for (line, action, rule) in rule_lines(model, rules, text) {
+                out.push(format!("    {}:{line}: {action}: {rule}", model.source));
+            }
+            out.push("  help: such an outcome must be safe and its cycles broken though no network relies on it; if it cannot happen, take it out (for a plant, make it not happen); if it can, say what it does to a quantity the others decrease".to_string());
+            out
+        }
+    }
+}
+
+/// What `--explain-termination` found, as JSON.
+fn explain_json(model: &Model, e: &compile::explain::InTheWay, text: &str) -> serde_json::Value {
+    use compile::explain::InTheWay;
+    match e {
+        InTheWay::Nothing => serde_json::json!({"found": "nothing"}),
+        InTheWay::NotOnlyPossible => serde_json::json!({"found": "not_only_possible"}),
+        InTheWay::Stopped(why) => serde_json::json!({"found": "stopped", "why": why}),
+        InTheWay::Rules(rules) => serde_json::json!({
+            "found": "rules",
+            "rules": rule_lines(model, rules, text)
+                .into_iter()
+                .map(|(line, action, rule)| serde_json::json!({"line": line, "action": action, "rule": rule}))
+                .collect::<Vec<_>>(),
+        }),
+    }
 }
 
 /// The network table, what is proven of it, the verifier's summary and the

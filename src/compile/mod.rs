@@ -19,6 +19,7 @@ pub mod budget;
 pub mod candidates;
 pub mod emit;
 pub mod expected;
+pub mod explain;
 pub mod forced;
 pub mod policy;
 pub mod race;
