@@ -33,7 +33,7 @@ fn the_possible_rule_in_the_way_of_termination_is_named() {
         partial: true,
         ..Default::default()
     };
-    let found = possible_rules_in_the_way(&m, &opts, DEFAULT_MAX_COMPILES);
+    let found = possible_rules_in_the_way(&m, &opts, DEFAULT_MAX_COMPILES, None);
     let step = m.actions.iter().position(|a| a.name == "step").unwrap();
     assert_eq!(found, InTheWay::Rules(vec![(step, 2)]));
 }
@@ -41,7 +41,7 @@ fn the_possible_rule_in_the_way_of_termination_is_named() {
 #[test]
 fn nothing_is_in_the_way_of_a_spec_that_terminates() {
     let text = SLIP.replace("  possible when d > 0 & foot then !foot, d > 0, inc d\n", "");
-    let found = possible_rules_in_the_way(&model(&text), &CompileOptions::default(), DEFAULT_MAX_COMPILES);
+    let found = possible_rules_in_the_way(&model(&text), &CompileOptions::default(), DEFAULT_MAX_COMPILES, None);
     assert_eq!(found, InTheWay::Nothing);
 }
 
@@ -56,13 +56,13 @@ fn a_firm_rule_in_the_way_is_said_to_be_one() {
         partial: true,
         ..Default::default()
     };
-    let found = possible_rules_in_the_way(&model(&text), &opts, DEFAULT_MAX_COMPILES);
+    let found = possible_rules_in_the_way(&model(&text), &opts, DEFAULT_MAX_COMPILES, None);
     assert_eq!(found, InTheWay::NotOnlyPossible);
 }
 
 #[test]
 fn the_budget_of_compiles_is_a_stop_reason() {
-    let found = possible_rules_in_the_way(&model(SLIP), &CompileOptions::default(), 1);
+    let found = possible_rules_in_the_way(&model(SLIP), &CompileOptions::default(), 1, None);
     assert!(
         matches!(found, InTheWay::Stopped(ref why) if why.contains("1 compiles")),
         "{found:?}"

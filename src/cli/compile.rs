@@ -85,8 +85,8 @@ pub struct CompileArgs {
     no_forced_progress: bool,
     /// When the network is not `terminating`, find the `possible` rules without which the layers
     /// would build a terminating policy: compiles the spec again without sets of them, shrinking
-    /// the set to one from which no rule can be spared (up to 400 compiles; seconds on a learned
-    /// rover; docs/compiler.md).
+    /// the set to one from which no rule can be spared (up to 400 compiles, none started after
+    /// --timeout; seconds to minutes on a learned rover; docs/compiler.md).
     #[arg(long)]
     explain_termination: bool,
     /// The largest state space (valuations) to build: 1 to 2^32.
@@ -170,8 +170,15 @@ pub fn run(args: &CompileArgs) -> u8 {
         super::verify::Require::Terminating => matches!(verdict, Verdict::Strong | Verdict::Terminating),
         super::verify::Require::Fair => verdict.is_pass(),
     };
-    let explained = (args.explain_termination && !matches!(verdict, Verdict::Strong | Verdict::Terminating))
-        .then(|| compile::explain::possible_rules_in_the_way(&model, &opts, compile::explain::DEFAULT_MAX_COMPILES));
+    let explained =
+        (args.explain_termination && !matches!(verdict, Verdict::Strong | Verdict::Terminating)).then(|| {
+            compile::explain::possible_rules_in_the_way(
+                &model,
+                &opts,
+                compile::explain::DEFAULT_MAX_COMPILES,
+                args.timeout.map(|t| start + t),
+            )
+        });
     if args.json {
         let j = serde_json::json!({
             "compiled": true,

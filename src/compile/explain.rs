@@ -64,8 +64,13 @@ fn without(model: &Model, drop: &[RuleRef]) -> Model {
 
 /// The `possible` rules in the way of a terminating policy (see the module's text), compiling with
 /// `opts` (the widening of stimuli is turned off: only the layers' verdict is asked), at most
-/// `max_compiles` times.
-pub fn possible_rules_in_the_way(model: &Model, opts: &CompileOptions, max_compiles: usize) -> InTheWay {
+/// `max_compiles` times and, with a `deadline`, none started after it.
+pub fn possible_rules_in_the_way(
+    model: &Model,
+    opts: &CompileOptions,
+    max_compiles: usize,
+    deadline: Option<std::time::Instant>,
+) -> InTheWay {
     let opts = CompileOptions {
         max_literals_for_termination: 0,
         ..opts.clone()
@@ -74,6 +79,9 @@ pub fn possible_rules_in_the_way(model: &Model, opts: &CompileOptions, max_compi
     let mut test = |drop: &[RuleRef]| -> Result<bool, String> {
         if compiles >= max_compiles {
             return Err(format!("stopped after {max_compiles} compiles"));
+        }
+        if deadline.is_some_and(|d| std::time::Instant::now() >= d) {
+            return Err(format!("stopped by the time limit after {compiles} compiles"));
         }
         compiles += 1;
         layers_decide(&without(model, drop), &opts)
