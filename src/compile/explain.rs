@@ -3,8 +3,9 @@
 //! state's preferred action, which in a region the layers leave whole (docs/compiler.md) is every
 //! rule there; this asks instead which `possible` rules, taken out of the spec, let the layers
 //! decide every state, and shrinks that set by delta debugging (Zeller's ddmin) to one from which
-//! no single rule can be spared. On the learned rovers of docs/learning.md (session 21) it is one
-//! rule: a drive over the lander, or a contact on a valid plan that teaches the map nothing.
+//! no single rule can be spared. On 10 of 13 learned rovers of docs/learning.md (session 21) it is one
+//! to four rules, most often a drive over the lander, in three a contact on a valid plan that teaches
+//! the map nothing.
 //!
 //! Each test is a whole compile of the spec without some rules (seconds on a learned rover), so
 //! this is a tool to run on purpose (`ranc compile --explain-termination`), not part of every
@@ -23,8 +24,8 @@ pub enum InTheWay {
     /// The layers decide every state already (or the network verifies `terminating`): nothing is
     /// in the way.
     Nothing,
-    /// Without these rules the layers decide every state, and without any one of them fewer
-    /// rules taken out do not suffice (1-minimal, not necessarily the smallest such set).
+    /// Without these rules the layers decide every state; with any one of them put back they do not
+    /// (1-minimal, not necessarily the smallest such set).
     Rules(Vec<RuleRef>),
     /// Even without every `possible` rule the layers leave states undecided: firm rules are in
     /// the way too.
