@@ -229,14 +229,18 @@ pub fn run(args: &CompileArgs) -> u8 {
         println!("{}", serde_json::to_string_pretty(&j).expect("serializes"));
     } else {
         print_network(&model, &c, args.stats);
+        // The spec's text, once, for the lines of the rules named below.
+        let text = if c.termination_blockers.is_some() || explained.is_some() {
+            std::fs::read_to_string(&args.spec).unwrap_or_default()
+        } else {
+            String::new()
+        };
         if let Some(b) = &c.termination_blockers {
-            let text = std::fs::read_to_string(&args.spec).unwrap_or_default();
             for l in blocker_lines(&model, b, &text) {
                 println!("{l}");
             }
         }
         if let Some(e) = &explained {
-            let text = std::fs::read_to_string(&args.spec).unwrap_or_default();
             for l in explain_lines(&model, e, &text) {
                 println!("{l}");
             }
