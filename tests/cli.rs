@@ -1226,7 +1226,8 @@ fn simulate_prints_the_loop_of_a_livelock() {
 
 /// The acceptance of learning all five motor actions, as far as one seed shows it: with the
 /// defaults (seed 1) the learned rover-all spec's network passes the validation gate (95% of 200
-/// held-out missions), and `ranc compile` of the written spec gives the gate's network back.
+/// held-out missions) and verifies `terminating`, and `ranc compile` of the written spec gives the
+/// gate's network back, `terminating` too.
 #[test]
 fn learning_all_five_motor_actions_passes_the_gate() {
     let spec = tmp("rover-all.learned.bnet");
@@ -1256,22 +1257,27 @@ fn learning_all_five_motor_actions_passes_the_gate() {
         contradicted * 1000 <= kept["magnitude_checked"].as_u64().unwrap(),
         "{kept}"
     );
-    // Its network is `fair`: the report and the header name the loop that keeps it from `terminating`.
-    assert_eq!(kept["verdict"], "fair", "{kept}");
-    assert!(!kept["unbroken_loop"]["steps"].as_array().unwrap().is_empty(), "{kept}");
+    // Since the planner keeps a rover without the object out of the lander's reach (session 22),
+    // seed 1's network is `terminating`, and no header line says otherwise.
+    assert_eq!(kept["verdict"], "terminating", "{kept}");
+    assert_eq!(kept["livelocks"], 0, "{kept}");
     let text = std::fs::read_to_string(&spec).unwrap();
     assert!(
-        text.lines()
-            .any(|l| l
-                .starts_with("// The gate's network is not terminating: no decreasing quantity breaks this loop of ")),
+        !text
+            .lines()
+            .any(|l| l.starts_with("// The gate's network is not terminating")),
         "{text}"
     );
     // The gate compiles without repairing races through `possible` outcomes, within its budget of
-    // 20 000 nodes: so does this (with the default 200 000 the search may find a list it did not).
+    // 20 000 nodes, without widening the stimuli, and partially: so does this (with the default
+    // 200 000 nodes the search may find a list it did not).
     let (code, out, err) = ranc(&[
         "compile",
         spec.to_str().unwrap(),
         "--keep-possible-races",
+        "--max-literals-for-termination",
+        "0",
+        "--partial",
         "--max-nodes",
         "20000",
         "-o",
@@ -1279,10 +1285,9 @@ fn learning_all_five_motor_actions_passes_the_gate() {
     ]);
     assert_eq!(code, 0, "{out}{err}");
     assert_eq!(std::fs::read(&net).unwrap(), std::fs::read(&again).unwrap());
-    // By default they are repaired: seed 1's lander loop (docs/compiler.md, "Races").
-    let (code, out, err) = ranc(&["compile", spec.to_str().unwrap()]);
+    // And with the defaults (races repaired, the full budget) the acceptance's `ranc compile`.
+    let (code, out, err) = ranc(&["compile", spec.to_str().unwrap(), "--require", "terminating"]);
     assert_eq!(code, 0, "{out}{err}");
-    assert!(out.contains("on a race through a `possible` outcome"), "{out}");
 }
 
 /// `--explain-termination` names the `possible` rule without which the layers build a terminating

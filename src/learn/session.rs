@@ -280,10 +280,12 @@ pub fn learn_spec(
 /// Whether a round whose gate saw `new` is better than the one kept so far (`old`): one that passes
 /// the gate first, then one whose network verifies `terminating` (or `strong`), then the higher
 /// success rate. A terminating network that passes is what the learner is for, and success a few
-/// missions above it in a `fair` one comes from missions that no proof covers.
+/// missions above it in a `fair` one comes from missions that no proof covers. A terminating
+/// network whose missions livelocked is not counted as one: a proof that every run ends, met by a
+/// run that does not, shows the rules wrong where it went round.
 pub fn better_round(new: &GateReport, old: &GateReport, min_success: f64) -> bool {
     let rank = |g: &GateReport| {
-        let terminating = matches!(g.verdict.as_str(), "strong" | "terminating");
+        let terminating = matches!(g.verdict.as_str(), "strong" | "terminating") && g.livelocks == 0;
         (g.passed(min_success), terminating, g.success_rate)
     };
     rank(new) > rank(old)
@@ -461,6 +463,14 @@ mod header_tests {
         assert!(better_round(&fair_99, &fair_96, 0.95));
         assert!(!better_round(&fair_96, &fair_96.clone(), 0.95));
         assert!(better_round(&gate("strong", 192), &fair_99, 0.95));
+        let livelocked = GateReport {
+            livelocks: 4,
+            ..gate("terminating", 196)
+        };
+        assert!(
+            better_round(&fair_99, &livelocked, 0.95),
+            "a terminating network whose missions livelocked counts as fair"
+        );
     }
 
     #[test]

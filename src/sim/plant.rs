@@ -30,6 +30,12 @@ pub const MAX_LEG: f64 = 3.0;
 /// How far the rover may stray from its planned route before the plan no longer holds (m): the
 /// path-following monitor then marks it stale (`path_clear` reads false), as a contact does.
 pub const CORRIDOR: f64 = 0.6;
+/// While the rover does not carry the object, its planner keeps the route this far from the
+/// lander's centre (m, the rover's centre, before the grid's rounding): a rover does not drive
+/// through its lander, and a valid plan to the object never brings it into the lander's reach.
+/// [`REACH`] plus [`CORRIDOR`] plus the grid's rounding (0.18 m) is 1.28 m (docs/simulator.md,
+/// "What a valid plan guarantees").
+pub const LANDER_KEEP_OUT: f64 = 1.3;
 
 const SENSORS: [(&str, &str); 8] = [
     ("goal_heading", "real"),
@@ -364,7 +370,7 @@ impl<'a> RoverPlant<'a> {
 
     fn replan(&mut self) {
         // The known rocks, each with the clearance it has earned.
-        let obstacles: Vec<_> = self
+        let mut obstacles: Vec<_> = self
             .world
             .rocks
             .iter()
@@ -373,6 +379,15 @@ impl<'a> RoverPlant<'a> {
             .filter(|((_, k), _)| **k)
             .map(|((r, _), &e)| (r.center, r.radius, e))
             .collect();
+        // On the way to the object the lander is in the way like a rock, unless the object lies
+        // so near it that no way outside its keep-out reaches the object.
+        if !self.carrying && (self.object - self.world.goal).norm() > LANDER_KEEP_OUT + REACH {
+            obstacles.push((
+                self.world.goal,
+                LANDER_KEEP_OUT - ROVER_RADIUS - super::planner::MARGIN,
+                0.0,
+            ));
+        }
         let (w, h) = (self.world.width, self.world.height);
         let (from, to) = (self.pos, self.target());
         let walled = Grid::with_edge(w, h, ROVER_RADIUS, WALL_CLEARANCE, &obstacles);
@@ -1147,6 +1162,53 @@ mod route_tests {
                 );
             }
         }
+    }
+
+    /// The closest a straight segment comes to `p`.
+    fn segment_distance(a: Point2<f64>, b: Point2<f64>, p: Point2<f64>) -> f64 {
+        let ab = b - a;
+        let t = ((p - a).dot(&ab) / ab.norm_squared().max(1e-12)).clamp(0.0, 1.0);
+        (a + ab * t - p).norm()
+    }
+
+    /// On the way to the object a valid plan keeps the rover out of the lander's reach: within the
+    /// corridor of its route `goal_dist` never reads 0 (docs/simulator.md, "What a valid plan
+    /// guarantees"). Worlds where the lander stands on the straight way are among those checked.
+    #[test]
+    fn a_plan_to_the_object_keeps_out_of_the_landers_reach() {
+        let model = rover();
+        let mut in_the_way = 0;
+        for seed in 1..=60 {
+            let world = World::generate(seed, &Default::default());
+            let plant = RoverPlant::new(&world, &model).unwrap();
+            assert!(plant.path_valid, "world {seed}: a plan exists from the start");
+            if segment_distance(world.start, world.object, world.goal) < REACH + CORRIDOR {
+                in_the_way += 1;
+            }
+            let mut legs = plant.route.windows(2).peekable();
+            // A rover that starts inside the keep-out (world 26 starts 0.92 m from the lander)
+            // first leaves it: its first leg ends farther out than it starts.
+            if (world.start - world.goal).norm() < LANDER_KEEP_OUT {
+                let first = legs.next().unwrap();
+                assert!(
+                    (first[1] - world.goal).norm() > (first[0] - world.goal).norm(),
+                    "world {seed}"
+                );
+            }
+            for leg in legs {
+                let d = segment_distance(leg[0], leg[1], world.goal);
+                assert!(
+                    d > REACH + CORRIDOR,
+                    "world {seed}: the leg {:?} to {:?} comes {d} m from the lander",
+                    leg[0],
+                    leg[1]
+                );
+            }
+        }
+        assert!(
+            in_the_way >= 2,
+            "only {in_the_way} worlds with the lander on the straight way"
+        );
     }
 
     #[test]
