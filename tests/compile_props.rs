@@ -316,6 +316,25 @@ proptest! {
         }
     }
 
+    /// The same with `possible` rules, whose races the compiler repairs by changing the decision
+    /// that undoes them: a repair of those alone must not leave a firm race the verifier finds
+    /// (session 22: on a learned rover it made one, and 41% of the missions livelocked there).
+    #[test]
+    fn a_network_compiled_without_races_has_none_by_the_verifier_with_possible_rules(seed in any::<u64>()) {
+        let model = small_model_of(seed, true, true);
+        prop_assume!(model.is_some(), "the generator gave no spec");
+        let model = model.unwrap();
+        let Ok(c) = compile(&model, &opts()) else { return Ok(()) };
+        let Some(u) = &c.report.unbroken else { return Ok(()) };
+        let clean = match &c.races {
+            None => true,
+            Some(r) => r.not_taken.is_none() && r.left == 0,
+        };
+        if clean {
+            prop_assert_eq!(u.n_races, 0, "{:?} {:?}", c.races, u.races_where);
+        }
+    }
+
     #[test]
     fn search_agrees_with_the_integer_program(seed in any::<u64>()) {
         let model = small_model(seed);

@@ -1166,6 +1166,7 @@ fn race_free(
     let mut banned = vec![0u64; nodes.len()];
     let mut found = RaceRepair::default();
     let mut current = list.to_vec();
+    let mut firm_at_start = 0;
     for round in 0..MAX_RACE_ROUNDS {
         let actions = actions_of(&p.cands, &current, &p.live);
         let mut steps = vec![0.0f64; p.model.n_valuations as usize];
@@ -1182,7 +1183,24 @@ fn race_free(
             action: &local,
             steps: &steps,
         };
-        let races = if firm { policy.races() } else { Vec::new() };
+        let firm_races = policy.races();
+        if round == 0 {
+            firm_at_start = firm_races.len();
+        }
+        // A repair of the races through `possible` outcomes alone changes undoing decisions,
+        // which may make firm races of their own that no later round looks at: such a network is
+        // not taken (seed 14 of specs/learn/rover-all.bnet in session 22: the repair made one on
+        // the turns beside the lander, and 41% of the missions livelocked there).
+        if !firm && round > 0 && firm_races.len() > firm_at_start {
+            return Err(RaceRepair {
+                not_taken: Some(format!(
+                    "repairing the races through `possible` outcomes alone would leave {} firm race(s) where the fair network had {firm_at_start}",
+                    firm_races.len()
+                )),
+                ..found
+            });
+        }
+        let races = if firm { firm_races } else { Vec::new() };
         if round == 0 {
             found.races = races.len();
             found.race_states = races.iter().map(|&i| nodes[i]).collect();
