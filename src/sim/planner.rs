@@ -29,7 +29,18 @@ pub struct Grid {
     blocked: Vec<bool>,
     /// Where the body would come within [`HARD_GAP`] of a rock or the edge.
     hard: Vec<bool>,
+    /// The terrain, the body and the rocks (centre, radius), for the escape leg's geometry.
+    width: f64,
+    height: f64,
+    body_radius: f64,
+    rocks: Vec<(Point2<f64>, f64)>,
 }
+
+/// A surface nearer the body than this (m) is one the escape leg must head away from.
+pub const ESCAPE_NEAR: f64 = 0.3;
+/// The most the escape leg may turn from straight away from such a surface (degrees): with a
+/// bearing held within the +-4 degree band, driving it still opens the gap at once.
+pub const ESCAPE_MAX_ANGLE: f64 = 60.0;
 
 /// A disc the planner keeps a body away from: centre, radius and the extra clearance it keeps
 /// beyond [`MARGIN`] (m).
@@ -79,7 +90,16 @@ impl Grid {
                 }
             }
         }
-        Grid { nx, ny, blocked, hard }
+        Grid {
+            nx,
+            ny,
+            blocked,
+            hard,
+            width,
+            height,
+            body_radius,
+            rocks: obstacles.iter().map(|&(c, r, _)| (c, r)).collect(),
+        }
     }
 
     fn cell(&self, p: Point2<f64>) -> (usize, usize) {
@@ -117,6 +137,12 @@ impl Grid {
         };
         let own = self.cell(from);
         let (sx, sy) = self.nearest(own, open_cell)?;
+        let (sx, sy) = if (sx, sy) == own || self.leaves_straight(from, Point2::new(sx as f64 * CELL, sy as f64 * CELL))
+        {
+            (sx, sy)
+        } else {
+            self.escape(from, open_cell).unwrap_or((sx, sy))
+        };
         let escape = (own != (sx, sy)).then(|| Point2::new(sx as f64 * CELL, sy as f64 * CELL));
         let (gx, gy) = self.cell(to);
         let goal_free = open_cell(gx, gy);
@@ -189,6 +215,73 @@ impl Grid {
             way.insert(0, e);
         }
         Some(way)
+    }
+
+    /// Whether the straight leg from `from` to `to` heads away from every surface nearer than
+    /// [`ESCAPE_NEAR`] (within [`ESCAPE_MAX_ANGLE`] of straight away) and never comes nearer any
+    /// rock or edge than it starts or [`HARD_GAP`]. (Checking the leg driven 5 degrees to either
+    /// side too was measured and not kept: docs/learning.md, session 21.)
+    fn leaves_straight(&self, from: Point2<f64>, to: Point2<f64>) -> bool {
+        let r = self.body_radius;
+        // Each surface as (gap, outward normal) at a point.
+        let surfaces = |p: Point2<f64>| {
+            let walls = [
+                (p.x - r, nalgebra::Vector2::new(1.0, 0.0)),
+                (self.width - p.x - r, nalgebra::Vector2::new(-1.0, 0.0)),
+                (p.y - r, nalgebra::Vector2::new(0.0, 1.0)),
+                (self.height - p.y - r, nalgebra::Vector2::new(0.0, -1.0)),
+            ];
+            let rocks = self.rocks.iter().map(move |&(c, rad)| {
+                let d = p - c;
+                let norm = d.norm().max(1e-9);
+                (norm - rad - r, d / norm)
+            });
+            walls.into_iter().chain(rocks)
+        };
+        let start: Vec<(f64, nalgebra::Vector2<f64>)> = surfaces(from).collect();
+        let min_cos = ESCAPE_MAX_ANGLE.to_radians().cos();
+        let v = to - from;
+        let len = v.norm();
+        if len < 1e-9 {
+            return false;
+        }
+        let u = v / len;
+        let heads_away = start.iter().all(|&(gap, n)| gap >= ESCAPE_NEAR || u.dot(&n) >= min_cos);
+        let n_steps = (len / 0.01).ceil() as usize;
+        heads_away
+            && (1..=n_steps).all(|k| {
+                let p = from + v * (k as f64 / n_steps as f64);
+                surfaces(p)
+                    .zip(&start)
+                    .all(|((gap, _), &(gap0, _))| gap >= gap0.min(HARD_GAP))
+            })
+    }
+
+    /// Where a body inside a clearance (just after a contact) first heads: the nearest cell `ok`
+    /// accepts, within 3 m, whose straight leg from `from` heads away from every surface nearer
+    /// than [`ESCAPE_NEAR`] (within [`ESCAPE_MAX_ANGLE`] of straight away) and never comes nearer
+    /// any rock or edge than it starts or [`HARD_GAP`]. The nearest cell alone may lie beside or
+    /// beyond the rock just touched: a leg to it grazes the rock again, and where the map cannot
+    /// learn from that contact (a wall, a rock whose clearance is used up) the rover would bump,
+    /// back off and replan for ever (docs/simulator.md, "What a valid plan guarantees").
+    fn escape(&self, from: Point2<f64>, ok: impl Fn(usize, usize) -> bool) -> Option<(usize, usize)> {
+        let own = self.cell(from);
+        let mut best: Option<(f64, (usize, usize))> = None;
+        for dy in -12i64..=12 {
+            for dx in -12i64..=12 {
+                let (x, y) = (own.0 as i64 + dx, own.1 as i64 + dy);
+                if x < 0 || y < 0 || x as usize >= self.nx || y as usize >= self.ny || !ok(x as usize, y as usize) {
+                    continue;
+                }
+                let to = Point2::new(x as f64 * CELL, y as f64 * CELL);
+                let d = (to - from).norm();
+                if best.is_some_and(|(b, _)| d >= b) || !self.leaves_straight(from, to) {
+                    continue;
+                }
+                best = Some((d, (x as usize, y as usize)));
+            }
+        }
+        best.map(|(_, c)| c)
     }
 
     /// The nearest cell `ok` accepts, within 3 m.
@@ -291,5 +384,79 @@ mod tests {
         // Without the clearance earned, the first search finds a way.
         let bare = Grid::new(12.0, 10.0, 0.3, &[(Point2::new(5.0, 5.0), 0.5, 0.0)]);
         assert!(bare.plan(from, to).is_some());
+    }
+}
+
+#[cfg(test)]
+mod escape_tests {
+    use super::*;
+
+    /// The gap between a body of radius 0.3 at `p` and the rock, or the nearest edge of a 12 x 10
+    /// terrain.
+    fn gap(p: Point2<f64>, rock: (Point2<f64>, f64)) -> f64 {
+        let edge = p.x.min(p.y).min(12.0 - p.x).min(10.0 - p.y) - 0.3;
+        ((p - rock.0).norm() - rock.1 - 0.3).min(edge)
+    }
+
+    /// Just after a contact with a rock whose clearance is used up (or with the edge), the plan's
+    /// first leg opens the gap from the first step, even driven 4 degrees off its bearing: a rover
+    /// that follows a valid plan never meets again what the map cannot learn from
+    /// (docs/simulator.md, "What a valid plan guarantees"). The nearest free cell alone may lie
+    /// beside the rock, and the leg to it graze it.
+    #[test]
+    fn the_first_leg_from_a_contact_heads_away_from_it() {
+        let targets = [
+            Point2::new(1.5, 1.5),
+            Point2::new(10.5, 8.5),
+            Point2::new(6.0, 8.8),
+            Point2::new(6.0, 1.2),
+        ];
+        let mut checked = 0;
+        let mut cases = Vec::new();
+        // A rock in the open, and rocks near the edge, where the clearances and the edge's leave
+        // few free cells near the rover.
+        for centre in [
+            Point2::new(6.0, 5.0),
+            Point2::new(10.9, 5.0),
+            Point2::new(1.2, 7.0),
+            Point2::new(6.0, 9.0),
+        ] {
+            let rock = (centre, 0.5);
+            for k in 0..72 {
+                let a = f64::from(k) * 5f64.to_radians();
+                let from = rock.0 + nalgebra::Vector2::new(a.cos(), a.sin()) * (rock.1 + 0.3 + 0.015);
+                // Not wedged between the rock and the edge: no leg heads away from both.
+                if from.x.min(from.y).min(12.0 - from.x).min(10.0 - from.y) - 0.3 < ESCAPE_NEAR {
+                    continue;
+                }
+                cases.push((rock, from));
+            }
+        }
+        for (rock, from) in cases {
+            let grid = Grid::with_edge(12.0, 10.0, 0.3, 0.5, &[(rock.0, rock.1, 1.0)]);
+            for &to in &targets {
+                let Some(way) = grid.plan(from, to).or_else(|| grid.plan_through_clearances(from, to)) else {
+                    continue;
+                };
+                let leg = way[0] - from;
+                let g0 = gap(from, rock);
+                for off in [-4f64, 0.0, 4.0] {
+                    let (s, c) = off.to_radians().sin_cos();
+                    let dir = nalgebra::Vector2::new(c * leg.x - s * leg.y, s * leg.x + c * leg.y).normalize();
+                    // The first 5 cm of the leg, in steps of 1 mm: the gap only grows.
+                    let mut last = g0;
+                    for k in 1..=50 {
+                        let g = gap(from + dir * (f64::from(k) * 0.001), rock);
+                        assert!(
+                            g > last,
+                            "from {from:?} to {to:?}, {off} degrees off: gap {g} after {last}"
+                        );
+                        last = g;
+                    }
+                }
+                checked += 1;
+            }
+        }
+        assert!(checked > 200, "only {checked} plans");
     }
 }
