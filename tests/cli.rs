@@ -1288,7 +1288,13 @@ fn learning_all_five_motor_actions_passes_the_gate() {
     // And the acceptance's `ranc compile --partial` (races repaired, the full budget). Partial: since
     // valid plans keep out of the lander's reach, seed 1's data has no policy for a rover on the
     // lander without the object, and the network's domain leaves those states out.
-    let (code, out, err) = ranc(&["compile", spec.to_str().unwrap(), "--partial", "--require", "terminating"]);
+    let (code, out, err) = ranc(&[
+        "compile",
+        spec.to_str().unwrap(),
+        "--partial",
+        "--require",
+        "terminating",
+    ]);
     assert_eq!(code, 0, "{out}{err}");
     assert!(out.contains("partial network"), "{out}");
 }
