@@ -145,6 +145,21 @@ fn brute_force_by(
     best
 }
 
+/// Where the compiler says it left no race (no repair failed, none left), the verifier finds no
+/// firm race in the network it emitted.
+fn no_race_left_unless_reported(model: &Model) -> Result<(), TestCaseError> {
+    let Ok(c) = compile(model, &opts()) else { return Ok(()) };
+    let Some(u) = &c.report.unbroken else { return Ok(()) };
+    let clean = match &c.races {
+        None => true,
+        Some(r) => r.not_taken.is_none() && r.left == 0,
+    };
+    if clean {
+        prop_assert_eq!(u.n_races, 0, "{:?} {:?}", c.races, u.races_where);
+    }
+    Ok(())
+}
+
 fn setup(model: &Model) -> (Bitset, Bitset, Vec<Candidate>) {
     let space = model.space_set();
     let mut goal = model.eval_set(&model.goal);
@@ -304,16 +319,7 @@ proptest! {
     fn a_network_compiled_without_races_has_none_by_the_verifier(seed in any::<u64>()) {
         let model = small_model_with(seed, true);
         prop_assume!(model.is_some(), "the generator gave no spec");
-        let model = model.unwrap();
-        let Ok(c) = compile(&model, &opts()) else { return Ok(()) };
-        let Some(u) = &c.report.unbroken else { return Ok(()) };
-        let clean = match &c.races {
-            None => true,
-            Some(r) => r.not_taken.is_none() && r.left == 0,
-        };
-        if clean {
-            prop_assert_eq!(u.n_races, 0, "{:?} {:?}", c.races, u.races_where);
-        }
+        no_race_left_unless_reported(&model.unwrap())?;
     }
 
     /// The same with `possible` rules, whose races the compiler repairs by changing the decision
@@ -323,16 +329,7 @@ proptest! {
     fn a_network_compiled_without_races_has_none_by_the_verifier_with_possible_rules(seed in any::<u64>()) {
         let model = small_model_of(seed, true, true);
         prop_assume!(model.is_some(), "the generator gave no spec");
-        let model = model.unwrap();
-        let Ok(c) = compile(&model, &opts()) else { return Ok(()) };
-        let Some(u) = &c.report.unbroken else { return Ok(()) };
-        let clean = match &c.races {
-            None => true,
-            Some(r) => r.not_taken.is_none() && r.left == 0,
-        };
-        if clean {
-            prop_assert_eq!(u.n_races, 0, "{:?} {:?}", c.races, u.races_where);
-        }
+        no_race_left_unless_reported(&model.unwrap())?;
     }
 
     #[test]
