@@ -29,7 +29,9 @@ pub struct Grid {
     blocked: Vec<bool>,
     /// Where the body would come within [`HARD_GAP`] of a rock or the edge.
     hard: Vec<bool>,
-    /// The terrain, the body and the rocks (centre, radius), for the escape leg's geometry.
+    /// The terrain, the body and the obstacles' discs (centre, radius), for the escape leg's
+    /// geometry: the rocks, and the lander while the rover does not carry the object
+    /// (`plant::LANDER_KEEP_OUT`), so that a way out of its keep-out heads away from it too.
     width: f64,
     height: f64,
     body_radius: f64,
