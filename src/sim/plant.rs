@@ -1164,13 +1164,6 @@ mod route_tests {
         }
     }
 
-    /// The closest a straight segment comes to `p`.
-    fn segment_distance(a: Point2<f64>, b: Point2<f64>, p: Point2<f64>) -> f64 {
-        let ab = b - a;
-        let t = ((p - a).dot(&ab) / ab.norm_squared().max(1e-12)).clamp(0.0, 1.0);
-        (a + ab * t - p).norm()
-    }
-
     /// On the way to the object a valid plan keeps the rover out of the lander's reach: within the
     /// corridor of its route `goal_dist` never reads 0 (docs/simulator.md, "What a valid plan
     /// guarantees"). Worlds where the lander stands on the straight way are among those checked.
@@ -1182,10 +1175,10 @@ mod route_tests {
             let world = World::generate(seed, &Default::default());
             let plant = RoverPlant::new(&world, &model).unwrap();
             assert!(plant.path_valid, "world {seed}: a plan exists from the start");
-            if segment_distance(world.start, world.object, world.goal) < REACH + CORRIDOR {
+            if distance_to_route(&[world.start, world.object], world.goal) < REACH + CORRIDOR {
                 in_the_way += 1;
             }
-            let mut legs = plant.route.windows(2).peekable();
+            let mut legs = plant.route.windows(2);
             // A rover that starts inside the keep-out (world 26 starts 0.92 m from the lander)
             // first leaves it: its first leg ends farther out than it starts.
             if (world.start - world.goal).norm() < LANDER_KEEP_OUT {
@@ -1196,7 +1189,7 @@ mod route_tests {
                 );
             }
             for leg in legs {
-                let d = segment_distance(leg[0], leg[1], world.goal);
+                let d = distance_to_route(leg, world.goal);
                 assert!(
                     d > REACH + CORRIDOR,
                     "world {seed}: the leg {:?} to {:?} comes {d} m from the lander",
