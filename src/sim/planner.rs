@@ -268,7 +268,7 @@ impl Grid {
     /// back off and replan for ever (docs/simulator.md, "What a valid plan guarantees").
     fn escape(&self, from: Point2<f64>, ok: impl Fn(usize, usize) -> bool) -> Option<(usize, usize)> {
         let own = self.cell(from);
-        let mut best: Option<(f64, (usize, usize))> = None;
+        let mut cells: Vec<(f64, Point2<f64>, (usize, usize))> = Vec::new();
         for dy in -12i64..=12 {
             for dx in -12i64..=12 {
                 let (x, y) = (own.0 as i64 + dx, own.1 as i64 + dy);
@@ -276,14 +276,16 @@ impl Grid {
                     continue;
                 }
                 let to = Point2::new(x as f64 * CELL, y as f64 * CELL);
-                let d = (to - from).norm();
-                if best.is_some_and(|(b, _)| d >= b) || !self.leaves_straight(from, to) {
-                    continue;
-                }
-                best = Some((d, (x as usize, y as usize)));
+                cells.push(((to - from).norm(), to, (x as usize, y as usize)));
             }
         }
-        best.map(|(_, c)| c)
+        // Nearest first (a stable sort: ties in scan order), so that the leg is tested only until
+        // one passes.
+        cells.sort_by(|a, b| a.0.total_cmp(&b.0));
+        cells
+            .into_iter()
+            .find(|&(_, to, _)| self.leaves_straight(from, to))
+            .map(|(_, _, c)| c)
     }
 
     /// The nearest cell `ok` accepts, within 3 m.
