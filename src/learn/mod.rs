@@ -268,6 +268,20 @@ pub struct Tuning {
     /// and the object not carried, states `dec obj_dist`, which the action as a whole cannot say at
     /// `obj_heading = 0` (carrying, the distance stays 0). Default on (off: session 18's learner).
     pub action_claims_within: bool,
+    /// A rule that is not firm is split to leave out a corner of its condition (one value of a
+    /// sensor, or one value each of two) where its samples never showed its outcome, when the
+    /// chance of that, were the rule's outcomes spread over its samples at random, is below this
+    /// (all of them falling outside the corner: hypergeometric). The widening was judged one
+    /// sensor at a time, and a drive that reaches the lander off the band or with a stale plan,
+    /// widened over both, claims it too where the plan is valid and the waypoint ahead, which the
+    /// data (and the planner) rules out. The parts are judged again, each on its own evidence.
+    /// Default 0.05; range 0 (off: session 22's learner) to 1.
+    pub corner_chance: f64,
+    /// A rule whose fairness the data refutes stays firm where its outcome came more often than
+    /// every firm outcome left in the state together ([`dominant_at`]), not only where no other
+    /// firm outcome is left: otherwise the action's main outcome is `possible` beside a rare firm
+    /// one, and the network waits for the rare one. Default on (off: session 22's learner).
+    pub unfair_needs_dominance: bool,
 }
 
 impl Default for Tuning {
@@ -294,9 +308,14 @@ impl Default for Tuning {
             evidence_per_effect_value: true,
             min_merge_share: 0.2,
             action_claims_within: true,
+            corner_chance: DEFAULT_CORNER_CHANCE,
+            unfair_needs_dominance: true,
         }
     }
 }
+
+/// The default of [`Tuning::corner_chance`].
+pub const DEFAULT_CORNER_CHANCE: f64 = 0.05;
 
 /// The default of [`Tuning::max_unfair_share`].
 pub const DEFAULT_MAX_UNFAIR_SHARE: f64 = 0.25;
@@ -1493,6 +1512,93 @@ fn direction_shares(data: &Data, h: &Hypothesis, n_quantities: usize) -> Vec<BTr
 }
 
 /// The samples whose outcome `h` predicts.
+/// The chance that, of `total` samples `hits` of which showed an outcome, none of those in a
+/// part of `part` samples did, were the hits spread over the samples at random (hypergeometric).
+fn all_outside(total: u64, part: u64, hits: u64) -> f64 {
+    (0..hits).fold(1.0, |p, k| {
+        if total - k == 0 || part + k >= total {
+            0.0
+        } else {
+            p * (total - part - k) as f64 / (total - k) as f64
+        }
+    })
+}
+
+/// How many times [`split_unsupported_corners`] splits a rule at most, one corner each time.
+const CORNER_SPLIT_DEPTH: u32 = 3;
+
+/// Splits rule `h` so that it leaves out a corner of its condition where its samples never showed
+/// its outcome, though by chance that was unlikely ([`Tuning::corner_chance`]): a corner is one
+/// value `v` of a sensor the condition allows several values of, or one such value each of two
+/// sensors (`i = v & j = w`). Of the corners so refuted, the least likely goes first (ties in
+/// sensor and value order); the parts, `h & i != v` and (for two) `h & i = v & j != w`, are
+/// disjoint, cover the rest of the rule, and are split again up to `depth` times. A part where no
+/// sample showed the outcome is dropped. Returns `h` alone when no corner is refuted.
+fn split_unsupported_corners(
+    model: &Model,
+    space: &Bitset,
+    data: &Data,
+    h: &Hypothesis,
+    t: &Tuning,
+    depth: u32,
+) -> Vec<Hypothesis> {
+    if depth == 0 || t.corner_chance <= 0.0 {
+        return vec![h.clone()];
+    }
+    let e = evaluate(model, space, data, h);
+    if e.total_hits == 0 {
+        return vec![h.clone()];
+    }
+    let wide: Vec<usize> = (0..h.cond.len()).filter(|&i| h.cond[i].len() >= 2).collect();
+    // Per corner, keyed (i, v, j, w) with `j == usize::MAX` for one sensor: samples and hits.
+    let mut corners: BTreeMap<(usize, u32, usize, u32), (u64, u64)> = BTreeMap::new();
+    for (k, s) in data.states.iter().enumerate() {
+        if e.predicted[k] == 0 {
+            continue;
+        }
+        for (a, &i) in wide.iter().enumerate() {
+            let mut add = |key| {
+                let c = corners.entry(key).or_insert((0, 0));
+                c.0 += s.n;
+                c.1 += e.hits[k];
+            };
+            add((i, s.digits[i], usize::MAX, 0));
+            for &j in &wide[a + 1..] {
+                add((i, s.digits[i], j, s.digits[j]));
+            }
+        }
+    }
+    let mut best: Option<((usize, u32, usize, u32), f64)> = None;
+    for (&key, &(n, hits)) in &corners {
+        if hits > 0 {
+            continue;
+        }
+        let chance = all_outside(e.relevant, n, e.total_hits);
+        if chance < t.corner_chance && best.is_none_or(|(_, b)| chance < b) {
+            best = Some((key, chance));
+        }
+    }
+    let Some(((i, v, j, w), _)) = best else {
+        return vec![h.clone()];
+    };
+    let without = |h: &Hypothesis, i: usize, v: u32| {
+        let mut part = h.clone();
+        part.cond[i] = ValueSet::from_fn(data.sizes[i], |x| x != v && h.cond[i].contains(x));
+        part
+    };
+    let mut parts = vec![without(h, i, v)];
+    if j != usize::MAX {
+        let mut at_v = h.clone();
+        at_v.cond[i] = ValueSet::from_fn(data.sizes[i], |x| x == v);
+        parts.push(without(&at_v, j, w));
+    }
+    parts
+        .into_iter()
+        .filter(|p| evaluate(model, space, data, p).total_hits > 0)
+        .flat_map(|p| split_unsupported_corners(model, space, data, &p, t, depth - 1))
+        .collect()
+}
+
 fn samples_of(data: &Data, h: &Hypothesis) -> u64 {
     data.states
         .iter()
@@ -1628,7 +1734,7 @@ pub fn learn_action(
         } else {
             parts
         };
-        for (h, from_action) in parts {
+        let make = |h: Hypothesis, from_action: &[StatedClaim]| {
             let e = evaluate(model, &space, &data, &h);
             let magnitudes = index
                 .as_ref()
@@ -1659,7 +1765,7 @@ pub fn learn_action(
             let evidence = evidence(model, &space, &h, &own);
             let unfair = evidence.unfair(t.max_unfair_share);
             let unmet = t.mission_evidence && evidence.unmet_on_missions(t.min_firm_rate);
-            rules.push(LearnedRule {
+            LearnedRule {
                 rated: t.write_rates,
                 firm: evidence.enough(t.min_firm_rate) && !unfair && !unmet,
                 unfair,
@@ -1669,7 +1775,30 @@ pub fn learn_action(
                 relevant: e.relevant,
                 magnitudes,
                 evidence,
-            });
+            }
+        };
+        for (h, from_action) in parts {
+            let rule = make(h, &from_action);
+            // A rule the compiler may rely on keeps its condition: leaving out a corner there
+            // takes away an outcome a network counts on, which a test of the whole rule's rate
+            // (its evidence) already stood for. One that is only `possible` is what the
+            // compiler must defend against wherever it applies, so it should apply only where the
+            // data has it.
+            let parts = if rule.firm {
+                vec![rule.hyp.clone()]
+            } else {
+                split_unsupported_corners(model, &space, &data, &rule.hyp, t, CORNER_SPLIT_DEPTH)
+            };
+            if parts.len() == 1 && parts[0] == rule.hyp {
+                rules.push(rule);
+            } else {
+                // A part chosen where the outcome was not seen has a rate that choice inflated: it
+                // stays `possible`, as the whole was.
+                rules.extend(parts.into_iter().map(|h| LearnedRule {
+                    firm: false,
+                    ..make(h, &from_action)
+                }));
+            }
         }
     }
     // Drop rules another rule subsumes, then the ones with too little support.
@@ -1751,19 +1880,21 @@ fn keep_needed_unfair_rules(
         if !r.unfair || r.unmet || !r.evidence.enough(t.min_firm_rate) {
             continue;
         }
-        let alone_somewhere = data.states.iter().any(|s| {
-            r.hyp.covers(&s.digits)
-                && predicts(&kernels[i], s.state)
-                && !kept
-                    .iter()
-                    .enumerate()
-                    .any(|(j, o)| j != i && o.firm && o.hyp.covers(&s.digits) && predicts(&kernels[j], s.state))
-                && !designer
-                    .iter()
-                    .zip(&designer_kernels)
-                    .any(|(d, k)| !d.possible && d.cond.eval(&s.digits) && predicts(k, s.state))
+        let firm_others: Vec<usize> = (0..kept.len()).filter(|&j| j != i && kept[j].firm).collect();
+        let needed_somewhere = data.states.iter().any(|s| {
+            if !(r.hyp.covers(&s.digits) && predicts(&kernels[i], s.state)) {
+                return false;
+            }
+            let others = |j: &&usize| kept[**j].hyp.covers(&s.digits);
+            let others: Vec<usize> = firm_others.iter().filter(others).copied().collect();
+            let designer_firm = designer
+                .iter()
+                .zip(&designer_kernels)
+                .any(|(d, k)| !d.possible && d.cond.eval(&s.digits) && predicts(k, s.state));
+            let alone = !designer_firm && !others.iter().any(|&j| predicts(&kernels[j], s.state));
+            alone || (t.unfair_needs_dominance && !designer_firm && dominant_at(s, r, &others, kept))
         });
-        if alone_somewhere {
+        if needed_somewhere {
             needed.push(i);
         }
     }
@@ -1771,6 +1902,27 @@ fn keep_needed_unfair_rules(
         kept[i].firm = true;
         kept[i].unfair = false;
     }
+}
+
+/// Whether, in the samples of state `s`, rule `r`'s outcomes came more often than those of every
+/// firm rule in `others` together: the action there ends mostly in `r`'s outcome, and the firm
+/// ones left are the rare ones (a drive whose bearing, as the pose decides, drifts one way, beside
+/// a rule seen in 22 of 4 591 samples), which a network relying on them waits for.
+fn dominant_at(s: &StateData, r: &LearnedRule, others: &[usize], kept: &[LearnedRule]) -> bool {
+    let (mut own, mut theirs) = (0u64, 0u64);
+    for (to, digits, progress, n) in &s.outcomes {
+        if *to == s.state {
+            continue;
+        }
+        if r.hyp.predicts(&s.digits, digits) && r.hyp.fits(progress) {
+            own += n;
+        }
+        let by_other = |j: &usize| kept[*j].hyp.predicts(&s.digits, digits) && kept[*j].hyp.fits(progress);
+        if others.iter().any(by_other) {
+            theirs += n;
+        }
+    }
+    own > theirs
 }
 
 /// Learns every action marked `to_learn` (or those in `only`), and returns

@@ -606,6 +606,94 @@ fn an_outcome_missed_again_and_again_in_some_episodes_is_not_relied_on() {
     assert!(rule(&las, "a").firm && rule(&las, "b").firm);
 }
 
+/// Fairness refuted for the action's main outcomes, with a rare firm one beside them: `a` comes
+/// in 38 of 40 tries in half the episodes, `b` in the other half, and `c` in 2 of 40 tries in
+/// every episode (too seldom for 40 tries to refute it). `a` and `b` stay firm, since in their
+/// state each came more often than every firm outcome left: written `possible`, they would leave a
+/// network waiting for `c`. Off (`unfair_needs_dominance`), they are `possible` as `c` is there.
+#[test]
+fn an_unfair_main_outcome_beside_a_rare_firm_one_stays_firm() {
+    let m = model("spec t\nsensor a: bool\nsensor b: bool\nsensor c: bool\ngoal c\naction go\n");
+    let go = m.action_by_name("go").unwrap();
+    let from = st(&m, &[]);
+    let mut samples = Vec::new();
+    for episode in 0..20u64 {
+        for k in 0..40 {
+            let to = match (k % 20 == 0, episode < 10) {
+                (true, _) => st(&m, &[("c", 1)]),
+                (false, true) => st(&m, &[("a", 1)]),
+                (false, false) => st(&m, &[("b", 1)]),
+            };
+            samples.push(Sample {
+                episode,
+                ..Sample::new(go, from, to)
+            });
+        }
+    }
+    let (_, las) = learn(&m, &samples, None, &Tuning::default());
+    let (a, b, c) = (
+        rule_giving(&m, &las, "a"),
+        rule_giving(&m, &las, "b"),
+        rule_giving(&m, &las, "c"),
+    );
+    assert!(a.firm && b.firm, "{:?} {:?}", a.evidence, b.evidence);
+    assert!(c.firm && !c.unfair, "{:?}", c.evidence);
+    let off = Tuning {
+        unfair_needs_dominance: false,
+        ..Tuning::default()
+    };
+    let (_, las) = learn(&m, &samples, None, &off);
+    let (a, b) = (rule_giving(&m, &las, "a"), rule_giving(&m, &las, "b"));
+    assert!(!a.firm && a.unfair && !b.firm && b.unfair);
+}
+
+/// A rare outcome seen at `a = 0` (any `b`) and at `b = 0` (any `a`), widened over both sensors one
+/// at a time, and never at `a = 1 & b = 1` in 300 samples spread over three states (too few in each
+/// for one state to refute it). Its rule is `possible` (from drawn starts only), and the learner
+/// leaves that corner out; without the corner split (`corner_chance` 0) the rule covers it.
+#[test]
+fn a_possible_rule_leaves_out_a_corner_where_it_was_never_seen() {
+    let m = model("spec t\nsensor a: bool\nsensor b: bool\nsensor d: 0..2\nsensor c: bool\ngoal c\naction go\n");
+    let go = m.action_by_name("go").unwrap();
+    let mut samples = Vec::new();
+    for (a, b, d) in (0..2).flat_map(|a| (0..2).flat_map(move |b| (0..3).map(move |d| (a, b, d)))) {
+        let from = st(&m, &[("a", a), ("b", b), ("d", d)]);
+        for k in 0..100 {
+            let hit = (a, b) != (1, 1) && k % 20 == 0;
+            let to = if hit {
+                st(&m, &[("a", a), ("b", b), ("d", d), ("c", 1)])
+            } else {
+                from
+            };
+            samples.push(Sample {
+                episode: samples.len() as u64,
+                drawn: true,
+                ..Sample::new(go, from, to)
+            });
+        }
+    }
+    let corner: Vec<u64> = (0..3).map(|d| st(&m, &[("a", 1), ("b", 1), ("d", d)])).collect();
+    let claims_in_corner = |t: &Tuning| {
+        let (learned, las) = learn(&m, &samples, None, t);
+        assert!(
+            las[0].rules.iter().all(|r| !r.firm),
+            "{:?}",
+            rules_of(&learned, &las[0])
+        );
+        corner.iter().any(|&s| {
+            !learned
+                .action_successors(go, s, |x| learned.space_set().get(x))
+                .is_empty()
+        })
+    };
+    assert!(!claims_in_corner(&Tuning::default()));
+    let off = Tuning {
+        corner_chance: 0.0,
+        ..Tuning::default()
+    };
+    assert!(claims_in_corner(&off));
+}
+
 /// Evidence from missions: exploration shows `a` from one state in 40% of its episodes (from
 /// starts a mission never has, say), but the rounds' missions meet that state in 20 missions and
 /// never see it. The rule for `a` is written `possible`, with the missions' counts; `c`, seen
