@@ -33,7 +33,7 @@ use crate::model::{
     SensorId, ValueSet,
 };
 use serde::Serialize;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 
 /// Why learning cannot run.
 #[derive(Debug, thiserror::Error)]
@@ -282,6 +282,10 @@ pub struct Tuning {
     /// firm outcome is left: otherwise the action's main outcome is `possible` beside a rare firm
     /// one, and the network waits for the rare one. Default on (off: session 22's learner).
     pub unfair_needs_dominance: bool,
+    /// Every value of a finished rule's condition must still show one of its outcomes, with the
+    /// claims it ends with ([`drop_values_without_evidence`]); values that do not are taken out.
+    /// Default on (off: session 22's learner).
+    pub final_evidence_per_value: bool,
 }
 
 impl Default for Tuning {
@@ -310,6 +314,7 @@ impl Default for Tuning {
             action_claims_within: true,
             corner_chance: DEFAULT_CORNER_CHANCE,
             unfair_needs_dominance: true,
+            final_evidence_per_value: true,
         }
     }
 }
@@ -1524,6 +1529,39 @@ fn all_outside(total: u64, part: u64, hits: u64) -> f64 {
     })
 }
 
+/// Narrows rule `h` to the values where its samples show its outcome, as the rule now stands: the
+/// values of a condition were each borne out when they were allowed, but the magnitude claims read
+/// off the finished rule (and the splits) may leave a value whose only outcomes showed another
+/// direction (a drive that reached the lander with the waypoint ahead, its goal bearing shrinking,
+/// under a rule that says it grows). Values of a sensor the condition allows several of that no
+/// sample of the rule bears out are taken out, sensor by sensor, until every value left has one.
+fn drop_values_without_evidence(model: &Model, space: &Bitset, data: &Data, mut h: Hypothesis) -> Hypothesis {
+    loop {
+        let e = evaluate(model, space, data, &h);
+        if e.total_hits == 0 {
+            return h;
+        }
+        let mut changed = false;
+        for i in 0..h.cond.len() {
+            if h.cond[i].len() < 2 {
+                continue;
+            }
+            let shown: BTreeSet<u32> = (data.states.iter().zip(&e.hits))
+                .filter(|(_, &hits)| hits > 0)
+                .map(|(s, _)| s.digits[i])
+                .collect();
+            if h.cond[i].iter().any(|v| !shown.contains(&v)) {
+                h.cond[i] = ValueSet::from_fn(data.sizes[i], |v| shown.contains(&v) && h.cond[i].contains(v));
+                changed = true;
+                break;
+            }
+        }
+        if !changed {
+            return h;
+        }
+    }
+}
+
 /// How many times [`split_unsupported_corners`] splits a rule at most, one corner each time.
 const CORNER_SPLIT_DEPTH: u32 = 3;
 
@@ -1787,7 +1825,12 @@ pub fn learn_action(
             let parts = if rule.firm {
                 vec![rule.hyp.clone()]
             } else {
-                split_unsupported_corners(model, &space, &data, &rule.hyp, t, CORNER_SPLIT_DEPTH)
+                let h = if t.final_evidence_per_value {
+                    drop_values_without_evidence(model, &space, &data, rule.hyp.clone())
+                } else {
+                    rule.hyp.clone()
+                };
+                split_unsupported_corners(model, &space, &data, &h, t, CORNER_SPLIT_DEPTH)
             };
             if parts.len() == 1 && parts[0] == rule.hyp {
                 rules.push(rule);

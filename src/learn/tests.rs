@@ -694,6 +694,32 @@ fn a_possible_rule_leaves_out_a_corner_where_it_was_never_seen() {
     assert!(claims_in_corner(&off));
 }
 
+/// A `possible` rule whose condition allows a value where none of its samples shows its outcome
+/// as it now stands (here given by hand: `d` in 0..2 where the outcome came only at `d` in
+/// {0, 1}) is narrowed to the values that do.
+#[test]
+fn a_possible_rule_keeps_only_the_values_its_samples_bear_out() {
+    let m = model("spec t\nsensor d: 0..2\nsensor c: bool\ngoal c\naction go\n");
+    let mut counts: Counts = BTreeMap::new();
+    for d in 0..3 {
+        let from = st(&m, &[("d", d)]);
+        let to = st(&m, &[("d", d), ("c", 1)]);
+        *counts.entry((from, from, Progress::default())).or_insert(0) += 50;
+        if d < 2 {
+            *counts.entry((from, to, Progress::default())).or_insert(0) += 5;
+        }
+    }
+    let data = Data::new(&m, &counts);
+    let wide = Hypothesis {
+        cond: vec![ValueSet::full(3), ValueSet::single(2, 0)],
+        effect: vec![None, Some(ValueSet::single(2, 1))],
+        mags: Vec::new(),
+    };
+    let narrowed = drop_values_without_evidence(&m, &m.space_set(), &data, wide.clone());
+    assert_eq!(narrowed.cond[0], ValueSet::from_fn(3, |v| v < 2));
+    assert_eq!(narrowed.cond[1], wide.cond[1]);
+}
+
 /// Evidence from missions: exploration shows `a` from one state in 40% of its episodes (from
 /// starts a mission never has, say), but the rounds' missions meet that state in 20 missions and
 /// never see it. The rule for `a` is written `possible`, with the missions' counts; `c`, seen
