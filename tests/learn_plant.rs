@@ -302,11 +302,8 @@ fn an_outcome_missions_never_see_is_not_relied_on_after_a_round() {
         samples: 4000,
         seed: 5,
         rounds: 1,
-        tuning: ranc::learn::Tuning {
-            max_unfair_share: 1.0,
-            mission_evidence,
-            ..Default::default()
-        },
+        tuning: tuning(mission_evidence),
+        second_try: None,
         ..Default::default()
     };
     let s = session::learn_spec(&model, TRACK, &StickyTrackEpisodes(&model), &opts(true), &|_| {}).unwrap();
@@ -318,4 +315,47 @@ fn an_outcome_missions_never_see_is_not_relied_on_after_a_round() {
     let off = session::learn_spec(&model, TRACK, &StickyTrackEpisodes(&model), &opts(false), &|_| {}).unwrap();
     let successes: Vec<u64> = off.rounds.iter().map(|r| r.gate.successes).collect();
     assert_eq!(successes, vec![0, 0], "{}", off.text);
+    assert!(off.second_try.is_none());
+}
+
+fn tuning(mission_evidence: bool) -> ranc::learn::Tuning {
+    ranc::learn::Tuning {
+        max_unfair_share: 1.0,
+        mission_evidence,
+        ..Default::default()
+    }
+}
+
+/// The second try: where no round of a session passes the gate, the session runs again with
+/// another tuning and the better kept round is written, the header saying so. Here the first
+/// session judges rules without the missions' evidence (every gate 0 of 200, as above) and the
+/// second with it (200 of 200): the second is kept. A second try that does no better leaves the
+/// first.
+#[test]
+fn a_session_no_round_of_which_passes_the_gate_runs_again_and_the_better_is_kept() {
+    let model = check_text("track.bnet", TRACK, &CheckOptions::default()).model.unwrap();
+    let opts = |second: bool| LearnOptions {
+        samples: 4000,
+        seed: 5,
+        rounds: 1,
+        tuning: tuning(false),
+        second_try: Some(tuning(second)),
+        ..Default::default()
+    };
+    let s = session::learn_spec(&model, TRACK, &StickyTrackEpisodes(&model), &opts(true), &|_| {}).unwrap();
+    let st = s.second_try.as_ref().expect("a second try ran");
+    assert!(st.taken);
+    let successes: Vec<u64> = s.rounds.iter().map(|r| r.gate.successes).collect();
+    assert_eq!(successes, vec![0, 200], "{}", s.text);
+    let other: Vec<u64> = st.other_rounds.iter().map(|r| r.gate.successes).collect();
+    assert_eq!(other, vec![0, 0]);
+    assert!(
+        s.text
+            .contains("Second try: no round of a first session passed the gate"),
+        "{}",
+        s.text
+    );
+    let same = session::learn_spec(&model, TRACK, &StickyTrackEpisodes(&model), &opts(false), &|_| {}).unwrap();
+    assert!(!same.second_try.as_ref().expect("a second try ran").taken);
+    assert!(!same.text.contains("Second try"), "{}", same.text);
 }

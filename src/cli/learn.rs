@@ -96,6 +96,11 @@ pub struct LearnArgs {
     /// (docs/learning.md, "Evidence from missions").
     #[arg(long)]
     no_mission_evidence: bool,
+    /// No second try: where no round passes the validation gate, `ranc learn` otherwise runs the
+    /// whole session again with firm rules' unsupported corners left out too, and keeps the better
+    /// of the two by the gate (docs/learning.md).
+    #[arg(long)]
+    no_second_try: bool,
     /// Compile the rounds' and the gate's networks without forced progress (docs/compiler.md): where
     /// no firm way to the goal is left, the network is then partial.
     #[arg(long)]
@@ -281,6 +286,7 @@ pub fn run(args: &LearnArgs) -> u8 {
             active: !args.uniform_random_actions,
             ..Default::default()
         },
+        second_try: (!args.no_second_try).then(ranc::learn::Tuning::stricter),
         gate: (!args.no_gate).then(|| ranc::learn::gate::GateOptions {
             missions: args.gate_missions,
             forced_progress: !args.no_forced_progress,
@@ -426,6 +432,24 @@ pub fn run(args: &LearnArgs) -> u8 {
                 r.gate.line(),
                 if k == s.kept_round { "  <- kept" } else { "" }
             ));
+        }
+        if let Some(st) = &s.second_try {
+            let (first, second) = if st.taken {
+                (&st.other_rounds[st.other_kept_round].gate, &s.rounds[s.kept_round].gate)
+            } else {
+                (&s.rounds[s.kept_round].gate, &st.other_rounds[st.other_kept_round].gate)
+            };
+            lines.push(format!(
+                "second try: no round passed the gate, so the session ran again with firm rules' unsupported corners left out too; the first session's best gate: {:.1}%, the second's: {:.1}%; kept: the {}",
+                100.0 * first.success_rate,
+                100.0 * second.success_rate,
+                if st.taken { "second (the rounds above)" } else { "first (the rounds above)" }
+            ));
+            report["second_try"] = serde_json::json!({
+                "taken": st.taken,
+                "other_rounds": st.other_rounds,
+                "other_kept_round": st.other_kept_round,
+            });
         }
         if let Some(l) = s.gate().and_then(|g| g.most_frequent_loop.as_ref()) {
             lines.push(format!("the kept network at the gate: {}", l.line()));

@@ -286,6 +286,23 @@ pub struct Tuning {
     /// claims it ends with ([`drop_values_without_evidence`]); values that do not are taken out.
     /// Default on (off: session 22's learner).
     pub final_evidence_per_value: bool,
+    /// Firm rules too are split to leave out corners their samples never showed them in
+    /// ([`split_unsupported_corners`]); a part stays firm only if its own evidence says so.
+    /// Default off: measured on 20 seeds of specs/learn/rover-all.bnet it mends one seed whose
+    /// learning collapses and makes another collapse (docs/learning.md, session 23); the learner's
+    /// second try ([`session::LearnOptions::second_try`]) uses it.
+    pub corners_of_firm_rules: bool,
+}
+
+impl Tuning {
+    /// The default with firm rules' unsupported corners left out too ([`Tuning::corners_of_firm_rules`]):
+    /// the learner's second try.
+    pub fn stricter() -> Tuning {
+        Tuning {
+            corners_of_firm_rules: true,
+            ..Tuning::default()
+        }
+    }
 }
 
 impl Default for Tuning {
@@ -315,6 +332,7 @@ impl Default for Tuning {
             corner_chance: DEFAULT_CORNER_CHANCE,
             unfair_needs_dominance: true,
             final_evidence_per_value: true,
+            corners_of_firm_rules: false,
         }
     }
 }
@@ -1822,8 +1840,10 @@ pub fn learn_action(
             // (its evidence) already stood for. One that is only `possible` is what the
             // compiler must defend against wherever it applies, so it should apply only where the
             // data has it.
-            let parts = if rule.firm {
+            let parts = if rule.firm && !t.corners_of_firm_rules {
                 vec![rule.hyp.clone()]
+            } else if rule.firm {
+                split_unsupported_corners(model, &space, &data, &rule.hyp, t, CORNER_SPLIT_DEPTH)
             } else {
                 let h = if t.final_evidence_per_value {
                     drop_values_without_evidence(model, &space, &data, rule.hyp.clone())
@@ -1836,10 +1856,14 @@ pub fn learn_action(
                 rules.push(rule);
             } else {
                 // A part chosen where the outcome was not seen has a rate that choice inflated: it
-                // stays `possible`, as the whole was.
-                rules.extend(parts.into_iter().map(|h| LearnedRule {
-                    firm: false,
-                    ..make(h, &from_action)
+                // is no firmer than the whole was.
+                let whole_firm = rule.firm;
+                rules.extend(parts.into_iter().map(|h| {
+                    let part = make(h, &from_action);
+                    LearnedRule {
+                        firm: whole_firm && part.firm,
+                        ..part
+                    }
                 }));
             }
         }

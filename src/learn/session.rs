@@ -49,6 +49,10 @@ pub struct LearnOptions {
     pub gate: Option<GateOptions>,
     /// The success rate below which the learned spec fails the gate. Default 0.95.
     pub min_success: f64,
+    /// When no round passes the gate, the whole session (exploration, rounds, gates) runs again
+    /// with this tuning, and the better kept round of the two is kept ([`better_round`]): model
+    /// selection by the held-out gate. Default [`Tuning::stricter`]; `None`: no second try.
+    pub second_try: Option<Tuning>,
 }
 
 /// The first on-policy mission: far from the gate's held-out missions (from
@@ -71,6 +75,7 @@ impl Default for LearnOptions {
             probe: explore::ProbeOptions::default(),
             gate: Some(GateOptions::default()),
             min_success: 0.95,
+            second_try: Some(Tuning::stricter()),
         }
     }
 }
@@ -117,6 +122,10 @@ pub struct Session {
     pub kept_round: usize,
     /// The kept spec's network (as the gate compiled it), if one compiled.
     pub ran: Option<crate::ran::Ran>,
+    /// Where no round of the first session passed the gate and a second one ran
+    /// ([`LearnOptions::second_try`]): the other session's rounds, and whether the second's kept
+    /// round was the better one (the session's own rounds are then the second's).
+    pub second_try: Option<SecondTry>,
 }
 
 impl Session {
@@ -136,12 +145,72 @@ pub fn targets(model: &Model) -> Vec<ActionId> {
 
 /// Explores `plant`, learns, and returns the completed spec read back. The
 /// spec text `text` is the input the learned rules are written into.
+/// Where a second try ran ([`LearnOptions::second_try`]): the rounds of the session not kept (the
+/// first when the second is taken, else the second), and its kept round.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct SecondTry {
+    pub other_rounds: Vec<Round>,
+    pub other_kept_round: usize,
+    /// The second session's kept round did better at the gate, and is the one written.
+    pub taken: bool,
+}
+
+/// Learns the actions `model` leaves to learning, as [`LearnOptions`] say: one session, and where no
+/// round of it passes the gate a second with [`LearnOptions::second_try`]'s tuning, the better kept.
 pub fn learn_spec(
     model: &Model,
     text: &str,
     plant: &dyn Explorable,
     opts: &LearnOptions,
     progress: &(dyn Fn(u64) + Sync),
+) -> Result<Session, LearnError> {
+    let first = learn_session(model, text, plant, opts, progress, None)?;
+    let (Some(first_gate), Some(tuning)) = (first.gate(), &opts.second_try) else {
+        return Ok(first);
+    };
+    if first_gate.passed(opts.min_success) {
+        return Ok(first);
+    }
+    let again = LearnOptions {
+        tuning: tuning.clone(),
+        ..opts.clone()
+    };
+    let mut second = learn_session(model, text, plant, &again, progress, Some(first_gate))?;
+    let taken = second
+        .gate()
+        .is_some_and(|g| better_round(g, first_gate, opts.min_success));
+    let kept = if taken {
+        second.explore_seconds += first.explore_seconds;
+        second.learn_seconds += first.learn_seconds;
+        second.second_try = Some(SecondTry {
+            other_rounds: first.rounds.clone(),
+            other_kept_round: first.kept_round,
+            taken: true,
+        });
+        second
+    } else {
+        let mut first = first;
+        first.explore_seconds += second.explore_seconds;
+        first.learn_seconds += second.learn_seconds;
+        first.second_try = Some(SecondTry {
+            other_rounds: std::mem::take(&mut second.rounds),
+            other_kept_round: second.kept_round,
+            taken: false,
+        });
+        first
+    };
+    Ok(kept)
+}
+
+/// One session: exploration, rounds and gates with `opts.tuning`. `first` is the kept round's gate
+/// of a first session, when this one is the second try (the header says so).
+fn learn_session(
+    model: &Model,
+    text: &str,
+    plant: &dyn Explorable,
+    opts: &LearnOptions,
+    progress: &(dyn Fn(u64) + Sync),
+    first: Option<&GateReport>,
 ) -> Result<Session, LearnError> {
     let targets = targets(model);
     if targets.is_empty() {
@@ -254,11 +323,17 @@ pub fn learn_spec(
         (g, g.passed(opts.min_success), opts.min_success)
     });
     // The header says where the kept rules come from and what the gate saw, a failure as a failure.
-    let header = header_text(
+    let mut header = header_text(
         opts,
         k.n_samples,
         gate.map(|(g, p, m)| (g, p, m, k.round, rounds.len())),
     );
+    if let Some(f) = first {
+        header.push_str(&format!(
+            "\nSecond try: no round of a first session passed the gate (its best: {}); these rules were learned again with firm rules' unsupported corners left out too (docs/learning.md).",
+            f.line()
+        ));
+    }
     let out_text =
         render::learned_spec(model, text, &k.learned, &header) + &render::invariants_text(model, &k.invariants);
     let learned_model = check_learned(opts, &out_text)?;
@@ -274,6 +349,7 @@ pub fn learn_spec(
         kept_round: k.round,
         rounds,
         ran: k.ran,
+        second_try: None,
     })
 }
 
