@@ -298,14 +298,7 @@ fn an_outcome_seen_only_from_drawn_starts_is_not_relied_on() {
 #[test]
 fn an_outcome_missions_never_see_is_not_relied_on_after_a_round() {
     let model = check_text("track.bnet", TRACK, &CheckOptions::default()).model.unwrap();
-    let opts = |mission_evidence: bool| LearnOptions {
-        samples: 4000,
-        seed: 5,
-        rounds: 1,
-        tuning: tuning(mission_evidence),
-        second_try: None,
-        ..Default::default()
-    };
+    let opts = |mission_evidence: bool| track_options(tuning(mission_evidence), None);
     let s = session::learn_spec(&model, TRACK, &StickyTrackEpisodes(&model), &opts(true), &|_| {}).unwrap();
     let successes: Vec<u64> = s.rounds.iter().map(|r| r.gate.successes).collect();
     assert_eq!(successes, vec![0, 200], "{}", s.text);
@@ -316,6 +309,18 @@ fn an_outcome_missions_never_see_is_not_relied_on_after_a_round() {
     let successes: Vec<u64> = off.rounds.iter().map(|r| r.gate.successes).collect();
     assert_eq!(successes, vec![0, 0], "{}", off.text);
     assert!(off.second_try.is_none());
+}
+
+/// The track's session: 4000 samples, seed 5, one round.
+fn track_options(tuning: ranc::learn::Tuning, second_try: Option<ranc::learn::Tuning>) -> LearnOptions {
+    LearnOptions {
+        samples: 4000,
+        seed: 5,
+        rounds: 1,
+        tuning,
+        second_try,
+        ..Default::default()
+    }
 }
 
 fn tuning(mission_evidence: bool) -> ranc::learn::Tuning {
@@ -334,14 +339,7 @@ fn tuning(mission_evidence: bool) -> ranc::learn::Tuning {
 #[test]
 fn a_session_no_round_of_which_passes_the_gate_runs_again_and_the_better_is_kept() {
     let model = check_text("track.bnet", TRACK, &CheckOptions::default()).model.unwrap();
-    let opts = |second: bool| LearnOptions {
-        samples: 4000,
-        seed: 5,
-        rounds: 1,
-        tuning: tuning(false),
-        second_try: Some(tuning(second)),
-        ..Default::default()
-    };
+    let opts = |second: bool| track_options(tuning(false), Some(tuning(second)));
     let s = session::learn_spec(&model, TRACK, &StickyTrackEpisodes(&model), &opts(true), &|_| {}).unwrap();
     let st = s.second_try.as_ref().expect("a second try ran");
     assert!(st.taken);
