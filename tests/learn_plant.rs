@@ -349,7 +349,7 @@ fn a_session_no_round_of_which_passes_the_gate_runs_again_and_the_better_is_kept
     assert_eq!(other, vec![0, 0]);
     assert!(
         s.text
-            .contains("Second try: no round of a first session passed the gate"),
+            .contains("Second try: no round of a first session passed the gate (its best"),
         "{}",
         s.text
     );

@@ -96,11 +96,17 @@ pub struct LearnArgs {
     /// (docs/learning.md, "Evidence from missions").
     #[arg(long)]
     no_mission_evidence: bool,
-    /// No second try: where no round passes the validation gate, `ranc learn` otherwise runs the
-    /// whole session again with firm rules' unsupported corners left out too, and keeps the better
-    /// of the two by the gate (docs/learning.md).
+    /// No second try: where no round passes the validation gate with a `terminating` network, `ranc
+    /// learn` otherwise runs the session again from the same exploration with firm rules'
+    /// unsupported corners left out too, and keeps the better of the two by the gate
+    /// (docs/learning.md).
     #[arg(long)]
     no_second_try: bool,
+    /// Run the second try also where a round passes the gate but none with a `terminating`
+    /// network: on rover-all, more `terminating` seeds at about twice the learning time for the
+    /// others (docs/learning.md).
+    #[arg(long, conflicts_with = "no_second_try")]
+    second_try_unless_terminating: bool,
     /// Compile the rounds' and the gate's networks without forced progress (docs/compiler.md): where
     /// no firm way to the goal is left, the network is then partial.
     #[arg(long)]
@@ -287,6 +293,11 @@ pub fn run(args: &LearnArgs) -> u8 {
             ..Default::default()
         },
         second_try: (!args.no_second_try).then(ranc::learn::Tuning::stricter),
+        second_try_when: if args.second_try_unless_terminating {
+            ranc::learn::session::SecondTryWhen::NotTerminating
+        } else {
+            ranc::learn::session::SecondTryWhen::Failed
+        },
         gate: (!args.no_gate).then(|| ranc::learn::gate::GateOptions {
             missions: args.gate_missions,
             forced_progress: !args.no_forced_progress,
@@ -440,9 +451,12 @@ pub fn run(args: &LearnArgs) -> u8 {
                 (&s.rounds[s.kept_round].gate, &st.other_rounds[st.other_kept_round].gate)
             };
             lines.push(format!(
-                "second try: no round passed the gate, so the session ran again with firm rules' unsupported corners left out too; the first session's best gate: {:.1}%, the second's: {:.1}%; kept: the {}",
+                "second try: no round passed the gate{}, so the session ran again from the same exploration with firm rules' unsupported corners left out too; the first session's best gate: {:.1}% ({}), the second's: {:.1}% ({}); kept: the {}",
+                if args.second_try_unless_terminating { " with a terminating network" } else { "" },
                 100.0 * first.success_rate,
+                first.verdict,
                 100.0 * second.success_rate,
+                second.verdict,
                 if st.taken { "second (the rounds above)" } else { "first (the rounds above)" }
             ));
             report["second_try"] = serde_json::json!({

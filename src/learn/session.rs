@@ -49,10 +49,25 @@ pub struct LearnOptions {
     pub gate: Option<GateOptions>,
     /// The success rate below which the learned spec fails the gate. Default 0.95.
     pub min_success: f64,
-    /// When no round passes the gate, the whole session (exploration, rounds, gates) runs again
-    /// with this tuning, and the better kept round of the two is kept ([`better_round`]): model
-    /// selection by the held-out gate. Default [`Tuning::stricter`]; `None`: no second try.
+    /// When no round passes the gate (or, with [`SecondTryWhen::NotTerminating`], none passes with
+    /// a `terminating` network and no livelocked mission), the session runs again from the same
+    /// exploration with this tuning (its own rounds and gates), and the better kept round of the two
+    /// is kept ([`better_round`]): model selection by the held-out gate. Default
+    /// [`Tuning::stricter`]; `None`: no second try.
     pub second_try: Option<Tuning>,
+    /// When the second try runs. Default [`SecondTryWhen::Failed`].
+    pub second_try_when: SecondTryWhen,
+}
+
+/// When [`LearnOptions::second_try`] runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SecondTryWhen {
+    /// No round passes the gate.
+    Failed,
+    /// No round passes the gate with a `terminating` network: on 20 seeds of
+    /// specs/learn/rover-all.bnet, 13 `terminating` instead of 11, at about twice the learning time
+    /// for the 10 seeds whose first session is `fair` (docs/learning.md, session 23).
+    NotTerminating,
 }
 
 /// The first on-policy mission: far from the gate's held-out missions (from
@@ -76,6 +91,7 @@ impl Default for LearnOptions {
             gate: Some(GateOptions::default()),
             min_success: 0.95,
             second_try: Some(Tuning::stricter()),
+            second_try_when: SecondTryWhen::Failed,
         }
     }
 }
@@ -126,6 +142,8 @@ pub struct Session {
     /// ([`LearnOptions::second_try`]): the other session's rounds, and whether the second's kept
     /// round was the better one (the session's own rounds are then the second's).
     pub second_try: Option<SecondTry>,
+    /// How many of `samples` (the first ones) the random exploration recorded.
+    pub n_explored: usize,
 }
 
 impl Session {
@@ -156,7 +174,8 @@ pub struct SecondTry {
 }
 
 /// Learns the actions `model` leaves to learning, as [`LearnOptions`] say: one session, and where no
-/// round of it passes the gate a second with [`LearnOptions::second_try`]'s tuning, the better kept.
+/// round of it passes the gate (or none with a `terminating` network: [`SecondTryWhen`]), a second
+/// with [`LearnOptions::second_try`]'s tuning from the same exploration, the better kept.
 pub fn learn_spec(
     model: &Model,
     text: &str,
@@ -168,14 +187,22 @@ pub fn learn_spec(
     let (Some(first_gate), Some(tuning)) = (first.gate(), &opts.second_try) else {
         return Ok(first);
     };
-    if first_gate.passed(opts.min_success) {
+    // `better_round` keeps the second only where its gate ranks higher.
+    let terminating = matches!(first_gate.verdict.as_str(), "strong" | "terminating") && first_gate.livelocks == 0;
+    let good_enough = match opts.second_try_when {
+        SecondTryWhen::Failed => first_gate.passed(opts.min_success),
+        SecondTryWhen::NotTerminating => first_gate.passed(opts.min_success) && terminating,
+    };
+    if good_enough {
         return Ok(first);
     }
     let again = LearnOptions {
         tuning: tuning.clone(),
         ..opts.clone()
     };
-    let mut second = learn_session(model, text, plant, &again, progress, Some(first_gate))?;
+    // The exploration is the same (the same seed): the second session starts from its samples.
+    let explored = first.samples[..first.n_explored].to_vec();
+    let mut second = learn_session(model, text, plant, &again, progress, Some((first_gate, explored)))?;
     let taken = second
         .gate()
         .is_some_and(|g| better_round(g, first_gate, opts.min_success));
@@ -210,7 +237,7 @@ fn learn_session(
     plant: &dyn Explorable,
     opts: &LearnOptions,
     progress: &(dyn Fn(u64) + Sync),
-    first: Option<&GateReport>,
+    first: Option<(&GateReport, Vec<Sample>)>,
 ) -> Result<Session, LearnError> {
     let targets = targets(model);
     if targets.is_empty() {
@@ -225,7 +252,15 @@ fn learn_session(
         seed: opts.seed,
         ..Default::default()
     };
-    let mut samples = explore::explore(model, plant, &eopts, progress)?;
+    let (first, explored) = match first {
+        Some((g, samples)) => (Some(g), Some(samples)),
+        None => (None, None),
+    };
+    let mut samples = match explored {
+        Some(samples) => samples,
+        None => explore::explore(model, plant, &eopts, progress)?,
+    };
+    let n_explored = samples.len();
     let mut explore_seconds = started.elapsed().as_secs_f64();
     let mut learn_seconds = 0.0;
     let mut rounds: Vec<Round> = Vec::new();
@@ -330,7 +365,8 @@ fn learn_session(
     );
     if let Some(f) = first {
         header.push_str(&format!(
-            "\nSecond try: no round of a first session passed the gate (its best: {}); these rules were learned again with firm rules' unsupported corners left out too (docs/learning.md).",
+            "\nSecond try: no round of a first session passed the gate{} (its best: {}); these rules were learned again, from the same exploration, with firm rules' unsupported corners left out too (docs/learning.md).",
+            if opts.second_try_when == SecondTryWhen::NotTerminating { " with a terminating network" } else { "" },
             f.line()
         ));
     }
@@ -350,6 +386,7 @@ fn learn_session(
         rounds,
         ran: k.ran,
         second_try: None,
+        n_explored,
     })
 }
 
