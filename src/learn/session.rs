@@ -138,9 +138,9 @@ pub struct Session {
     pub kept_round: usize,
     /// The kept spec's network (as the gate compiled it), if one compiled.
     pub ran: Option<crate::ran::Ran>,
-    /// Where no round of the first session passed the gate and a second one ran
-    /// ([`LearnOptions::second_try`]): the other session's rounds, and whether the second's kept
-    /// round was the better one (the session's own rounds are then the second's).
+    /// Where a second session ran ([`LearnOptions::second_try`]): the other session's rounds, and
+    /// whether the second's kept round was the better one (the session's own rounds are then the
+    /// second's).
     pub second_try: Option<SecondTry>,
     /// How many of `samples` (the first ones) the random exploration recorded.
     pub n_explored: usize,
@@ -161,8 +161,6 @@ pub fn targets(model: &Model) -> Vec<ActionId> {
         .collect()
 }
 
-/// Explores `plant`, learns, and returns the completed spec read back. The
-/// spec text `text` is the input the learned rules are written into.
 /// Where a second try ran ([`LearnOptions::second_try`]): the rounds of the session not kept (the
 /// first when the second is taken, else the second), and its kept round.
 #[derive(Clone, Debug, serde::Serialize)]
@@ -188,10 +186,9 @@ pub fn learn_spec(
         return Ok(first);
     };
     // `better_round` keeps the second only where its gate ranks higher.
-    let terminating = matches!(first_gate.verdict.as_str(), "strong" | "terminating") && first_gate.livelocks == 0;
     let good_enough = match opts.second_try_when {
         SecondTryWhen::Failed => first_gate.passed(opts.min_success),
-        SecondTryWhen::NotTerminating => first_gate.passed(opts.min_success) && terminating,
+        SecondTryWhen::NotTerminating => first_gate.passed(opts.min_success) && terminating_at(first_gate),
     };
     if good_enough {
         return Ok(first);
@@ -229,8 +226,10 @@ pub fn learn_spec(
     Ok(kept)
 }
 
-/// One session: exploration, rounds and gates with `opts.tuning`. `first` is the kept round's gate
-/// of a first session, when this one is the second try (the header says so).
+/// One session: explores `plant` (or takes `first`'s exploration samples), learns, runs the rounds
+/// and gates with `opts.tuning`, and returns the completed spec read back; the spec text `text` is
+/// the input the learned rules are written into. `first` is the kept round's gate of a first
+/// session and its exploration, when this one is the second try (the header says so).
 fn learn_session(
     model: &Model,
     text: &str,
@@ -397,11 +396,14 @@ fn learn_session(
 /// network whose missions livelocked is not counted as one: a proof that every run ends, met by a
 /// run that does not, shows the rules wrong where it went round.
 pub fn better_round(new: &GateReport, old: &GateReport, min_success: f64) -> bool {
-    let rank = |g: &GateReport| {
-        let terminating = matches!(g.verdict.as_str(), "strong" | "terminating") && g.livelocks == 0;
-        (g.passed(min_success), terminating, g.success_rate)
-    };
+    let rank = |g: &GateReport| (g.passed(min_success), terminating_at(g), g.success_rate);
     rank(new) > rank(old)
+}
+
+/// Whether the gate's network verifies `terminating` (or `strong`) and none of its missions
+/// livelocked (see [`better_round`]).
+fn terminating_at(g: &GateReport) -> bool {
+    matches!(g.verdict.as_str(), "strong" | "terminating") && g.livelocks == 0
 }
 
 /// A round's result, while the rounds run.
