@@ -1835,11 +1835,11 @@ pub fn learn_action(
         };
         for (h, from_action) in parts {
             let rule = make(h, &from_action);
-            // A rule the compiler may rely on keeps its condition: leaving out a corner there
-            // takes away an outcome a network counts on, which a test of the whole rule's rate
-            // (its evidence) already stood for. One that is only `possible` is what the
-            // compiler must defend against wherever it applies, so it should apply only where the
-            // data has it.
+            // A rule the compiler may rely on keeps its condition (but in the learner's second
+            // try, `corners_of_firm_rules`): leaving out a corner there takes away an outcome a
+            // network counts on, which a test of the whole rule's rate (its evidence) already
+            // stood for. One that is only `possible` is what the compiler must defend against
+            // wherever it applies, so it should apply only where the data has it.
             let parts = if rule.firm && !t.corners_of_firm_rules {
                 vec![rule.hyp.clone()]
             } else if rule.firm {
