@@ -1285,9 +1285,10 @@ fn learning_all_five_motor_actions_passes_the_gate() {
     ]);
     assert_eq!(code, 0, "{out}{err}");
     assert_eq!(std::fs::read(&net).unwrap(), std::fs::read(&again).unwrap());
-    // And the acceptance's `ranc compile --partial` (races repaired, the full budget). Partial: since
-    // valid plans keep out of the lander's reach, seed 1's data has no policy for a rover on the
-    // lander without the object, and the network's domain leaves those states out.
+    // And the acceptance's `ranc compile --partial` (races repaired, the full budget). Since the
+    // learner splits rules at a distance's zero class (session 24), seed 1's rules give a policy
+    // on the lander without the object too, where valid plans seldom bring the rover, and the
+    // network is whole: no domain left out.
     let (code, out, err) = ranc(&[
         "compile",
         spec.to_str().unwrap(),
@@ -1296,7 +1297,7 @@ fn learning_all_five_motor_actions_passes_the_gate() {
         "terminating",
     ]);
     assert_eq!(code, 0, "{out}{err}");
-    assert!(out.contains("partial network"), "{out}");
+    assert!(!out.contains("partial network"), "{out}");
 }
 
 /// `--explain-termination` names the `possible` rule without which the layers build a terminating

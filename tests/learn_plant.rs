@@ -240,16 +240,31 @@ impl Explorable for TrackEpisodes<'_> {
 /// The outcome "jump lands at 3" occurs only from drawn starts. The learner writes its rule as
 /// `possible`, and the compiled network does not rely on it: it steps from 0, and reaches the goal
 /// in every held-out mission. Relying on the outcome (the same rules, all firm) would jump at 0, and
-/// that network never reaches the goal from a mission's start.
+/// that network never reaches the goal from a mission's start. (A jump from 0 without the spring
+/// does nothing, so by default the rule is `possible` for that reason first, `Tuning::stuck_not_firm`;
+/// that is off here, to see the drawn starts' evidence alone.)
 #[test]
 fn an_outcome_seen_only_from_drawn_starts_is_not_relied_on() {
     let model = check_text("track.bnet", TRACK, &CheckOptions::default()).model.unwrap();
-    let opts = LearnOptions {
+    let opts = |stuck_not_firm: bool| LearnOptions {
         samples: 4000,
         seed: 5,
+        tuning: ranc::learn::Tuning {
+            stuck_not_firm,
+            ..Default::default()
+        },
         ..Default::default()
     };
-    let s = session::learn_spec(&model, TRACK, &TrackEpisodes(&model), &opts, &|_| {}).unwrap();
+    let stuck = session::learn_spec(&model, TRACK, &TrackEpisodes(&model), &opts(true), &|_| {}).unwrap();
+    assert!(
+        stuck.text.contains("possible when pos = 0 then pos = 3")
+            && stuck
+                .text
+                .contains("possible: the action changed nothing and moved no reading in"),
+        "{}",
+        stuck.text
+    );
+    let s = session::learn_spec(&model, TRACK, &TrackEpisodes(&model), &opts(false), &|_| {}).unwrap();
     let jump = s.model.action_by_name("jump").unwrap();
     let landing = s.model.action(jump).rules.iter().find(|r| {
         r.cond.eval(&[0]) && {
@@ -294,7 +309,8 @@ fn an_outcome_seen_only_from_drawn_starts_is_not_relied_on() {
 /// in their own (mission, state) pairs, the learner writes it `possible` with the missions' counts,
 /// and the round's network steps: the gate goes from 0 to all 200 missions. (Fairness refuted by
 /// repetition would find the same; it is off here, to see the missions' evidence alone.) Without
-/// the missions' evidence every round jumps.
+/// the missions' evidence every round jumps. (The jumps that do nothing would make the rule
+/// `possible` from the start, `Tuning::stuck_not_firm`: off here, as in the tests below.)
 #[test]
 fn an_outcome_missions_never_see_is_not_relied_on_after_a_round() {
     let model = check_text("track.bnet", TRACK, &CheckOptions::default()).model.unwrap();
@@ -327,6 +343,7 @@ fn tuning(mission_evidence: bool) -> ranc::learn::Tuning {
     ranc::learn::Tuning {
         max_unfair_share: 1.0,
         mission_evidence,
+        stuck_not_firm: false,
         ..Default::default()
     }
 }

@@ -292,6 +292,18 @@ pub struct Tuning {
     /// learning collapses and makes another collapse (docs/learning.md, session 23); the learner's
     /// second try ([`session::LearnOptions::second_try`]) uses it.
     pub corners_of_firm_rules: bool,
+    /// A rule is split between the zero class of a real sensor and its other classes where the
+    /// parts state magnitude effects the whole cannot ([`split_by_action_claims`]): a drive with
+    /// the waypoint dead ahead that is written for states at the object too says nothing of the
+    /// distance it shortens away from it, and SIEVE cannot break the loop it is on. Default on
+    /// (off: session 23's learner).
+    pub zero_class_split: bool,
+    /// A rule is `possible`, not firm, where the action was seen stuck in the states it covers
+    /// (no abstract change and no reading moved, within the sample's ticks) at least as often as
+    /// the rule's outcome came: the semantics' "do A until a sensor changes" takes a change for
+    /// granted, and a network that waits there for a rare outcome (driving on at a front contact
+    /// for the rear one seen twice) waits for ever. Default on (off: session 23's learner).
+    pub stuck_not_firm: bool,
 }
 
 impl Tuning {
@@ -333,9 +345,14 @@ impl Default for Tuning {
             unfair_needs_dominance: true,
             final_evidence_per_value: true,
             corners_of_firm_rules: false,
+            zero_class_split: true,
+            stuck_not_firm: true,
         }
     }
 }
+
+/// How many zero classes [`split_by_action_claims`] takes apart, one within another.
+const ZERO_SPLIT_DEPTH: u32 = 2;
 
 /// The default of [`Tuning::corner_chance`].
 pub const DEFAULT_CORNER_CHANCE: f64 = 0.05;
@@ -713,6 +730,10 @@ pub struct LearnedRule {
     /// Missions met it often and seldom saw its outcome ([`Evidence::unmet_on_missions`]):
     /// `possible` whatever its rate in exploration.
     pub unmet: bool,
+    /// Samples in the states it covers in which the action changed nothing and moved no reading
+    /// (the rover pushing at a rock), when they are at least as many as its own
+    /// ([`Tuning::stuck_not_firm`]): `possible` whatever its rate. `None` where it is not.
+    pub stuck: Option<u64>,
 }
 
 impl LearnedRule {
@@ -1385,11 +1406,101 @@ fn action_claims_within(data: &Data, h: &Hypothesis, n_quantities: usize, t: &Tu
         .collect()
 }
 
+/// Splits `h` where the action's claims state more than `h`'s own samples do
+/// ([`split_by_action_claims_at_one_sensor`]), first taking apart, where that states more, the
+/// zero class of a real sensor from its other classes (`Tuning::zero_class_split`): a `dec` or
+/// `inc` of a real sensor is said only where the condition leaves out its zero class
+/// ([`says_more`]), so a drive whose first change is the goal's bearing, written for states at the
+/// object and away from it alike, could say nothing of the distance it shortens away from it.
+/// Each part keeps the claims the whole states where its own samples do not contradict them; the
+/// split is taken where the parts' claims, each counted over the sampled states it covers, cover
+/// more than the unsplit rule's. The parts cover exactly the states and outcomes of `h`.
+fn split_by_action_claims(
+    model: &Model,
+    index: &QuantityIndex,
+    data: &Data,
+    h: Hypothesis,
+    by_value: &[Vec<Claims>],
+    t: &Tuning,
+    depth: u32,
+) -> Vec<(Hypothesis, Vec<StatedClaim>)> {
+    let plain = split_by_action_claims_at_one_sensor(model, index, data, h.clone(), by_value, t);
+    if !t.zero_class_split || depth == 0 {
+        return plain;
+    }
+    let n_q = index.quantities.len();
+    let own_stated = |p: &Hypothesis| {
+        let claims = tolerant_directions(data, p, n_q, t);
+        stated(model, index, p, &claims, samples_of(data, p), t)
+    };
+    // Every quantity a part states, by its own samples or the action's, once per sampled state.
+    let score = |parts: &[(Hypothesis, Vec<StatedClaim>)]| -> u64 {
+        parts
+            .iter()
+            .map(|(p, from_action)| {
+                let mut said: BTreeSet<usize> = own_stated(p).iter().map(|c| index.pos(c.0.quantity)).collect();
+                said.extend(from_action.iter().map(|c| index.pos(c.0.quantity)));
+                let n_states = data.states.iter().filter(|s| p.covers(&s.digits)).count() as u64;
+                said.len() as u64 * n_states
+            })
+            .sum()
+    };
+    let whole = own_stated(&h);
+    let mut best = (score(&plain), plain);
+    for s in 0..h.cond.len() {
+        let domain = &model.sensors[s].domain;
+        if !matches!(domain, crate::model::Domain::Real | crate::model::Domain::RealNonNeg) {
+            continue;
+        }
+        let (zero, other): (Vec<u32>, Vec<u32>) = h.cond[s].iter().partition(|&v| domain.is_zero(v));
+        if zero.is_empty() || other.is_empty() {
+            continue;
+        }
+        let narrowed = |vs: &[u32]| {
+            let mut part = h.clone();
+            part.cond[s] = ValueSet::from_fn(data.sizes[s], |v| vs.contains(&v));
+            part
+        };
+        let mut parts = split_by_action_claims(model, index, data, narrowed(&zero), by_value, t, depth - 1);
+        parts.extend(split_by_action_claims(
+            model,
+            index,
+            data,
+            narrowed(&other),
+            by_value,
+            t,
+            depth - 1,
+        ));
+        for (part, from_action) in &mut parts {
+            let own = own_stated(part);
+            let shares = direction_shares(data, part, n_q);
+            for &(m, agree, n) in &whole {
+                let p = index.pos(m.quantity);
+                let said = own
+                    .iter()
+                    .chain(from_action.iter())
+                    .any(|c| index.pos(c.0.quantity) == p);
+                let shown: u64 = shares[p].values().sum();
+                let with_d = shares[p].get(&m.dir).copied().unwrap_or(0);
+                let consistent = shown == 0 || with_d as f64 >= t.claim_confidence * shown as f64;
+                if !said && consistent && says_more(model, part, m.quantity, m.dir) {
+                    from_action.push((m, agree, n));
+                }
+            }
+        }
+        let split_score = score(&parts);
+        if split_score > best.0 {
+            best = (split_score, parts);
+        }
+    }
+    best.1
+}
+
 /// Splits `h` by the values of one sensor where the action's claims there ([`action_claims`])
 /// state more than `h`'s own samples do, and gives each part those claims its own samples do not
 /// contradict (at least `claim_confidence` of them, as a share, show the claimed direction where
 /// they show one). Returns the parts with the claims each takes from the action.
-fn split_by_action_claims(
+fn split_by_action_claims_at_one_sensor(
     model: &Model,
     index: &QuantityIndex,
     data: &Data,
@@ -1534,7 +1645,18 @@ fn direction_shares(data: &Data, h: &Hypothesis, n_quantities: usize) -> Vec<BTr
     out
 }
 
-/// The samples whose outcome `h` predicts.
+/// The samples in the states `h` covers in which the action changed nothing and moved no reading
+/// (every quantity's direction `keep` or unknown): the action was stuck there.
+fn stuck_samples(data: &Data, h: &Hypothesis) -> u64 {
+    data.states
+        .iter()
+        .filter(|s| h.covers(&s.digits))
+        .flat_map(|s| s.outcomes.iter().filter(move |o| o.0 == s.state))
+        .filter(|(_, _, progress, _)| progress.dec == 0 && progress.inc == 0)
+        .map(|(_, _, _, c)| c)
+        .sum()
+}
+
 /// The chance that, of `total` samples `hits` of which showed an outcome, none of those in a
 /// part of `part` samples did, were the hits spread over the samples at random (hypergeometric).
 fn all_outside(total: u64, part: u64, hits: u64) -> f64 {
@@ -1771,7 +1893,7 @@ pub fn learn_action(
                 split_for_claims(model, index, &data, h, t, t.claim_split_depth)
                     .into_iter()
                     .flat_map(|h| match &by_value {
-                        Some(bv) => split_by_action_claims(model, index, &data, h, bv, t),
+                        Some(bv) => split_by_action_claims(model, index, &data, h, bv, t, ZERO_SPLIT_DEPTH),
                         None => vec![(h, Vec::new())],
                     })
                     .collect()
@@ -1821,11 +1943,17 @@ pub fn learn_action(
             let evidence = evidence(model, &space, &h, &own);
             let unfair = evidence.unfair(t.max_unfair_share);
             let unmet = t.mission_evidence && evidence.unmet_on_missions(t.min_firm_rate);
+            let stuck = if t.stuck_not_firm {
+                Some(stuck_samples(&data, &h)).filter(|&n| n > 0 && n >= e.total_hits)
+            } else {
+                None
+            };
             LearnedRule {
                 rated: t.write_rates,
-                firm: evidence.enough(t.min_firm_rate) && !unfair && !unmet,
+                firm: evidence.enough(t.min_firm_rate) && !unfair && !unmet && stuck.is_none(),
                 unfair,
                 unmet,
+                stuck,
                 hyp: h,
                 support: e.total_hits,
                 relevant: e.relevant,

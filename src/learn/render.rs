@@ -18,6 +18,11 @@ pub fn rules_text(model: &Model, la: &LearnedAction, indent: &str) -> String {
                 "; possible: tried again and again without it in {} of the {} (episode, state) pairs that could tell, so its chance depends on what the state does not show",
                 e.refuted, e.testable
             )
+        } else if let Some(stuck) = r.stuck {
+            format!(
+                "; possible: the action changed nothing and moved no reading in {} where it applies",
+                crate::text::count(stuck, "sample", "samples")
+            )
         } else if r.unmet {
             format!(
                 "; possible: missions met it in {} (mission, state) pairs and saw its outcome in {}, rate there at least {:.3} at 95%",

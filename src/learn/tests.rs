@@ -941,14 +941,22 @@ fn a_rule_the_missions_refute_at_one_value_is_split_there() {
     // exploration; but the missions that met the contact on sensor 2 never saw it (pushing into
     // the rock there goes nowhere). Judged whole, the rule is firm (half of its mission pairs bear
     // it out); value by value, `touch = 2` is refuted, so that part is judged alone: `possible`.
+    // Where it does not reach the target with the contact on sensor 1, it still shortens `d`.
     let m = model("spec t\nsensor d: real >= 0\nsensor touch: 0..2\ngoal d = 0\naction go\n");
     let a = m.action_by_name("go").unwrap();
+    let bit_d = 1u64
+        << QuantityIndex::new(&m)
+            .unwrap()
+            .pos(Quantity::Sensor(m.sensor_by_name("d").unwrap()));
     let at = |touch: u32, d: u32| st(&m, &[("d", d), ("touch", touch)]);
     let mut samples = Vec::new();
     let mut push = |from: u64, to: u64, episode: u64, mission: bool| {
         let mut s = Sample::new(a, from, to);
         s.episode = episode;
         s.mission = mission;
+        if from == at(1, 1) || to != from {
+            s.progress.dec = bit_d;
+        }
         samples.push(s);
     };
     for k in 0..20 {
@@ -1113,4 +1121,111 @@ fn a_rule_takes_what_the_action_does_within_its_own_condition() {
     };
     let claims = blink_claims(&without);
     assert!(claims.iter().all(|c| !c.contains("dec d")), "{claims:?}");
+}
+
+#[test]
+fn a_rule_over_the_zero_class_is_split_to_say_what_it_does_away_from_it() {
+    // A drive at a target: the bearing `b` (0 = dead ahead) and the distance `d`. Dead ahead and
+    // away from the target the drive shortens `d`; off the bearing it goes either way; at the
+    // target it stays or drives past. A light blinks now and then wherever the rover is, so the
+    // rule for the blink spans every bearing and both classes of `d`, and as one rule it can say
+    // nothing of `d`. Nor can a split by one sensor: dead ahead `d` grows at the target, and away
+    // from it `d` shrinks in only two thirds of the drives. `dec d` holds only where both
+    // `b = 0` and `d > 0`: the part away from `d`'s zero class, split again by `b`.
+    let m = model("spec t\nsensor b: real\nsensor d: real >= 0\nsensor light: bool\ngoal d = 0\naction drive\n");
+    let a = m.action_by_name("drive").unwrap();
+    let pos_d = QuantityIndex::new(&m)
+        .unwrap()
+        .pos(Quantity::Sensor(m.sensor_by_name("d").unwrap()));
+    let at = |b, d, light| st(&m, &[("b", b), ("d", d), ("light", light)]);
+    let mut samples = Vec::new();
+    for light in 0..2 {
+        for b in 0..3 {
+            for d in 0..2 {
+                for k in 0..34 {
+                    let dir = match (b, d) {
+                        (_, 0) if k % 2 == 0 => Direction::Keep,
+                        (_, 0) => Direction::Inc,
+                        (1, _) => Direction::Dec,
+                        _ if k % 2 == 0 => Direction::Dec,
+                        _ => Direction::Inc,
+                    };
+                    // The bearing changes first (32 of 34), or the light blinks: too seldom for
+                    // the blinks' own readings to make a claim in any one state.
+                    let to = if k < 32 {
+                        at(if b == 1 { 2 } else { 1 }, d, light)
+                    } else {
+                        at(b, d, 1 - light)
+                    };
+                    let mut s = Sample::new(a, at(b, d, light), to);
+                    let bit = 1u64 << pos_d;
+                    match dir {
+                        Direction::Dec => s.progress.dec = bit,
+                        Direction::Keep => s.progress.keep = bit,
+                        Direction::Inc => s.progress.inc = bit,
+                    }
+                    samples.push(s);
+                }
+            }
+        }
+    }
+    let blink_claims = |t: &Tuning| {
+        let (learned, _) = learn(&m, &samples, None, t);
+        let light = learned.sensor_by_name("light").unwrap();
+        let mut digits = Vec::new();
+        learned.decode(at(1, 1, 0), &mut digits);
+        learned
+            .action(a)
+            .rules
+            .iter()
+            .filter(|r| r.cond.eval(&digits) && r.effects.iter().any(|e| e.sensor == light))
+            .map(|r| learned.rule_effects_text(r))
+            .collect::<Vec<_>>()
+    };
+    let claims = blink_claims(&Tuning::default());
+    assert!(
+        !claims.is_empty() && claims.iter().all(|c| c.contains("dec d")),
+        "{claims:?}"
+    );
+    let without = Tuning {
+        zero_class_split: false,
+        ..Tuning::default()
+    };
+    let claims = blink_claims(&without);
+    assert!(
+        !claims.is_empty() && claims.iter().all(|c| !c.contains("dec d")),
+        "{claims:?}"
+    );
+}
+
+/// An action seen stuck where its rule applies: from one state `go` gives `c` in 16 of 40 tries
+/// and in the other 24 changes nothing and moves no reading (a rover pressed against a rock). A
+/// rate of 40% would make the rule firm, but as many tries as that rate rests on show the action
+/// doing nothing at all, so what it does there hangs on what the state does not show: the rule is
+/// `possible`, with the count. With `stuck_not_firm` off it is firm.
+#[test]
+fn a_rule_whose_action_is_seen_stuck_where_it_applies_is_only_possible() {
+    let m = model("spec t\nsensor c: bool\ngoal c\naction go\n");
+    let go = m.action_by_name("go").unwrap();
+    let from = st(&m, &[]);
+    let samples: Vec<Sample> = (0..40u64)
+        .map(|episode| Sample {
+            episode,
+            ..Sample::new(go, from, if episode % 5 < 2 { st(&m, &[("c", 1)]) } else { from })
+        })
+        .collect();
+    let (_, las) = learn(&m, &samples, None, &Tuning::default());
+    let c = rule_giving(&m, &las, "c");
+    assert!(!c.firm && c.stuck == Some(24), "{:?} {:?}", c.stuck, c.evidence);
+    let text = render::rules_text(&m, &las[0], "");
+    assert!(
+        text.contains("possible: the action changed nothing and moved no reading in 24 samples where it applies"),
+        "{text}"
+    );
+    let off = Tuning {
+        stuck_not_firm: false,
+        ..Tuning::default()
+    };
+    let c = rule_giving(&m, &learn(&m, &samples, None, &off).1, "c");
+    assert!(c.firm && c.stuck.is_none());
 }
