@@ -961,9 +961,10 @@ fn compile_names_the_rules_in_the_way_of_termination() {
     assert!(v2["termination_blockers"].is_null(), "{json2}");
 }
 
-/// A terminating policy that no network of the allowed stimuli realises: the compile runs again
-/// with one literal more, says so, and the verifier finds the wider network terminating; with the
-/// widening off the network is `fair` and the note says why.
+/// A terminating policy that no network of the allowed stimuli realises: the compile builds a
+/// decision list for it, says so, and the verifier finds it terminating; without the decision list
+/// the compile runs again with one literal more, says so, and gets a terminating network too; with
+/// both off the network is `fair` and the note says why.
 #[test]
 fn compile_widens_the_stimuli_to_realise_a_terminating_policy() {
     let spec = "tests/specs/compile/widen_literals.bnet";
@@ -971,11 +972,31 @@ fn compile_widens_the_stimuli_to_realise_a_terminating_policy() {
     let (code, out, _) = ranc(&["compile", spec, "--max-literals", "0", "-o", ran.to_str().unwrap()]);
     assert_eq!(code, 0, "{out}");
     assert!(
-        out.contains("stimuli of up to 1 literal: with 0 (--max-literals) no network realised the terminating policy"),
+        out.contains("(no network of the search space realises it; this network is a decision list built for it, 3 behaviours with stimuli of up to 1 literal, beyond --max-literals)"),
         "{out}"
     );
     assert!(out.contains("verdict: terminating"), "{out}");
     let (_, json, _) = ranc(&["compile", spec, "--max-literals", "0", "--json"]);
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert!(v["literals_widened"].is_null(), "{json}");
+    assert_eq!(v["optimality"]["status"], "layered", "{json}");
+    assert_eq!(v["optimality"]["exact"]["most_literals"], 1, "{json}");
+    assert_eq!(v["decision_list"]["most_literals"], 1, "{json}");
+    let (code, out, _) = ranc(&["compile", spec, "--max-literals", "0", "--no-exact-realisation"]);
+    assert_eq!(code, 0, "{out}");
+    assert!(
+        out.contains("stimuli of up to 1 literal: with 0 (--max-literals) no network realised the terminating policy"),
+        "{out}"
+    );
+    assert!(out.contains("verdict: terminating"), "{out}");
+    let (_, json, _) = ranc(&[
+        "compile",
+        spec,
+        "--max-literals",
+        "0",
+        "--no-exact-realisation",
+        "--json",
+    ]);
     let v: serde_json::Value = serde_json::from_str(&json).unwrap();
     assert_eq!(v["literals_widened"]["from"], 0);
     assert_eq!(v["literals_widened"]["to"], 1);
@@ -986,6 +1007,7 @@ fn compile_widens_the_stimuli_to_realise_a_terminating_policy() {
         "0",
         "--max-literals-for-termination",
         "0",
+        "--no-exact-realisation",
         "--json",
     ]);
     assert_eq!(code, 0, "{off}");

@@ -53,6 +53,12 @@ fn opts() -> CompileOptions {
     }
 }
 
+/// Whether the compile's network lies outside the search space of `opts()`: its stimuli widened,
+/// or a decision list built for a terminating policy (`compile::exact`).
+fn outside_the_space(c: &ranc::compile::Compiled) -> bool {
+    c.literals_widened.is_some() || c.decision_list.is_some()
+}
+
 fn ran_of(model: &Model, cands: &[Candidate], list: &[usize]) -> Ran {
     Ran {
         behaviours: list
@@ -192,15 +198,17 @@ fn agrees_with_brute_force(model: &Model) -> Result<(), TestCaseError> {
                 c.n_behaviours,
                 c.n_literals,
             );
-            if let Some((_, widened)) = c.literals_widened {
-                // The compile went outside brute force's space (stimuli of more literals, for a
-                // terminating policy the space cannot realise), so brute force's best bounds it
-                // only from one side: its class is at least as good. The committed seed of
-                // 2026-12-22 is a case where the wider space holds a strong network.
+            if outside_the_space(&c) {
+                // The compile went outside brute force's space (stimuli of more literals, or a
+                // decision list, for a terminating policy the space cannot realise), so brute
+                // force's best bounds it only from one side: its class is at least as good. The
+                // committed seed of 2026-12-22 is a case where the wider space holds a strong
+                // network.
                 prop_assert!(
                     got.0 <= brute.0 .0,
-                    "widened to {} literals, yet worse than brute force",
-                    widened
+                    "outside the space ({:?}, {:?}), yet worse than brute force",
+                    c.literals_widened,
+                    c.optimality
                 );
                 return Ok(());
             }
@@ -301,8 +309,9 @@ proptest! {
             Verdict::Terminating => 1,
             _ => 2,
         };
-        if c.literals_widened.is_some() {
-            // Outside brute force's space (more literals per stimulus): at least as good.
+        if outside_the_space(&c) {
+            // Outside brute force's space (more literals per stimulus, or a decision list): at
+            // least as good.
             prop_assert!(class <= brute.0.0, "class: {:?} vs brute force {:?}", c.report.verdict, brute);
             return Ok(());
         }

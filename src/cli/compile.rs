@@ -39,6 +39,11 @@ pub struct CompileArgs {
     /// with one literal more at a time up to this many (0 to 6; at most --max-literals: off).
     #[arg(long, default_value_t = 3)]
     max_literals_for_termination: usize,
+    /// Where a terminating policy exists that no network of --max-literals realises, do not build
+    /// a decision list for it with stimuli of any length (docs/compiler.md): widen the search
+    /// (--max-literals-for-termination) or stay `fair`.
+    #[arg(long)]
+    no_exact_realisation: bool,
     /// Stop the search after this many nodes (1 to 10^9).
     #[arg(long, default_value_t = ranc::compile::search::DEFAULT_MAX_NODES, value_parser = clap::value_parser!(u64).range(1..=1_000_000_000))]
     max_nodes: u64,
@@ -121,6 +126,7 @@ pub fn run(args: &CompileArgs) -> u8 {
     let opts = CompileOptions {
         max_literals: args.max_literals,
         max_literals_for_termination: args.max_literals_for_termination,
+        realise_exactly: !args.no_exact_realisation,
         search: compile::search::SearchOptions {
             use_bound: !args.no_bound,
             max_nodes: args.max_nodes.max(1),
@@ -193,6 +199,7 @@ pub fn run(args: &CompileArgs) -> u8 {
             "verdict": c.report.verdict,
             "termination_note": c.termination_note,
             "literals_widened": c.literals_widened.map(|(from, to)| serde_json::json!({"from": from, "to": to})),
+            "decision_list": c.decision_list,
             "termination_blockers": c.termination_blockers.as_ref().map(|b| {
                 let text = std::fs::read_to_string(&args.spec).unwrap_or_default();
                 let src = ranc::diag::Source::new(&args.spec, text);
@@ -468,8 +475,17 @@ fn print_network(model: &Model, c: &Compiled, stats: bool) {
             if *changes == 1 { "decision" } else { "decisions" },
             c.steps
         ),
-        Optimality::Layered { searched, fair_steps } => println!(
-            "the fair class's best network ({fair_steps:.3} expected steps summed over all states) relies on fairness, and {searched}; this network realises a policy built layer by layer so that every cycle is broken by a decreasing quantity: terminating, {:.3} expected steps (NOT PROVEN the best terminating network)",
+        Optimality::Layered { searched, fair_steps, exact } => println!(
+            "the fair class's best network ({fair_steps:.3} expected steps summed over all states) relies on fairness, and {searched}; this network realises a policy built layer by layer so that every cycle is broken by a decreasing quantity{}: terminating, {:.3} expected steps (NOT PROVEN the best terminating network)",
+            match exact {
+                Some(e) => format!(
+                    " ({}; this network is a decision list built for it, {} with stimuli of up to {}, beyond --max-literals)",
+                    e.why,
+                    ranc::text::count(c.n_behaviours as u64, "behaviour", "behaviours"),
+                    ranc::text::count(e.most_literals as u64, "literal", "literals"),
+                ),
+                None => String::new(),
+            },
             c.steps
         ),
         Optimality::RaceFree { changes, fair_steps } => println!(
@@ -489,6 +505,15 @@ fn print_network(model: &Model, c: &Compiled, stats: bool) {
     }
     if let Some(n) = &c.strong_note {
         println!("{n}");
+    }
+    if let (Some(e), false) = (&c.decision_list, matches!(c.optimality, Optimality::Layered { .. })) {
+        // The layered text says it; a decision list that verified `strong` is said here.
+        println!(
+            "this network is a decision list built for a terminating policy the search space cannot realise ({}), {} with stimuli of up to {}, beyond --max-literals",
+            e.why,
+            ranc::text::count(c.n_behaviours as u64, "behaviour", "behaviours"),
+            ranc::text::count(e.most_literals as u64, "literal", "literals"),
+        );
     }
     if let Some((from, to)) = c.literals_widened {
         println!(

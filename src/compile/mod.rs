@@ -18,6 +18,7 @@ pub mod bound;
 pub mod budget;
 pub mod candidates;
 pub mod emit;
+pub mod exact;
 pub mod expected;
 pub mod explain;
 pub mod forced;
@@ -48,6 +49,11 @@ pub struct CompileOptions {
     /// compiles without it (`learn::gate::compile_options`): a widened compile takes several
     /// times as long.
     pub max_literals_for_termination: usize,
+    /// When a terminating policy built layer by layer exists that no network of the search space
+    /// realises, realise it exactly by a decision list whose stimuli may have any number of
+    /// literals (`compile::exact`), before compiling again with wider stimuli. Default on
+    /// (`--no-exact-realisation`: off, the widening alone).
+    pub realise_exactly: bool,
     /// Literals in a variant's pool at most. Default 16; range 1 to 64.
     pub max_pool: usize,
     pub search: SearchOptions,
@@ -84,6 +90,7 @@ impl Default for CompileOptions {
         CompileOptions {
             max_literals: 2,
             max_literals_for_termination: 3,
+            realise_exactly: true,
             max_pool: 16,
             search: SearchOptions::default(),
             partial: false,
@@ -95,6 +102,16 @@ impl Default for CompileOptions {
             max_memory: crate::verify::DEFAULT_MAX_MEMORY,
         }
     }
+}
+
+/// A network built as a decision list for a policy the search space cannot realise
+/// (`compile::exact`).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct ExactList {
+    /// Why the search space has no network for the policy.
+    pub why: String,
+    /// The most literals of a stimulus in the list.
+    pub most_literals: usize,
 }
 
 /// Whether the optimum was proven.
@@ -146,6 +163,9 @@ pub enum Optimality {
         searched: String,
         /// The expected steps of the fair network it replaces.
         fair_steps: f64,
+        /// Where no network of the search space realises that policy, the network is a decision
+        /// list built for it (`compile::exact`).
+        exact: Option<ExactList>,
     },
     /// The fair class's network relies on fairness and waits on races (`compile::race`): this
     /// network realises its policy with `changes` decisions changed so that it waits on none it
@@ -225,6 +245,9 @@ pub struct Compiled {
     /// The stimuli's literal limit was raised from `.0` to `.1` to realise a terminating policy
     /// ([`CompileOptions::max_literals_for_termination`]).
     pub literals_widened: Option<(usize, usize)>,
+    /// The network is a decision list built for the layers' terminating policy, beyond the search
+    /// space ([`CompileOptions::realise_exactly`]; also where it then verifies `strong`).
+    pub decision_list: Option<ExactList>,
     /// The race repair, when the network relied on fairness and had races (`compile::race`).
     pub races: Option<RaceRepair>,
     /// The states the fair class reaches only by forced progress, when there are any
@@ -556,7 +579,7 @@ fn compile_with(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failur
     let (solvable, domain) = solvable_region(model, opts, &space, &fair_region)?;
     let mut live = solvable.clone();
     live.and_not_with(&goal);
-    let p = Problem {
+    let mut p = Problem {
         model,
         opts,
         deadline,
@@ -593,13 +616,13 @@ fn compile_with(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failur
             }
         };
         // A list as the network it is, with the domain, through the independent verifier.
-        let emit = |list: &[usize]| -> Result<(Ran, Report), Failure> {
-            let mut ran = to_ran(model, &p.cands, list);
+        let emit = |cands: &[Candidate], list: &[usize]| -> Result<(Ran, Report), Failure> {
+            let mut ran = to_ran(model, cands, list);
             ran.domain = domain.clone();
             let report = verify::verify(model, &ran, &VerifyOptions::default()).map_err(Failure::Verify)?;
             Ok((ran, report))
         };
-        let (mut ran, mut report) = emit(&list)?;
+        let (mut ran, mut report) = emit(&p.cands, &list)?;
         lap(&mut stats, "verify");
         // Class order strong > terminating > fair: a fair network that relies on fairness gives way
         // to the best terminating one, if the space has one.
@@ -607,6 +630,7 @@ fn compile_with(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failur
         let mut termination_blockers = None;
         let mut terminating_policy_unrealised = false;
         let mut races: Option<RaceRepair> = None;
+        let mut decision_list: Option<ExactList> = None;
         let relies_on_fairness = report.verdict == verify::Verdict::Fair && report.termination_unchecked.is_none();
         let has_quantities = crate::model::QuantityIndex::new(model).is_some_and(|q| !q.quantities.is_empty());
         if opt.class == Class::Fair && relies_on_fairness {
@@ -625,8 +649,22 @@ fn compile_with(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failur
                     Some("the spec has no numeric sensor and no measure, so no network of it terminates".to_string());
             } else {
                 match terminating_search(&p, opt, &list, &mut stats, &mut lap) {
-                    Ok((better, how)) => {
-                        let (better_ran, better_report) = emit(&better)?;
+                    Ok((better, mut how)) => {
+                        // A decision list beyond the space: its behaviours join the candidates
+                        // (after every index a list so far holds) once the verifier takes it.
+                        let extra = match &mut how {
+                            TerminatingFound::Layered {
+                                exact: Some((extra, _)),
+                                ..
+                            } => std::mem::take(extra),
+                            _ => Vec::new(),
+                        };
+                        let (better_ran, better_report) = if extra.is_empty() {
+                            emit(&p.cands, &better)?
+                        } else {
+                            let all: Vec<Candidate> = p.cands.iter().chain(&extra).cloned().collect();
+                            emit(&all, &better)?
+                        };
                         // The verifier has the last word: a network it does not find terminating
                         // is not taken (and the note says so).
                         if matches!(
@@ -634,6 +672,17 @@ fn compile_with(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failur
                             verify::Verdict::Terminating | verify::Verdict::Strong
                         ) {
                             (list, ran, report) = (better, better_ran, better_report);
+                            let most_literals = extra.iter().map(Candidate::n_literals).max().unwrap_or(0);
+                            p.cands.extend(extra);
+                            if let TerminatingFound::Layered {
+                                exact: Some((_, why)), ..
+                            } = &how
+                            {
+                                decision_list = Some(ExactList {
+                                    why: why.clone(),
+                                    most_literals,
+                                });
+                            }
                             optimality = match how {
                                 TerminatingFound::Searched { proven, reason } => Optimality::Terminating {
                                     proven,
@@ -645,7 +694,11 @@ fn compile_with(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failur
                                     searched,
                                     fair_steps,
                                 },
-                                TerminatingFound::Layered { searched } => Optimality::Layered { searched, fair_steps },
+                                TerminatingFound::Layered { searched, exact } => Optimality::Layered {
+                                    searched,
+                                    fair_steps,
+                                    exact: exact.map(|(_, why)| ExactList { why, most_literals }),
+                                },
                             };
                         } else {
                             termination_note = Some(format!(
@@ -688,7 +741,7 @@ fn compile_with(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failur
                     match repaired {
                         Ok(None) => {}
                         Ok(Some((better, found))) => {
-                            let (better_ran, better_report) = emit(&better)?;
+                            let (better_ran, better_report) = emit(&p.cands, &better)?;
                             lap(&mut stats, "verify");
                             // The verifier has the last word, as for the terminating network.
                             if matches!(
@@ -772,6 +825,7 @@ fn compile_with(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failur
             termination_blockers,
             terminating_policy_unrealised,
             literals_widened: None,
+            decision_list,
             races,
             forced,
         });
@@ -1000,7 +1054,25 @@ fn terminating_search(
         last_layered.clone_from(&layered);
         if undecided == 0 {
             match realise(stats, lap, &layered) {
-                Ok(list) => return Ok((list, TerminatingFound::Layered { searched })),
+                Ok(list) => return Ok((list, TerminatingFound::Layered { searched, exact: None })),
+                Err(why) if p.opts.realise_exactly => match exact_list(p, nodes, &layered, &labels) {
+                    Ok(extra) => {
+                        lap(stats, "decision list (terminating policy)");
+                        let list = (p.cands.len()..p.cands.len() + extra.len()).collect();
+                        return Ok((
+                            list,
+                            TerminatingFound::Layered {
+                                searched,
+                                exact: Some((extra, why)),
+                            },
+                        ));
+                    }
+                    Err(e) => {
+                        lap(stats, "decision list (terminating policy)");
+                        unrealised = true;
+                        layered_note = format!("a terminating policy built layer by layer exists, but {why}, and {e}");
+                    }
+                },
                 Err(why) => {
                     unrealised = true;
                     layered_note = format!("a terminating policy built layer by layer exists, but {why}");
@@ -1087,6 +1159,44 @@ fn takeable_of(model: &Model, cands: &[Candidate]) -> Vec<u64> {
         }
     }
     takeable
+}
+
+/// A decision list beyond the search space's candidates that takes, in each state of `nodes`, one
+/// of the actions of `choices` (a bit per action; [`exact::decision_list`]), checked to terminate
+/// by SIEVE on `labels` (the verifier checks the network again, as every network).
+fn exact_list(
+    p: &Problem<'_>,
+    nodes: &[u64],
+    choices: &[u64],
+    labels: &verify::sieve::ActionLabels,
+) -> Result<Vec<Candidate>, String> {
+    let mut variants: Vec<(candidates::Variant, Bitset)> = Vec::new();
+    for c in &p.cands {
+        if !variants.iter().any(|(v, _)| *v == c.variant) {
+            variants.push((c.variant, c.progress.clone()));
+        }
+    }
+    variants.sort_by_key(|(v, _)| *v);
+    let mut allowed = vec![0u64; p.model.n_valuations as usize];
+    for (&s, &m) in nodes.iter().zip(choices) {
+        allowed[s as usize] = m;
+    }
+    let list = exact::decision_list(p.model, &p.space, &p.goal, &variants, &p.live, &|s| allowed[s as usize]).map_err(
+        |e| {
+            format!(
+                "no variant may decide {} with an action the policy allows there",
+                p.model.state_text(e.state)
+            )
+        },
+    )?;
+    let all: Vec<usize> = (0..list.len()).collect();
+    let actions = actions_of(&list, &all, &p.live);
+    let g = labels.graph(|s| Some(actions[s as usize] as usize));
+    if matches!(verify::sieve::sieve(&g), verify::sieve::Termination::Terminates(_)) {
+        Ok(list)
+    } else {
+        Err("the decision list built for it does not terminate".to_string())
+    }
 }
 
 /// The fewest behaviours whose network takes, in each state of `nodes`, one of the actions of
@@ -1420,7 +1530,13 @@ enum TerminatingFound {
     Repaired { changes: usize, searched: String },
     /// That search found none (`searched` says why); this network realises a policy built layer by
     /// layer ([`repair::layered`]).
-    Layered { searched: String },
+    Layered {
+        searched: String,
+        /// Behaviours beyond the search space's candidates that the list's indices from
+        /// `p.cands.len()` on refer to (a decision list, `compile::exact`), and why the space has
+        /// no network for the policy.
+        exact: Option<(Vec<Candidate>, String)>,
+    },
 }
 
 /// The states some policy keeps the goal reachable from, and the domain of
