@@ -304,6 +304,11 @@ pub struct Tuning {
     /// granted, and a network that waits there for a rare outcome (driving on at a front contact
     /// for the rear one seen twice) waits for ever. Default on (off: session 23's learner).
     pub stuck_not_firm: bool,
+    /// A rule is kept whole where its own claims, counted over the sampled states it covers, say
+    /// more than the split by one sensor that the action's claims suggest
+    /// ([`split_by_action_claims`]): a part of such a split may lose what the whole's samples
+    /// state. Default on (off: the split whenever the action's claims add to a part).
+    pub unsplit_when_it_says_more: bool,
 }
 
 impl Tuning {
@@ -347,6 +352,7 @@ impl Default for Tuning {
             corners_of_firm_rules: false,
             zero_class_split: true,
             stuck_not_firm: true,
+            unsplit_when_it_says_more: true,
         }
     }
 }
@@ -1425,7 +1431,7 @@ fn split_by_action_claims(
     depth: u32,
 ) -> Vec<(Hypothesis, Vec<StatedClaim>)> {
     let plain = split_by_action_claims_at_one_sensor(model, index, data, h.clone(), by_value, t);
-    if !t.zero_class_split || depth == 0 {
+    if !t.zero_class_split && !t.unsplit_when_it_says_more {
         return plain;
     }
     let n_q = index.quantities.len();
@@ -1445,8 +1451,22 @@ fn split_by_action_claims(
             })
             .sum()
     };
-    let whole = own_stated(&h);
     let mut best = (score(&plain), plain);
+    // The rule as it stands: a split by one sensor is taken where the action's claims add to a
+    // part, and a part may then lose what the whole's own samples state (seed 12 of rover-all: a
+    // drive with the waypoint ahead split by `map_updated`, whose larger part no longer said
+    // `dec obj_dist`, and the race repair then drove away from the waypoint).
+    if t.unsplit_when_it_says_more {
+        let unsplit = vec![(h.clone(), Vec::new())];
+        let unsplit_score = score(&unsplit);
+        if unsplit_score > best.0 {
+            best = (unsplit_score, unsplit);
+        }
+    }
+    if !t.zero_class_split || depth == 0 {
+        return best.1;
+    }
+    let whole = own_stated(&h);
     for s in 0..h.cond.len() {
         let domain = &model.sensors[s].domain;
         if !matches!(domain, crate::model::Domain::Real | crate::model::Domain::RealNonNeg) {

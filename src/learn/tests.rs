@@ -1229,3 +1229,75 @@ fn a_rule_whose_action_is_seen_stuck_where_it_applies_is_only_possible() {
     let c = rule_giving(&m, &learn(&m, &samples, None, &off).1, "c");
     assert!(c.firm && c.stuck.is_none());
 }
+
+/// A split by one sensor that loses what the whole rule's own samples state: the light blinks on
+/// a drive (six samples, two per value of `m`, each shortening `d`), and the drive's other
+/// outcome shortens `d` and lengthens `e` at `m = 0` but goes either way at `m` 1 and 2. The
+/// action's claims differ by `m`, so the split gives the part for `m = 0` both claims; but the
+/// part for `m` in {1, 2} has too few samples to say anything, while the whole, with six, says
+/// `dec d` everywhere. Kept whole, the rule states `dec d` over three states; split, two claims
+/// over one. With `unsplit_when_it_says_more` off the split is taken.
+#[test]
+fn a_rule_is_kept_whole_where_a_split_would_lose_its_own_claims() {
+    let m = model(
+        "spec t\nsensor m: 0..2\nsensor d: real >= 0\nsensor e: real >= 0\nsensor light: bool\nsensor x: bool\ngoal x\naction drive\n",
+    );
+    let index = QuantityIndex::new(&m).unwrap();
+    let bit = |name: &str| 1u64 << index.pos(Quantity::Sensor(m.sensor_by_name(name).unwrap()));
+    let at = |mv: u32, light: u32, x: u32| st(&m, &[("m", mv), ("d", 1), ("e", 1), ("light", light), ("x", x)]);
+    let mut counts: Counts = BTreeMap::new();
+    for mv in 0..3 {
+        let blink = Progress {
+            dec: bit("d"),
+            ..Progress::default()
+        };
+        *counts.entry((at(mv, 0, 0), at(mv, 1, 0), blink)).or_insert(0) += 2;
+        if mv == 0 {
+            let p = Progress {
+                dec: bit("d"),
+                inc: bit("e"),
+                ..Progress::default()
+            };
+            *counts.entry((at(mv, 0, 0), at(mv, 0, 1), p)).or_insert(0) += 40;
+        } else {
+            let one = Progress {
+                dec: bit("d"),
+                inc: bit("e"),
+                ..Progress::default()
+            };
+            let other = Progress {
+                dec: bit("e"),
+                inc: bit("d"),
+                ..Progress::default()
+            };
+            *counts.entry((at(mv, 0, 0), at(mv, 0, 1), one)).or_insert(0) += 20;
+            *counts.entry((at(mv, 0, 0), at(mv, 0, 1), other)).or_insert(0) += 20;
+        }
+    }
+    let data = Data::new(&m, &counts);
+    let h = Hypothesis {
+        cond: vec![
+            ValueSet::full(3),
+            ValueSet::single(2, 1),
+            ValueSet::single(2, 1),
+            ValueSet::single(2, 0),
+            ValueSet::single(2, 0),
+        ],
+        effect: vec![None, None, None, Some(ValueSet::single(2, 1)), None],
+        mags: Vec::new(),
+    };
+    let n_q = index.quantities.len();
+    let split = |t: &Tuning| {
+        let by_value = action_claims(&data, n_q, t);
+        split_by_action_claims(&m, &index, &data, h.clone(), &by_value, t, ZERO_SPLIT_DEPTH)
+    };
+    let kept = split(&Tuning::default());
+    assert_eq!(kept.len(), 1, "{kept:?}");
+    assert_eq!(kept[0].0, h);
+    let off = Tuning {
+        unsplit_when_it_says_more: false,
+        ..Tuning::default()
+    };
+    let parts = split(&off);
+    assert_eq!(parts.len(), 2, "{parts:?}");
+}
