@@ -181,6 +181,20 @@ mod tests {
         check_text("t.bnet", text, &CheckOptions::default()).model.unwrap()
     }
 
+    /// The states, goal states and non-goal states of `m`, and its variants, each of which may
+    /// decide every non-goal state (both actions reach the goal from anywhere).
+    fn problem(m: &Model) -> (Bitset, Bitset, Bitset, Vec<(Variant, Bitset)>) {
+        let space = m.space_set();
+        let goal = m.eval_set(&m.goal);
+        let mut live = space.clone();
+        live.and_not_with(&goal);
+        let variants = crate::compile::candidates::variants(m)
+            .into_iter()
+            .map(|v| (v, live.clone()))
+            .collect();
+        (space, goal, live, variants)
+    }
+
     /// The action the first active behaviour of `list` takes in `s`.
     fn taken(list: &[Candidate], s: u64) -> Option<usize> {
         list.iter().find(|c| c.active.get(s)).map(|c| c.variant.action.idx())
@@ -192,14 +206,7 @@ mod tests {
     #[test]
     fn a_checkerboard_policy_is_realised_state_by_state() {
         let m = model();
-        let space = m.space_set();
-        let goal = m.eval_set(&m.goal);
-        let mut live = space.clone();
-        live.and_not_with(&goal);
-        let variants: Vec<(Variant, Bitset)> = crate::compile::candidates::variants(&m)
-            .into_iter()
-            .map(|v| (v, live.clone()))
-            .collect();
+        let (space, goal, live, variants) = problem(&m);
         let mut digits = Vec::new();
         let policy = |s: u64| {
             let mut d = Vec::new();
@@ -223,14 +230,7 @@ mod tests {
     #[test]
     fn a_state_no_variant_may_decide_is_reported() {
         let m = model();
-        let space = m.space_set();
-        let goal = m.eval_set(&m.goal);
-        let mut live = space.clone();
-        live.and_not_with(&goal);
-        let variants: Vec<(Variant, Bitset)> = crate::compile::candidates::variants(&m)
-            .into_iter()
-            .map(|v| (v, live.clone()))
-            .collect();
+        let (space, goal, live, variants) = problem(&m);
         let lonely = live.ones().nth(5).unwrap();
         let got = decision_list(&m, &space, &goal, &variants, &live, &|s| {
             if s == lonely {

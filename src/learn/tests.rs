@@ -768,6 +768,29 @@ fn an_outcome_missions_seldom_see_is_not_relied_on() {
     assert!(rule_a(&learn(&m, &data(20), None, &off).1).firm);
 }
 
+/// The effects, as text, of the rules learned for `action` from `samples` that apply in `state` and
+/// set `sensor`.
+fn effects_of_rules_setting(
+    m: &Model,
+    samples: &[Sample],
+    t: &Tuning,
+    action: ActionId,
+    sensor: &str,
+    state: u64,
+) -> Vec<String> {
+    let (learned, _) = learn(m, samples, None, t);
+    let set = learned.sensor_by_name(sensor).unwrap();
+    let mut digits = Vec::new();
+    learned.decode(state, &mut digits);
+    learned
+        .action(action)
+        .rules
+        .iter()
+        .filter(|r| r.cond.eval(&digits) && r.effects.iter().any(|e| e.sensor == set))
+        .map(|r| learned.rule_effects_text(r))
+        .collect()
+}
+
 /// The first learned rule of the first action that sets `sensor`.
 fn rule_giving(m: &Model, las: &[LearnedAction], sensor: &str) -> LearnedRule {
     las[0]
@@ -1096,20 +1119,8 @@ fn a_rule_takes_what_the_action_does_within_its_own_condition() {
             }
         }
     }
-    let blink_claims = |t: &Tuning| {
-        let (learned, _) = learn(&m, &samples, None, t);
-        let from = st(&learned, &[("ahead", 1), ("d", 1)]);
-        let light = learned.sensor_by_name("light").unwrap();
-        let mut digits = Vec::new();
-        learned.decode(from, &mut digits);
-        learned
-            .action(a)
-            .rules
-            .iter()
-            .filter(|r| r.cond.eval(&digits) && r.effects.iter().any(|e| e.sensor == light))
-            .map(|r| learned.rule_effects_text(r))
-            .collect::<Vec<_>>()
-    };
+    let from = st(&m, &[("ahead", 1), ("d", 1)]);
+    let blink_claims = |t: &Tuning| effects_of_rules_setting(&m, &samples, t, a, "light", from);
     let claims = blink_claims(&Tuning::default());
     assert!(
         !claims.is_empty() && claims.iter().all(|c| c.contains("dec d")),
@@ -1169,19 +1180,7 @@ fn a_rule_over_the_zero_class_is_split_to_say_what_it_does_away_from_it() {
             }
         }
     }
-    let blink_claims = |t: &Tuning| {
-        let (learned, _) = learn(&m, &samples, None, t);
-        let light = learned.sensor_by_name("light").unwrap();
-        let mut digits = Vec::new();
-        learned.decode(at(1, 1, 0), &mut digits);
-        learned
-            .action(a)
-            .rules
-            .iter()
-            .filter(|r| r.cond.eval(&digits) && r.effects.iter().any(|e| e.sensor == light))
-            .map(|r| learned.rule_effects_text(r))
-            .collect::<Vec<_>>()
-    };
+    let blink_claims = |t: &Tuning| effects_of_rules_setting(&m, &samples, t, a, "light", at(1, 1, 0));
     let claims = blink_claims(&Tuning::default());
     assert!(
         !claims.is_empty() && claims.iter().all(|c| c.contains("dec d")),
