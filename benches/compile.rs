@@ -137,6 +137,21 @@ fn bench(c: &mut Criterion) {
     g.bench_function("learned-rover-all-round1-forced", |b| {
         b.iter(|| compile(&forced, &CompileOptions::default()).expect("compiles"))
     });
+    // `ranc learn specs/learn/rover-all.bnet --seed 17` of session 24 before its last change: the
+    // layers build a terminating policy that no network of stimuli of 2 literals realises, and the
+    // compile builds a decision list for it (`compile::exact`; partial: the lander without the
+    // object has no policy). Before, the widened compile took about 40 s and found none.
+    let listed = model_of(
+        "rover-all.seed17-2026-12-25.bnet",
+        &std::fs::read_to_string("benches/rover-all.seed17-2026-12-25.bnet").expect("learned spec"),
+    );
+    let partial = CompileOptions {
+        partial: true,
+        ..Default::default()
+    };
+    g.bench_function("learned-rover-all-decision-list", |b| {
+        b.iter(|| compile(&listed, &partial).expect("compiles"))
+    });
     let adapted = adapted_rover(&rover);
     g.bench_function("adaptation-recompile", |b| {
         b.iter(|| compile(&adapted, &adapt_compile_options()).expect("compiles"))
