@@ -478,12 +478,7 @@ fn print_network(model: &Model, c: &Compiled, stats: bool) {
         Optimality::Layered { searched, fair_steps, exact } => println!(
             "the fair class's best network ({fair_steps:.3} expected steps summed over all states) relies on fairness, and {searched}; this network realises a policy built layer by layer so that every cycle is broken by a decreasing quantity{}: terminating, {:.3} expected steps (NOT PROVEN the best terminating network)",
             match exact {
-                Some(e) => format!(
-                    " ({}; this network is a decision list built for it, {} with stimuli of up to {}, beyond --max-literals)",
-                    e.why,
-                    ranc::text::count(c.n_behaviours as u64, "behaviour", "behaviours"),
-                    ranc::text::count(e.most_literals as u64, "literal", "literals"),
-                ),
+                Some(e) => format!(" ({}; this network is {})", e.why, decision_list_text(c, e)),
                 None => String::new(),
             },
             c.steps
@@ -509,10 +504,9 @@ fn print_network(model: &Model, c: &Compiled, stats: bool) {
     if let (Some(e), false) = (&c.decision_list, matches!(c.optimality, Optimality::Layered { .. })) {
         // The layered text says it; a decision list that verified `strong` is said here.
         println!(
-            "this network is a decision list built for a terminating policy the search space cannot realise ({}), {} with stimuli of up to {}, beyond --max-literals",
-            e.why,
-            ranc::text::count(c.n_behaviours as u64, "behaviour", "behaviours"),
-            ranc::text::count(e.most_literals as u64, "literal", "literals"),
+            "this network is {} (the layers' terminating policy: {})",
+            decision_list_text(c, e),
+            e.why
         );
     }
     if let Some((from, to)) = c.literals_widened {
@@ -601,4 +595,14 @@ fn print_races(model: &ranc::Model, r: &compile::RaceRepair, steps: f64) {
         "  races at: {}",
         ranc::verify::describe(model, &set, &space, 4).join("; ")
     );
+}
+
+/// "a decision list built for it, N behaviours with stimuli of up to K literals, beyond
+/// --max-literals": what the output says of a network `compile::exact` built.
+fn decision_list_text(c: &ranc::compile::Compiled, e: &ranc::compile::ExactList) -> String {
+    format!(
+        "a decision list built for it, {} with stimuli of up to {}, beyond --max-literals",
+        ranc::text::count(c.n_behaviours as u64, "behaviour", "behaviours"),
+        ranc::text::count(e.most_literals as u64, "literal", "literals"),
+    )
 }

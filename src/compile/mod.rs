@@ -683,6 +683,7 @@ fn compile_with(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failur
                                     most_literals,
                                 });
                             }
+                            let layered_exact = decision_list.clone();
                             optimality = match how {
                                 TerminatingFound::Searched { proven, reason } => Optimality::Terminating {
                                     proven,
@@ -697,7 +698,7 @@ fn compile_with(model: &Model, opts: &CompileOptions) -> Result<Compiled, Failur
                                 TerminatingFound::Layered { searched, exact } => Optimality::Layered {
                                     searched,
                                     fair_steps,
-                                    exact: exact.map(|(_, why)| ExactList { why, most_literals }),
+                                    exact: exact.and(layered_exact),
                                 },
                             };
                         } else {
@@ -1170,13 +1171,12 @@ fn exact_list(
     choices: &[u64],
     labels: &verify::sieve::ActionLabels,
 ) -> Result<Vec<Candidate>, String> {
-    let mut variants: Vec<(candidates::Variant, Bitset)> = Vec::new();
+    // Every candidate of a variant has the variant's progress set.
+    let mut by_variant: std::collections::BTreeMap<candidates::Variant, &Bitset> = std::collections::BTreeMap::new();
     for c in &p.cands {
-        if !variants.iter().any(|(v, _)| *v == c.variant) {
-            variants.push((c.variant, c.progress.clone()));
-        }
+        by_variant.entry(c.variant).or_insert(&c.progress);
     }
-    variants.sort_by_key(|(v, _)| *v);
+    let variants: Vec<(candidates::Variant, Bitset)> = by_variant.into_iter().map(|(v, b)| (v, b.clone())).collect();
     let mut allowed = vec![0u64; p.model.n_valuations as usize];
     for (&s, &m) in nodes.iter().zip(choices) {
         allowed[s as usize] = m;
